@@ -1,0 +1,55 @@
+"""Plain data describing a co-simulation system, as read from an SSP file.
+
+The SSD/SSV readers (ssd.py, ssv.py) produce these objects; the master (master.py) only consumes them
+and never parses XML itself (the OMSimulator pattern: one module per file type, plain data between them).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Union
+
+Value = Union[float, int, bool, str]
+
+
+class SystemError_(Exception):
+    """A user error in a system description: the message is one line naming the file/component/variable."""
+
+
+@dataclass(frozen=True)
+class Connector:
+    name: str
+    kind: str            # 'input' | 'output' | 'parameter' | 'calculatedParameter' | 'inout'
+    type: str            # 'Real' | 'Integer' | 'Boolean' | 'String'
+
+
+@dataclass
+class Component:
+    name: str
+    source: Path                     # resolved path of the .fmu
+    connectors: list[Connector] = field(default_factory=list)
+    parameters: dict[str, Value] = field(default_factory=dict)   # bindings: variable name -> value
+    period: float | None = None      # communication step of this component (s); None = the system base step
+
+
+@dataclass(frozen=True)
+class Connection:
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+    factor: float = 1.0              # SSP LinearTransformation: end = factor * start + offset
+    offset: float = 0.0
+
+
+@dataclass
+class System:
+    name: str
+    source: Path                     # the .ssd (or .ssp) it was read from, for error messages
+    components: dict[str, Component] = field(default_factory=dict)
+    connections: list[Connection] = field(default_factory=list)
+    start_time: float = 0.0
+    stop_time: float = 1.0
+    step: float | None = None        # base (master) step; None = smallest component period
+    algorithm: str = "gauss-seidel"  # 'gauss-seidel' | 'jacobi'
+    description: str = ""
