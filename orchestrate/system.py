@@ -12,10 +12,6 @@ from typing import Union
 Value = Union[float, int, bool, str]
 
 
-class SystemError_(Exception):
-    """A user error in a system description: the message is one line naming the file/component/variable."""
-
-
 @dataclass(frozen=True)
 class Connector:
     name: str
