@@ -1,0 +1,83 @@
+/*
+ * fmi2_layer.h -- generic FMI 2.0 co-simulation layer shared by the C model FMUs of this project.
+ *
+ * fmi2_layer.c implements every fmi2* function of the FMI 2.0 co-simulation interface once: instance
+ * life cycle, the state machine, argument checks and logging.  A model provides config.h (the
+ * MODEL_GUID string and a ModelData struct) and implements the model_* functions declared below in
+ * its model.c.  The layer never looks inside ModelData.
+ */
+#ifndef FMI2_LAYER_H
+#define FMI2_LAYER_H
+
+#include <stddef.h>
+#include "fmi2Functions.h"
+#include "config.h"
+
+/* instance states (bit masks, so that the allowed states of a call are a mask) */
+typedef enum {
+    FMU_INSTANTIATED = 1 << 0,
+    FMU_INITIALIZATION_MODE = 1 << 1,
+    FMU_STEP_COMPLETE = 1 << 2,
+    FMU_TERMINATED = 1 << 3,
+    FMU_ERROR = 1 << 4,
+    FMU_FATAL = 1 << 5
+} FmuState;
+
+/* log categories, in the order of <LogCategories> in modelDescription.xml */
+typedef enum {
+    LOG_EVENTS = 0,          /* "logEvents": life-cycle events and model set-up */
+    LOG_STATUS_WARNING = 1,  /* "logStatusWarning" */
+    LOG_STATUS_ERROR = 2,    /* "logStatusError": always reported */
+    LOG_N_CATEGORIES = 3
+} LogCategory;
+
+typedef struct ModelInstance {
+    char *instance_name;
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocate_memory;
+    fmi2CallbackFreeMemory free_memory;
+    fmi2ComponentEnvironment environment;
+    fmi2Boolean logging_on;
+    int log_category_on[LOG_N_CATEGORIES];
+    FmuState state;
+    double start_time;
+    double time;
+    ModelData data;
+} ModelInstance;
+
+/* ---- provided by the layer, for use in model.c ---- */
+
+/* Report through the logger callback (printf-style).  Errors are always reported; other messages only
+   if logging is on for the category. */
+void fmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+
+/* non-zero while parameters (causality parameter, variability fixed) may be set:
+   after fmi2Instantiate and before fmi2ExitInitializationMode */
+int fmu_parameters_settable(const ModelInstance *comp);
+
+/* ---- provided by the model (model.c) ---- */
+
+/* set every variable to its start value (called by fmi2Instantiate and fmi2Reset) */
+void model_set_start_values(ModelInstance *comp);
+
+/* check the parameters, build the model, set the initial state (fmi2ExitInitializationMode) */
+fmi2Status model_exit_initialization(ModelInstance *comp);
+
+/* advance from comp->time by h > 0; must not change the state when it returns an error */
+fmi2Status model_do_step(ModelInstance *comp, double h);
+
+fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value);
+fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value);
+fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value);
+fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value);
+fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value);
+fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value);
+/* the returned string must stay valid until the next call on this instance */
+fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value);
+fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value);
+
+#endif /* FMI2_LAYER_H */

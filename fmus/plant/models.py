@@ -1,0 +1,333 @@
+"""Linear state-space models of one flexible link on a motor hub (pure numpy/scipy, no FMI).
+
+Bundled into the plant FMU's resources under another package name: only relative imports among
+params.py, models.py and zoh.py, nothing from other project packages.
+
+Every model is a :class:`LinearPlant` ``x' = A x + B u`` with the scalar input ``torque`` (u, in the
+units of the paper's controller output) and the outputs, in this order (``OUTPUT_NAMES``):
+
+    hub_angle       rad     theta, the hub (motor shaft) angle
+    hub_rate        rad/s   theta'
+    tip_deflection  m       deflection of the tip from the rigid-body line (what the paper's cameras see)
+    tip_arc         m       length * theta + tip_deflection: the arc traversed by the tip
+    q1 .. q8        m       modal coordinates (rows of zeros beyond the model's number of modes)
+
+There is no feedthrough (D = 0).
+
+Models
+------
+``rigid_eq20``    the paper's rigid design model, eq. (20).
+``printed_eq24``  the paper's sixth-order model, eq. (24), *exactly as printed*.  The printed matrix is
+                  very likely corrupted by OCR/typesetting (open-loop eigenvalue +14.9 1/s, closed-loop
+                  oscillatory pairs at ~97.95 and ~0.98 rad/s instead of the stated 31.072 and 194.74
+                  rad/s, see /work/shared/paper/NOTES.md).  It is kept verbatim for reference, never tuned.
+``physical``      assumed-modes Euler-Bernoulli model built from :class:`PhysicalParams` (formulas below);
+                  its defaults are calibrated to the paper's closed-loop modal data (see params.py and
+                  calibrate.py).
+
+Physical model formulas (an independent C implementation reproduces these exactly)
+---------------------------------------------------------------------------------
+Clamped-free beam modes relative to the hub's rotating frame, w(x, t) = sum_i phi_i(x) q_i(t):
+
+    z_i = beta_i L: i-th root of 1 + cos z cosh z = 0, solved as cos z + 1/cosh z = 0 (Newton, from
+          1.8751, 4.6941, 7.8548, then (2i - 1) pi / 2)
+    phi_i(x) = cosh(b x) - cos(b x) - s_i (sinh(b x) - sin(b x)),  s_i = (cosh bL + cos bL)/(sinh bL + sin bL)
+    int_0^L phi_i^2 dx = L,  phi_i(L) = 2 (-1)^(i+1),  phi_i''(0) = 2 beta_i^2,  int_0^L x phi_i dx = 2/beta_i^2
+
+    rhoA = density * width * thickness,   EI = youngs_modulus * width * thickness^3 / 12
+    generalised coordinates [theta, q1..qN]
+    M00 = hub_inertia + rhoA L^3 / 3 + tip_mass L^2
+    M0i = Mi0 = rhoA * 2 / beta_i^2 + tip_mass * L * phi_i(L)
+    Mij = rhoA L delta_ij + tip_mass phi_i(L) phi_j(L)
+    K00 = 0, K0i = 0, Kij = EI beta_i^4 L delta_ij
+    D00 = hub_friction, Dii = 2 zeta_i sqrt(Kii Mii) (i >= 1), all other entries 0
+    b = [motor_gain, 0, ..., 0]
+    x = [theta, q1..qN, theta', q1'..qN'],  A = [[0, I], [-M^-1 K, -M^-1 D]],  B = [0; M^-1 b]
+    (M^-1 applied with numpy.linalg.solve)
+    tip_deflection = sum_i phi_i(L) q_i
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from .params import MAX_MODES, DEFAULTS, ParameterError, PhysicalParams
+
+__all__ = [
+    "OUTPUT_NAMES", "INPUT_NAME", "MODEL_NAMES", "LinearPlant",
+    "beam_root", "beam_roots", "mode_shape_coefficient", "mode_shape", "mode_shape_tip",
+    "mode_shape_curvature_root", "mode_shape_first_moment", "section_properties",
+    "rigid_eq20", "printed_eq24", "physical", "build_model", "modal_summary",
+]
+
+INPUT_NAME = "torque"
+OUTPUT_NAMES: tuple[str, ...] = ("hub_angle", "hub_rate", "tip_deflection", "tip_arc") + tuple(
+    f"q{i}" for i in range(1, MAX_MODES + 1)
+)
+N_OUTPUTS = len(OUTPUT_NAMES)
+
+# Row indices of the outputs in C.
+Y_HUB_ANGLE, Y_HUB_RATE, Y_TIP_DEFLECTION, Y_TIP_ARC, Y_Q1 = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class LinearPlant:
+    """x' = A x + B u, y = C x (no feedthrough).
+
+    ``A`` (n x n), ``B`` (n x 1), ``C`` (len(OUTPUT_NAMES) x n).  ``n_modes`` is the number of flexible
+    modal coordinates; ``betas`` (1/m) and ``phi_tip`` (phi_i(L)) describe them for the physical model
+    (empty for the others); ``M``, ``K``, ``D`` and ``b`` are the second-order matrices over
+    [theta, q1..qN] where the model has them (None otherwise).
+    """
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...] = OUTPUT_NAMES
+    input_name: str = INPUT_NAME
+    length: float = 0.5
+    n_modes: int = 0
+    betas: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    phi_tip: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    M: np.ndarray | None = None
+    K: np.ndarray | None = None
+    D: np.ndarray | None = None
+    b: np.ndarray | None = None
+    description: str = ""
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def output(self, name: str) -> np.ndarray:
+        """The row of C for one output name."""
+        try:
+            return self.C[self.output_names.index(name)]
+        except ValueError:
+            raise KeyError(f"unknown output {name!r}; known: {', '.join(self.output_names)}") from None
+
+    def outputs(self, x) -> np.ndarray:
+        return self.C @ np.asarray(x, dtype=float)
+
+    def closed_loop(self, K) -> np.ndarray:
+        """A - B K [C_hub_angle; C_hub_rate]: the closed loop of u = -K [theta - r, theta']."""
+        Ch = self.C[[Y_HUB_ANGLE, Y_HUB_RATE]]
+        return self.A - self.B @ (np.asarray(K, dtype=float).reshape(1, 2) @ Ch)
+
+
+# ----------------------------------------------------------------------------------------- beam modes
+
+_ROOT_GUESSES = (1.8751, 4.6941, 7.8548)
+
+
+def _freq_eq(z: float) -> float:
+    # 1 + cos z cosh z = 0 divided by cosh z: no overflow or cancellation for large z.
+    return math.cos(z) + 1.0 / math.cosh(z)
+
+
+def _freq_eq_prime(z: float) -> float:
+    return -math.sin(z) - math.tanh(z) / math.cosh(z)
+
+
+def beam_root(i: int) -> float:
+    """z_i = beta_i L, the i-th (1-based) root of 1 + cos z cosh z = 0 (clamped-free beam)."""
+    if i < 1:
+        raise ValueError("mode index starts at 1")
+    z = _ROOT_GUESSES[i - 1] if i <= len(_ROOT_GUESSES) else (2 * i - 1) * math.pi / 2
+    for _ in range(50):
+        dz = _freq_eq(z) / _freq_eq_prime(z)
+        z -= dz
+        if abs(dz) <= 1e-15 * z:
+            break
+    return z
+
+
+def beam_roots(n: int) -> np.ndarray:
+    return np.array([beam_root(i) for i in range(1, n + 1)])
+
+
+def mode_shape_coefficient(z: float) -> float:
+    """s_i = (cosh z + cos z)/(sinh z + sin z) for z = beta_i L."""
+    return (math.cosh(z) + math.cos(z)) / (math.sinh(z) + math.sin(z))
+
+
+def mode_shape(i: int, x, length: float):
+    """phi_i(x) on [0, L] (vectorised), normalised so int_0^L phi_i^2 dx = L.
+
+    Evaluated as exp(-b x) + (1 - s_i) sinh(b x) - cos(b x) + s_i sin(b x), algebraically equal to
+    cosh - cos - s_i (sinh - sin) but free of the cancellation between cosh and s_i sinh for high modes;
+    1 - s_i = (sin z - cos z - exp(-z)) / (sinh z + sin z).
+    """
+    z = beam_root(i)
+    b = z / length
+    s = mode_shape_coefficient(z)
+    one_minus_s = (math.sin(z) - math.cos(z) - math.exp(-z)) / (math.sinh(z) + math.sin(z))
+    bx = b * np.asarray(x, dtype=float)
+    return np.exp(-bx) + one_minus_s * np.sinh(bx) - np.cos(bx) + s * np.sin(bx)
+
+
+def mode_shape_tip(i: int) -> float:
+    """phi_i(L) = 2 (-1)^(i+1) (closed form)."""
+    return 2.0 if i % 2 == 1 else -2.0
+
+
+def mode_shape_curvature_root(i: int, length: float) -> float:
+    """phi_i''(0) = 2 beta_i^2 (closed form)."""
+    return 2.0 * (beam_root(i) / length) ** 2
+
+
+def mode_shape_first_moment(i: int, length: float) -> float:
+    """int_0^L x phi_i(x) dx = phi_i''(0) / beta_i^4 = 2 / beta_i^2 (closed form)."""
+    return 2.0 / (beam_root(i) / length) ** 2
+
+
+def section_properties(p: PhysicalParams) -> tuple[float, float]:
+    """(rhoA [kg/m], EI [N m^2]) of the uniform rectangular link."""
+    rhoA = p.density * p.width * p.thickness
+    EI = p.youngs_modulus * p.width * p.thickness ** 3 / 12.0
+    return rhoA, EI
+
+
+# ------------------------------------------------------------------------------------------- models
+
+def _state_names(n_modes: int) -> tuple[str, ...]:
+    pos = ("theta",) + tuple(f"q{i}" for i in range(1, n_modes + 1))
+    return pos + tuple(f"der({s})" for s in pos)
+
+
+def _output_matrix(n_states: int, length: float, rows: dict[int, np.ndarray]) -> np.ndarray:
+    C = np.zeros((N_OUTPUTS, n_states))
+    for r, v in rows.items():
+        C[r] = v
+    C[Y_TIP_ARC] = length * C[Y_HUB_ANGLE] + C[Y_TIP_DEFLECTION]
+    return C
+
+
+def _check_length(length: float) -> float:
+    length = float(length)
+    if not (math.isfinite(length) and length > 0):
+        raise ParameterError(f"parameter 'length' must be positive and finite, got {length!r}")
+    return length
+
+
+def rigid_eq20(length: float = 0.5) -> LinearPlant:
+    """The paper's rigid design model, eq. (20): x = [theta, theta'].  tip_deflection = 0."""
+    length = _check_length(length)
+    A = np.array([[0.0, 1.0], [0.0, -0.0599]])
+    B = np.array([[0.0], [0.0528]])
+    C = _output_matrix(2, length, {Y_HUB_ANGLE: np.array([1.0, 0.0]), Y_HUB_RATE: np.array([0.0, 1.0])})
+    return LinearPlant(name="rigid-eq20", A=A, B=B, C=C, state_names=_state_names(0), length=length,
+                       n_modes=0, description="paper eq. (20), the rigid-body design model")
+
+
+def printed_eq24(length: float = 0.5) -> LinearPlant:
+    """The paper's sixth-order model, eq. (24), EXACTLY AS PRINTED -- a likely corrupted matrix.
+
+    States taken as [theta, q1, q2, theta', q1', q2'] (the paper does not name them).
+    tip_deflection = q1 + q2 is an assumption: the paper gives no output equation.
+    As printed it has an unstable open-loop real eigenvalue (~ +14.9 1/s) and its closed loop with the
+    paper's gains does not show the stated 31.072 / 194.74 rad/s modes (NOTES.md); kept verbatim, not tuned.
+    """
+    length = _check_length(length)
+    A = np.array([
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        [0.0, 139.090, 871.680, -3.8716, 0.0, 0.0],
+        [0.0, -58.406, -359.970, 1.5988, 0.0, 0.0],
+        [0.0, -9165.7, -9536.3, 0.2551, 0.0, 0.0],
+    ])
+    B = np.array([[0.0], [0.0], [0.0], [6988.5], [-2886.0], [460.5]])
+    e = np.eye(6)
+    C = _output_matrix(6, length, {
+        Y_HUB_ANGLE: e[0], Y_HUB_RATE: e[3], Y_TIP_DEFLECTION: e[1] + e[2], Y_Q1: e[1], Y_Q1 + 1: e[2],
+    })
+    return LinearPlant(name="printed-eq24", A=A, B=B, C=C, state_names=_state_names(2), length=length,
+                       n_modes=2, description="paper eq. (24) exactly as printed (likely corrupted; not tuned)")
+
+
+def physical(params: PhysicalParams = DEFAULTS) -> LinearPlant:
+    """Assumed-modes Euler-Bernoulli link clamped to a rigid hub (formulas in the module docstring)."""
+    p = params.validated()
+    n = int(p.n_modes)
+    L = float(p.length)
+    rhoA, EI = section_properties(p)
+    z = beam_roots(n)
+    beta = z / L
+    phiL = np.array([mode_shape_tip(i) for i in range(1, n + 1)])
+    m_tip = float(p.tip_mass)
+
+    N = n + 1
+    M = np.zeros((N, N))
+    M[0, 0] = p.hub_inertia + rhoA * L ** 3 / 3.0 + m_tip * L ** 2
+    M[0, 1:] = rhoA * 2.0 / beta ** 2 + m_tip * L * phiL
+    M[1:, 0] = M[0, 1:]
+    M[1:, 1:] = rhoA * L * np.eye(n) + m_tip * np.outer(phiL, phiL)
+
+    K = np.zeros((N, N))
+    K[1:, 1:] = np.diag(EI * beta ** 4 * L)
+
+    D = np.zeros((N, N))
+    D[0, 0] = p.hub_friction
+    zetas = np.array([float(p.zetas[i]) for i in range(n)])
+    D[1:, 1:] = np.diag(2.0 * zetas * np.sqrt(np.diag(K)[1:] * np.diag(M)[1:]))
+
+    bvec = np.zeros(N)
+    bvec[0] = p.motor_gain
+
+    A = np.zeros((2 * N, 2 * N))
+    A[:N, N:] = np.eye(N)
+    A[N:, :N] = -np.linalg.solve(M, K)
+    A[N:, N:] = -np.linalg.solve(M, D)
+    B = np.zeros((2 * N, 1))
+    B[N:, 0] = np.linalg.solve(M, bvec)
+
+    rows = {Y_HUB_ANGLE: np.eye(2 * N)[0], Y_HUB_RATE: np.eye(2 * N)[N]}
+    tip = np.zeros(2 * N)
+    tip[1:N] = phiL
+    rows[Y_TIP_DEFLECTION] = tip
+    for i in range(n):
+        rows[Y_Q1 + i] = np.eye(2 * N)[1 + i]
+    C = _output_matrix(2 * N, L, rows)
+    return LinearPlant(name="physical", A=A, B=B, C=C, state_names=_state_names(n), length=L, n_modes=n,
+                       betas=beta, phi_tip=phiL, M=M, K=K, D=D, b=bvec,
+                       description="assumed-modes Euler-Bernoulli link on a rigid hub")
+
+
+MODEL_NAMES: tuple[str, ...] = ("physical", "rigid-eq20", "printed-eq24")
+
+
+def build_model(name: str = "physical", params: PhysicalParams = DEFAULTS) -> LinearPlant:
+    """Dispatch on the String parameter ``model``: 'physical' (default), 'rigid-eq20', 'printed-eq24'.
+
+    The parameters are validated for every model (the paper's models use only ``length``).
+    """
+    p = params.validated()
+    key = str(name).strip()
+    if key == "physical":
+        return physical(p)
+    if key == "rigid-eq20":
+        return rigid_eq20(p.length)
+    if key == "printed-eq24":
+        return printed_eq24(p.length)
+    raise ParameterError(f"parameter 'model' must be one of {', '.join(repr(m) for m in MODEL_NAMES)}; "
+                         f"got {name!r}")
+
+
+def modal_summary(A) -> list[tuple[float, float]]:
+    """(wn, zeta) of each oscillatory (complex) eigenvalue pair of A, sorted by wn.
+
+    wn = |lambda|, zeta = -Re(lambda) / |lambda|; one entry per conjugate pair.
+    """
+    ev = np.linalg.eigvals(np.asarray(A, dtype=float))
+    out = []
+    for lam in ev:
+        if lam.imag > 0 and abs(lam.imag) > 1e-9 * max(1.0, abs(lam)):
+            wn = abs(lam)
+            out.append((float(wn), float(-lam.real / wn)))
+    out.sort()
+    return out
