@@ -1,0 +1,109 @@
+"""FMI 2.0 co-simulation wrapper of the sampled controller (sliding mode or PD).
+
+Runs at its own `sample_time` whatever step the master uses: at each sample instant t_k the output is
+computed from the inputs at t_k (direct feedthrough, no computation delay, as the discrete design
+assumes) and then held (zero-order hold) until the next instant. Between instants the output ignores
+the inputs. If the master's step spans several instants, the inputs are taken as held from the
+step's start (the master cannot tell us more); the orchestrator's scenarios step it at sample_time.
+"""
+import math
+
+from pythonfmu import Fmi2Slave
+
+from smsi_controller_lib.fmu_support import check_finite, fail, register_inputs, register_outputs, register_parameters
+from smsi_controller_lib import design, laws
+
+# Default PD gains: the rigid model's (eq. 20) closed loop gets the mode that Table 2's ZVD is designed
+# for (damped frequency pi/0.6545 rad/s, zeta 0.01492): an underdamped slew as in the paper's Fig. 3.
+_ZETA_PD = 0.01492
+_WN_PD = (math.pi / 0.6545) / math.sqrt(1.0 - _ZETA_PD ** 2)
+
+PARAMETERS = {
+    "mode": "smc",              # smc | pd
+    "law": "discrete",          # discrete (Kd by pole placement on the ZOH model, eq. 23) | continuous (eq. 13, sampled)
+    "sample_time": 0.005,       # s: the paper's controller runs at 200 Hz
+    "lambda1": 7.2919,          # sliding surface S = [lambda1, 1] (eq. 21): sliding pole at -lambda1
+    "eps1": 5.7825,             # reaching gain (eq. 13)
+    "inertia": 1.0 / 0.0528,    # design model in the form (2): inertia*x'' + damping*x' + stiffness*x = u
+    "damping": 0.0599 / 0.0528,  #   (these three give eq. 20)
+    "stiffness": 0.0,
+    "coulomb_friction": 0.0,    # > 0 makes the design model nonlinear: the continuous law is then always used
+    "eta": 0.0,                 # switching gain of eta*sat(sigma/phi), beyond the paper (robustness)
+    "phi": 0.01,                # boundary-layer width of the switching term
+    "torque_limit": 0.0,        # |torque| <= torque_limit; 0 means no limit
+    "kp": _WN_PD ** 2 / 0.0528,                       # PD gains (mode 'pd')
+    "kd": (2.0 * _ZETA_PD * _WN_PD - 0.0599) / 0.0528,
+}
+INPUTS = ("reference", "hub_angle", "hub_rate")
+
+
+class controller(Fmi2Slave):
+    author = "smsi"
+    description = "Sampled sliding-mode (eq. 13/22/23) or PD controller of the hub, zero-order hold output"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        register_parameters(self, PARAMETERS)
+        register_inputs(self, INPUTS)
+        register_outputs(self, {"torque": lambda: self._output()[0], "sigma": lambda: self._output()[1]})
+        self._t0 = 0.0
+        self._time = 0.0
+        self._law = None
+        self._held = (0.0, 0.0)
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._t0 = self._time = start_time
+
+    def _build_law(self):
+        T = self.sample_time
+        if not (math.isfinite(T) and T > 0):
+            fail(self, f"parameter 'sample_time' must be positive, got {T}")
+        u_max = self.torque_limit if self.torque_limit > 0 else math.inf
+        if self.torque_limit < 0:
+            fail(self, f"parameter 'torque_limit' must be >= 0 (0 = no limit), got {self.torque_limit}")
+        try:
+            if self.mode == "pd":
+                return laws.PDLaw(self.kp, self.kd, u_max=u_max)
+            if self.mode != "smc":
+                fail(self, f"parameter 'mode' must be 'smc' or 'pd', got {self.mode!r}")
+            if self.law not in ("discrete", "continuous"):
+                fail(self, f"parameter 'law' must be 'discrete' or 'continuous', got {self.law!r}")
+            if not (math.isfinite(self.inertia) and self.inertia > 0):
+                fail(self, f"parameter 'inertia' must be positive, got {self.inertia}")
+            M, C, K = [[self.inertia]], [[self.damping]], [[self.stiffness]]
+            nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
+            if self.law == "continuous" or nonlinear:
+                return laws.sliding_mode_from_mck(M, C, K, surface_poles=[-self.lambda1], eps=self.eps1,
+                                                  coulomb=self.coulomb_friction, eta=self.eta, phi=self.phi,
+                                                  u_max=u_max)
+            A, B = design.linear_model_from_mck(M, C, K)
+            S = design.surface_from_poles([-self.lambda1])
+            K_eq = design.equivalent_gain(A, B, S, self.eps1)
+            Kd = design.discrete_gain(A, B, design.closed_loop_poles(A, B, K_eq), T)
+            return laws.LinearStateFeedback(Kd, u_max=u_max, S=S)
+        except ValueError as error:   # DesignError, SingularSBError: one line naming the parameter
+            fail(self, str(error))
+
+    def _is_sample_instant(self, t: float) -> bool:
+        k = round((t - self._t0) / self.sample_time)
+        return abs(t - self._t0 - k * self.sample_time) <= 1e-9 * self.sample_time
+
+    def _compute(self):
+        law = self._law or self._build_law()
+        return law([self.hub_angle, self.hub_rate], [self.reference, 0.0])
+
+    def _output(self):
+        """At a sample instant the output follows the inputs just set; otherwise it holds."""
+        if self._is_sample_instant(self._time):
+            return tuple(float(v) for v in self._compute())
+        return self._held
+
+    def exit_initialization_mode(self):
+        self._law = self._build_law()
+
+    def do_step(self, current_time, step_size):
+        if self._is_sample_instant(current_time):
+            self._held = tuple(float(v) for v in self._compute())
+            check_finite(self, {"torque": self._held[0], "sigma": self._held[1]}, f"at t={current_time}")
+        self._time = current_time + step_size
+        return True

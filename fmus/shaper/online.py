@@ -1,0 +1,52 @@
+"""Shaping a command as it arrives, one communication point at a time (what the shaper FMU runs).
+
+r(t) = sum_i A_i c(t - t_i), with c the command held constant between the points at which it was
+recorded (zero-order hold) and equal to its first recorded value before that (the system starts at
+rest in its initial command). Exact at every communication point for piecewise-constant commands, also
+when the impulse times are not multiples of the step.
+"""
+from __future__ import annotations
+
+import bisect
+
+# Two times closer than this are the same instant: far below any step, far above float round-off.
+TIME_TOLERANCE = 1e-9
+
+
+class OnlineShaper:
+    def __init__(self, times, amplitudes):
+        self.times = [float(t) for t in times]
+        self.amplitudes = [float(a) for a in amplitudes]
+        self.duration = self.times[-1] if self.times else 0.0
+        self._t: list[float] = []
+        self._c: list[float] = []
+
+    def record(self, t: float, command: float) -> None:
+        """Remember the command value that holds from time t on (replaces a value recorded at the same t)."""
+        if self._t and abs(self._t[-1] - t) <= TIME_TOLERANCE:
+            self._c[-1] = command
+        else:
+            self._t.append(t)
+            self._c.append(command)
+        self._prune(t)
+
+    def value(self, t: float, command_now: float) -> float:
+        """The shaped reference at time t, given the command value at t (direct feedthrough)."""
+        total = 0.0
+        for ti, ai in zip(self.times, self.amplitudes):
+            total += ai * self._command_at(t - ti, t, command_now)
+        return total
+
+    def _command_at(self, tau: float, now: float, command_now: float) -> float:
+        if tau >= now - TIME_TOLERANCE or not self._t:
+            return command_now
+        k = bisect.bisect_right(self._t, tau + TIME_TOLERANCE) - 1
+        return self._c[max(k, 0)]
+
+    def _prune(self, now: float) -> None:
+        # keep the last entry at or before the oldest time still needed, drop the rest
+        oldest = now - self.duration - TIME_TOLERANCE
+        k = bisect.bisect_right(self._t, oldest) - 1
+        if k > 0:
+            del self._t[:k]
+            del self._c[:k]

@@ -1,0 +1,44 @@
+"""`smsi`: argument parsing over the library (orchestrate.run, orchestrate.build, the design math).
+
+Every user error ends as one line `smsi: error: ...` on stderr and exit status 2, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import SmsiError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import cli_design, cli_run, cli_tools
+
+    parser = argparse.ArgumentParser(
+        prog="smsi",
+        description="Sliding-mode / shaped-input control of flexible-link robots: FMUs, design math, co-simulation.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    cli_tools.add_build_parser(sub)
+    cli_design.add_design_parser(sub)
+    cli_run.add_run_parser(sub)
+    cli_run.add_compare_parser(sub)
+    cli_tools.add_pack_parser(sub)
+    cli_tools.add_scenarios_parser(sub)
+    cli_tools.add_validate_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except SmsiError as error:
+        print(f"smsi: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("smsi: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
