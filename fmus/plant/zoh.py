@@ -7,7 +7,7 @@ Over a step of length h with u held constant:
     x(t + h) = Phi(h) x(t) + Gamma(h) u,    [[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] h)
 
 (scipy.linalg.expm).  Phi and Gamma are computed once per distinct step size (a dict keyed by float(h)),
-so stepping is deterministic and, for a fixed h, one small matrix-vector product.  h = 0 gives Phi = I,
+so stepping is deterministic (the cache is cleared if it reaches 256 step sizes) and, for a fixed h, one small matrix-vector product.  h = 0 gives Phi = I,
 Gamma = 0.
 """
 from __future__ import annotations
@@ -43,6 +43,8 @@ def zoh_matrices(A, B, h: float) -> tuple[np.ndarray, np.ndarray]:
 class ZohStepper:
     """x <- Phi(h) x + Gamma(h) u for a scalar (or length-m) input u, Phi/Gamma cached per step size."""
 
+    MAX_CACHED = 256
+
     def __init__(self, A, B):
         self.A = np.array(A, dtype=float)
         n = self.A.shape[0]
@@ -62,6 +64,8 @@ class ZohStepper:
         key = float(h)
         hit = self._cache.get(key)
         if hit is None:
+            if len(self._cache) >= self.MAX_CACHED:   # variable step sizes: bound the memory
+                self._cache.clear()
             hit = zoh_matrices(self.A, self.B, key)
             self._cache[key] = hit
         return hit
