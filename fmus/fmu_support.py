@@ -3,9 +3,16 @@
 Why copied and not imported: two pythonfmu FMUs in one process share sys.modules, so each FMU bundles
 its own copy under its own package name (smsi_<part>_lib) and can never pick up another FMU's version.
 Only pythonfmu is imported here, never numpy or project packages.
+
+Why no exception may leave an FMU callback: pythonfmu 0.7 turns a Python exception into fmi2Fatal, and
+its exception path corrupts the host interpreter's reference counts (we saw the host segfault in a later
+garbage collection). So every callback is guarded: an error is logged with status fmi2Error (the message
+names the parameter), the instance is marked failed, outputs stay finite, and every later doStep
+returns False, which pythonfmu reports as fmi2Discard. The orchestrator stops on the logged error.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
@@ -15,17 +22,41 @@ _KINDS = {float: Real, int: Integer, bool: Boolean, str: String}
 
 
 class FmuInputError(ValueError):
-    """Raised after logging: pythonfmu turns any exception into an error status of the FMI call."""
+    """A bad parameter or input; the message names it."""
 
 
-def fail(slave, message: str):
-    """Log `message` with fmi2Error status and abort the current FMI call.
-
-    pythonfmu maps a Python exception to the status fmi2Fatal for the call that raised; the log message
-    (which names the parameter) reaches the importer's logger first.
-    """
-    slave.log(message, Fmi2Status.error)
+def fail(message: str):
+    """Abort the current callback with a message that names the offending parameter or input."""
     raise FmuInputError(message)
+
+
+def _record(slave, error: Exception) -> None:
+    text = str(error) if isinstance(error, ValueError) else f"{type(error).__name__}: {error}"
+    if getattr(slave, "fmu_error", None) is None:
+        slave.fmu_error = text
+    slave.log(text, Fmi2Status.error)
+
+
+def guarded(default):
+    """Decorate an FMU callback: any exception is logged as fmi2Error and `default` returned instead."""
+    def decorate(method):
+        @functools.wraps(method)
+        def wrapper(self, *args, **kwargs):
+            try:
+                return method(self, *args, **kwargs)
+            except Exception as error:   # noqa: BLE001 - nothing may reach pythonfmu's C++ layer
+                _record(self, error)
+                return default
+        return wrapper
+    return decorate
+
+
+def refuse_if_failed(slave) -> bool:
+    """True (after logging the reason again) when an earlier error makes stepping meaningless."""
+    if getattr(slave, "fmu_error", None) is not None:
+        slave.log(f"cannot step: {slave.fmu_error}", Fmi2Status.error)
+        return True
+    return False
 
 
 def register_parameters(slave, spec: dict, tunable: bool = False) -> None:
@@ -44,12 +75,26 @@ def register_inputs(slave, names) -> None:
 
 
 def register_outputs(slave, getters: dict) -> None:
-    """Outputs computed on demand by their getter, so outputs with direct feedthrough see the inputs just set."""
+    """Outputs computed on demand by their getter (so feedthrough outputs see the inputs just set).
+
+    A getter that fails logs the error and reads 0.0: outputs are never NaN and never raise.
+    """
     for name, getter in getters.items():
-        slave.register_variable(Real(name, causality=Fmi2Causality.output, getter=getter))
+        slave.register_variable(Real(name, causality=Fmi2Causality.output, getter=_safe_getter(slave, getter)))
 
 
-def check_finite(slave, values: dict, when: str) -> None:
+def _safe_getter(slave, getter):
+    def read():
+        try:
+            value = float(getter())
+        except Exception as error:   # noqa: BLE001
+            _record(slave, error)
+            return 0.0
+        return value if math.isfinite(value) else 0.0
+    return read
+
+
+def check_finite(values: dict, when: str) -> None:
     for name, value in values.items():
         if not math.isfinite(value):
-            fail(slave, f"output '{name}' is not finite ({value!r}) {when}")
+            fail(f"'{name}' is not finite ({value!r}) {when}")

@@ -15,6 +15,10 @@ class ProfileError(ValueError):
 
 KNOWN_PROFILES = ("step", "ramp", "smooth", "table")
 
+# An instant within this of a switching time counts as reached: a master's t0 + k*h and an FMU's
+# accumulated t + h differ by round-off, and a step must not slip by a whole communication step.
+TIME_TOLERANCE = 1e-9
+
 
 def parse_table(text: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Parse 't:v; t:v; ...' (times strictly increasing) into two tuples."""
@@ -76,7 +80,7 @@ class Profile:
 
     def _shape(self, t: float) -> float:
         if self.kind == "step":
-            return self.amplitude if t >= self.start_time else 0.0
+            return self.amplitude if t >= self.start_time - TIME_TOLERANCE else 0.0
         if self.kind == "table":
             return _table_value(self.table_times, self.table_values, t, self.interpolation)
         s = (t - self.start_time) / self.duration
@@ -90,13 +94,14 @@ class Profile:
 
 
 def _table_value(times, values, t, interpolation):
-    if t < times[0]:
+    reached = t + TIME_TOLERANCE
+    if reached < times[0]:
         return values[0]
     # last index i with times[i] <= t (binary search; tables are short but runs are long)
     lo, hi = 0, len(times) - 1
     while lo < hi:
         mid = (lo + hi + 1) // 2
-        if times[mid] <= t:
+        if times[mid] <= reached:
             lo = mid
         else:
             hi = mid - 1

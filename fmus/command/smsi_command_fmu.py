@@ -1,7 +1,7 @@
 """FMI 2.0 co-simulation wrapper of the command profiles: output `command` = profile(t)."""
 from pythonfmu import Fmi2Slave
 
-from smsi_command_lib.fmu_support import fail, register_outputs, register_parameters
+from smsi_command_lib.fmu_support import fail, guarded, refuse_if_failed, register_outputs, register_parameters
 from smsi_command_lib.profiles import Profile, ProfileError, parse_table
 
 PARAMETERS = {
@@ -35,8 +35,9 @@ class command(Fmi2Slave):
             return Profile(self.profile, self.amplitude, self.start_time, self.duration, self.offset,
                            times, values, self.interpolation).validated()
         except ProfileError as error:
-            fail(self, str(error))
+            fail(str(error))
 
+    @guarded(None)
     def exit_initialization_mode(self):
         self._profile = self._build_profile()
 
@@ -44,6 +45,9 @@ class command(Fmi2Slave):
         profile = self._profile or self._build_profile()   # initial outputs are read during initialisation
         return profile.value(self._time)
 
+    @guarded(False)
     def do_step(self, current_time, step_size):
+        if refuse_if_failed(self):
+            return False
         self._time = current_time + step_size
         return True

@@ -10,7 +10,7 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from smsi_controller_lib.fmu_support import check_finite, fail, register_inputs, register_outputs, register_parameters
+from smsi_controller_lib.fmu_support import check_finite, fail, guarded, refuse_if_failed, register_inputs, register_outputs, register_parameters
 from smsi_controller_lib import design, laws
 
 # Default PD gains: the rigid model's (eq. 20) closed loop gets the mode that Table 2's ZVD is designed
@@ -57,23 +57,23 @@ class controller(Fmi2Slave):
     def _build_law(self):
         T = self.sample_time
         if not (math.isfinite(T) and T > 0):
-            fail(self, f"parameter 'sample_time' must be positive, got {T}")
+            fail(f"parameter 'sample_time' must be positive, got {T}")
         u_max = self.torque_limit if self.torque_limit > 0 else math.inf
         if self.torque_limit < 0:
-            fail(self, f"parameter 'torque_limit' must be >= 0 (0 = no limit), got {self.torque_limit}")
+            fail(f"parameter 'torque_limit' must be >= 0 (0 = no limit), got {self.torque_limit}")
         try:
             if self.mode == "pd":
                 return laws.PDLaw(self.kp, self.kd, u_max=u_max)
             if self.mode != "smc":
-                fail(self, f"parameter 'mode' must be 'smc' or 'pd', got {self.mode!r}")
+                fail(f"parameter 'mode' must be 'smc' or 'pd', got {self.mode!r}")
             if self.law not in ("discrete", "continuous"):
-                fail(self, f"parameter 'law' must be 'discrete' or 'continuous', got {self.law!r}")
+                fail(f"parameter 'law' must be 'discrete' or 'continuous', got {self.law!r}")
             if not (math.isfinite(self.inertia) and self.inertia > 0):
-                fail(self, f"parameter 'inertia' must be positive, got {self.inertia}")
+                fail(f"parameter 'inertia' must be positive, got {self.inertia}")
             M, C, K = [[self.inertia]], [[self.damping]], [[self.stiffness]]
             nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
             if self.law == "continuous" or nonlinear:
-                return laws.sliding_mode_from_mck(M, C, K, surface_poles=[-self.lambda1], eps=self.eps1,
+                return laws.sliding_mode_from_mck(M, C, K, surface=[-self.lambda1], eps=self.eps1,
                                                   coulomb=self.coulomb_friction, eta=self.eta, phi=self.phi,
                                                   u_max=u_max)
             A, B = design.linear_model_from_mck(M, C, K)
@@ -82,28 +82,33 @@ class controller(Fmi2Slave):
             Kd = design.discrete_gain(A, B, design.closed_loop_poles(A, B, K_eq), T)
             return laws.LinearStateFeedback(Kd, u_max=u_max, S=S)
         except ValueError as error:   # DesignError, SingularSBError: one line naming the parameter
-            fail(self, str(error))
+            fail(str(error))
 
     def _is_sample_instant(self, t: float) -> bool:
         k = round((t - self._t0) / self.sample_time)
         return abs(t - self._t0 - k * self.sample_time) <= 1e-9 * self.sample_time
 
-    def _compute(self):
+    def _compute(self) -> tuple[float, float]:
         law = self._law or self._build_law()
-        return law([self.hub_angle, self.hub_rate], [self.reference, 0.0])
+        u, sigma = law([self.hub_angle, self.hub_rate], [self.reference, 0.0])
+        return float(u[0]), float(sigma[0])
 
     def _output(self):
         """At a sample instant the output follows the inputs just set; otherwise it holds."""
         if self._is_sample_instant(self._time):
-            return tuple(float(v) for v in self._compute())
+            return self._compute()
         return self._held
 
+    @guarded(None)
     def exit_initialization_mode(self):
         self._law = self._build_law()
 
+    @guarded(False)
     def do_step(self, current_time, step_size):
+        if refuse_if_failed(self):
+            return False
         if self._is_sample_instant(current_time):
-            self._held = tuple(float(v) for v in self._compute())
-            check_finite(self, {"torque": self._held[0], "sigma": self._held[1]}, f"at t={current_time}")
+            self._held = self._compute()
+            check_finite({"torque": self._held[0], "sigma": self._held[1]}, f"at t={current_time}")
         self._time = current_time + step_size
         return True

@@ -6,7 +6,7 @@ doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct fe
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from smsi_plant_lib.fmu_support import fail, register_inputs, register_outputs, register_parameters
+from smsi_plant_lib.fmu_support import fail, guarded, refuse_if_failed, register_inputs, register_outputs, register_parameters
 from smsi_plant_lib.models import OUTPUT_NAMES, build_model
 from smsi_plant_lib.params import DEFAULTS, MAX_MODES, ParameterError, PhysicalParams
 from smsi_plant_lib.zoh import ZohStepper
@@ -51,7 +51,7 @@ class plant(Fmi2Slave):
             ).validated()
             model = build_model(self.model, params)
         except ParameterError as error:
-            fail(self, str(error))
+            fail(str(error))
         x = np.zeros(model.A.shape[0])
         x[0] = self.theta0
         return model, x
@@ -62,15 +62,19 @@ class plant(Fmi2Slave):
             return model.C @ x
         return self._y
 
+    @guarded(None)
     def exit_initialization_mode(self):
         self._model, self._x = self._build()
         self._stepper = ZohStepper(self._model.A, self._model.B)
         self._y = self._model.C @ self._x
 
+    @guarded(False)
     def do_step(self, current_time, step_size):
+        if refuse_if_failed(self):
+            return False
         x = self._stepper.step(self._x, self.torque, step_size)
         if not np.all(np.isfinite(x)):
-            fail(self, f"state is not finite after the step at t={current_time} (torque={self.torque!r})")
+            fail(f"state is not finite after the step at t={current_time} (torque={self.torque!r})")
         self._x = x
         self._y = self._model.C @ x
         return True

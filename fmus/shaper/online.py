@@ -1,9 +1,10 @@
 """Shaping a command as it arrives, one communication point at a time (what the shaper FMU runs).
 
 r(t) = sum_i A_i c(t - t_i), with c the command held constant between the points at which it was
-recorded (zero-order hold) and equal to its first recorded value before that (the system starts at
-rest in its initial command). Exact at every communication point for piecewise-constant commands, also
-when the impulse times are not multiples of the step.
+recorded (zero-order hold), and equal to `initial` before the start time: the system is at rest at the
+initial command before the run starts (so a step at t = 0 is shaped like any other). Exact at every
+communication point for piecewise-constant commands, also when the impulse times are not multiples of
+the step.
 """
 from __future__ import annotations
 
@@ -14,10 +15,12 @@ TIME_TOLERANCE = 1e-9
 
 
 class OnlineShaper:
-    def __init__(self, times, amplitudes):
+    def __init__(self, times, amplitudes, start_time: float = 0.0, initial: float = 0.0):
         self.times = [float(t) for t in times]
         self.amplitudes = [float(a) for a in amplitudes]
-        self.duration = self.times[-1] if self.times else 0.0
+        self.duration = max(self.times) if self.times else 0.0
+        self.start_time = float(start_time)
+        self.initial = float(initial)
         self._t: list[float] = []
         self._c: list[float] = []
 
@@ -38,13 +41,15 @@ class OnlineShaper:
         return total
 
     def _command_at(self, tau: float, now: float, command_now: float) -> float:
-        if tau >= now - TIME_TOLERANCE or not self._t:
+        if tau >= now - TIME_TOLERANCE:
             return command_now
+        if tau < self.start_time - TIME_TOLERANCE:
+            return self.initial
         k = bisect.bisect_right(self._t, tau + TIME_TOLERANCE) - 1
-        return self._c[max(k, 0)]
+        return self._c[k] if k >= 0 else self.initial
 
     def _prune(self, now: float) -> None:
-        # keep the last entry at or before the oldest time still needed, drop the rest
+        # keep the last entry at or before the oldest time still needed, drop the older ones
         oldest = now - self.duration - TIME_TOLERANCE
         k = bisect.bisect_right(self._t, oldest) - 1
         if k > 0:

@@ -1,0 +1,67 @@
+"""A small by-name driver for one FMU in tests (independent of the orchestrator's own FMI layer)."""
+from __future__ import annotations
+
+import contextlib
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy import calloc, free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+
+class Driven:
+    def __init__(self, fmu, md):
+        self.fmu = fmu
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.messages: list[str] = []
+
+    def _vr(self, name):
+        return [self.vars[name].valueReference]
+
+    def set(self, **values):
+        for name, value in values.items():
+            kind = self.vars[name].type
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+                      "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[kind]
+            setter(self._vr(name), [value])
+
+    def get(self, name):
+        kind = self.vars[name].type
+        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                  "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[kind]
+        return getter(self._vr(name))[0]
+
+
+@contextlib.contextmanager
+def driven_fmu(path, experiment_start=0.0, initialize=True, **parameters):
+    """Instantiate, apply parameters, (optionally) initialise; always terminate and free."""
+    md = read_model_description(str(path))
+    unzipped = extract(str(path))
+    messages: list[str] = []
+
+    def logger(component, instance, status, category, message):
+        messages.append(message.decode(errors="replace"))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="test")
+    fmu.instantiate(loggingOn=True, callbacks=callbacks)
+    d = Driven(fmu, md)
+    d.messages = messages
+    try:
+        fmu.setupExperiment(startTime=experiment_start)
+        fmu.enterInitializationMode()
+        d.set(**parameters)
+        if initialize:
+            fmu.exitInitializationMode()
+        yield d
+    finally:
+        with contextlib.suppress(FMICallException, OSError):
+            fmu.terminate()
+        with contextlib.suppress(FMICallException, OSError):
+            fmu.freeInstance()
