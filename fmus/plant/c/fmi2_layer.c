@@ -1,0 +1,580 @@
+/*
+ * fmi2_layer.c -- the FMI 2.0 co-simulation functions, written once for every C model of this project.
+ *
+ * The model supplies config.h (MODEL_GUID, ModelData) and model.c (model_* functions, see fmi2_layer.h).
+ * This file holds no model knowledge: life cycle, state machine, argument checks and logging only.
+ *
+ * Rules:
+ *  - an error caused by the model (bad parameters in fmi2ExitInitializationMode, a non-finite state in
+ *    fmi2DoStep) returns fmi2Error and puts the instance into the error state (only fmi2Get*, fmi2Reset
+ *    and fmi2FreeInstance are accepted afterwards);
+ *  - a call in the wrong state, a bad argument or an unsupported optional function returns fmi2Error
+ *    with a log message and leaves the state unchanged;
+ *  - error and warning messages always reach the logger callback; other messages only when logging is on.
+ */
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
+
+#include "fmi2_layer.h"
+
+static const char *const CATEGORY_NAMES[LOG_N_CATEGORIES] = {"logEvents", "logStatusWarning", "logStatusError"};
+
+#define MASK_ANY (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR | FMU_FATAL)
+#define MASK_GET (FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR)
+#define MASK_SET (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE)
+#define MASK_RESET (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR)
+
+/* ------------------------------------------------------------------------------------------------ */
+/* logging and helpers                                                                              */
+/* ------------------------------------------------------------------------------------------------ */
+
+static void vlog_message(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, fmi2String instance_name,
+                         fmi2Status status, const char *category, const char *fmt, va_list ap)
+{
+    char buf[1024];
+    char escaped[2 * sizeof buf];
+    size_t i, j = 0;
+
+    if (logger == NULL) {
+        return;
+    }
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    /* the logger's message argument is itself a format string: escape '%' */
+    for (i = 0; buf[i] != '\0' && j + 2 < sizeof escaped; i++) {
+        if (buf[i] == '%') {
+            escaped[j++] = '%';
+        }
+        escaped[j++] = buf[i];
+    }
+    escaped[j] = '\0';
+    logger(env, instance_name != NULL ? instance_name : "", status, category, escaped);
+}
+
+void fmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const char *fmt, ...)
+{
+    va_list ap;
+
+    if (comp == NULL || comp->logger == NULL || (int)category < 0 || category >= LOG_N_CATEGORIES) {
+        return;
+    }
+    if (status < fmi2Warning && !(comp->logging_on && comp->log_category_on[category])) {
+        return;
+    }
+    va_start(ap, fmt);
+    vlog_message(comp->logger, comp->environment, comp->instance_name, status, CATEGORY_NAMES[category], fmt, ap);
+    va_end(ap);
+}
+
+int fmu_parameters_settable(const ModelInstance *comp)
+{
+    return comp != NULL && (comp->state == FMU_INSTANTIATED || comp->state == FMU_INITIALIZATION_MODE);
+}
+
+static const char *state_name(FmuState state)
+{
+    switch (state) {
+    case FMU_INSTANTIATED: return "instantiated";
+    case FMU_INITIALIZATION_MODE: return "initialization mode";
+    case FMU_STEP_COMPLETE: return "step complete";
+    case FMU_TERMINATED: return "terminated";
+    case FMU_ERROR: return "error";
+    case FMU_FATAL: return "fatal";
+    }
+    return "unknown";
+}
+
+/* non-zero if `c` is a usable instance in one of the states of `mask`, else logs and returns 0 */
+static int check_state(ModelInstance *comp, const char *function, int mask)
+{
+    if (comp == NULL) {
+        return 0;
+    }
+    if (((int)comp->state & mask) == 0) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s: not allowed in state '%s'.", function,
+                state_name(comp->state));
+        return 0;
+    }
+    return 1;
+}
+
+static fmi2Status not_supported(ModelInstance *comp, const char *function)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s: not supported by this FMU.", function);
+    return fmi2Error;
+}
+
+#define CHECK_ARRAYS(comp, function, vr, nvr, value)                                                   \
+    do {                                                                                               \
+        if ((nvr) > 0 && ((vr) == NULL || (value) == NULL)) {                                          \
+            fmu_log((comp), fmi2Error, LOG_STATUS_ERROR, "%s: NULL value reference or value array.", \
+                    (function));                                                                       \
+            return fmi2Error;                                                                          \
+        }                                                                                              \
+    } while (0)
+
+/* ------------------------------------------------------------------------------------------------ */
+/* inquire platform and version, logging                                                           */
+/* ------------------------------------------------------------------------------------------------ */
+
+const char *fmi2GetTypesPlatform(void)
+{
+    return fmi2TypesPlatform;
+}
+
+const char *fmi2GetVersion(void)
+{
+    return fmi2Version;
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    ModelInstance *comp = (ModelInstance *)c;
+    fmi2Status status = fmi2OK;
+    size_t i;
+    int k;
+
+    if (!check_state(comp, "fmi2SetDebugLogging", MASK_ANY)) {
+        return fmi2Error;
+    }
+    comp->logging_on = loggingOn;
+    for (k = 0; k < LOG_N_CATEGORIES; k++) {
+        comp->log_category_on[k] = (nCategories == 0);
+    }
+    if (nCategories > 0 && categories == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "fmi2SetDebugLogging: categories must not be NULL.");
+        return fmi2Error;
+    }
+    for (i = 0; i < nCategories; i++) {
+        int found = 0;
+        for (k = 0; k < LOG_N_CATEGORIES; k++) {
+            if (categories[i] != NULL && strcmp(categories[i], CATEGORY_NAMES[k]) == 0) {
+                comp->log_category_on[k] = 1;
+                found = 1;
+            }
+        }
+        if (!found) {
+            fmu_log(comp, fmi2Warning, LOG_STATUS_WARNING, "fmi2SetDebugLogging: unknown log category '%s'.",
+                    categories[i] != NULL ? categories[i] : "(null)");
+            status = fmi2Warning;
+        }
+    }
+    return status;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* creation and destruction                                                                        */
+/* ------------------------------------------------------------------------------------------------ */
+
+static void log_callback(const fmi2CallbackFunctions *functions, fmi2String instanceName, fmi2Status status,
+                         const char *fmt, ...)
+{
+    va_list ap;
+
+    if (functions == NULL || functions->logger == NULL) {
+        return;
+    }
+    va_start(ap, fmt);
+    vlog_message(functions->logger, functions->componentEnvironment, instanceName, status,
+                 CATEGORY_NAMES[LOG_STATUS_ERROR], fmt, ap);
+    va_end(ap);
+}
+
+static void *default_allocate(size_t n, size_t size)
+{
+    return calloc(n, size);
+}
+
+static void default_free(void *p)
+{
+    free(p);
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    ModelInstance *comp;
+    fmi2CallbackAllocateMemory allocate_memory;
+    fmi2CallbackFreeMemory free_memory;
+    size_t len;
+    int k;
+
+    (void)fmuResourceLocation; /* no resources */
+    (void)visible;             /* no user interface */
+
+    if (functions == NULL) {
+        return NULL;
+    }
+    if (instanceName == NULL || instanceName[0] == '\0') {
+        log_callback(functions, "", fmi2Error, "fmi2Instantiate: missing instance name.");
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        log_callback(functions, instanceName, fmi2Error,
+                     "fmi2Instantiate: this FMU supports co-simulation (fmi2CoSimulation) only.");
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        log_callback(functions, instanceName, fmi2Error,
+                     "fmi2Instantiate: wrong GUID '%s', expected '%s'.", fmuGUID != NULL ? fmuGUID : "(null)",
+                     MODEL_GUID);
+        return NULL;
+    }
+    allocate_memory = functions->allocateMemory != NULL ? functions->allocateMemory : default_allocate;
+    free_memory = functions->freeMemory != NULL ? functions->freeMemory : default_free;
+
+    comp = (ModelInstance *)allocate_memory(1, sizeof(ModelInstance));
+    if (comp == NULL) {
+        log_callback(functions, instanceName, fmi2Error, "fmi2Instantiate: out of memory.");
+        return NULL;
+    }
+    memset(comp, 0, sizeof *comp);
+    len = strlen(instanceName);
+    comp->instance_name = (char *)allocate_memory(len + 1, 1);
+    if (comp->instance_name == NULL) {
+        free_memory(comp);
+        log_callback(functions, instanceName, fmi2Error, "fmi2Instantiate: out of memory.");
+        return NULL;
+    }
+    memcpy(comp->instance_name, instanceName, len + 1);
+    comp->logger = functions->logger;
+    comp->allocate_memory = allocate_memory;
+    comp->free_memory = free_memory;
+    comp->environment = functions->componentEnvironment;
+    comp->logging_on = loggingOn;
+    for (k = 0; k < LOG_N_CATEGORIES; k++) {
+        comp->log_category_on[k] = 1;
+    }
+    comp->state = FMU_INSTANTIATED;
+    comp->start_time = 0.0;
+    comp->time = 0.0;
+    model_set_start_values(comp);
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Instantiate: instance '%s' of %s created.", instanceName,
+            MODEL_IDENTIFIER_STRING);
+    return (fmi2Component)comp;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+    fmi2CallbackFreeMemory free_memory;
+
+    if (comp == NULL) {
+        return;
+    }
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2FreeInstance");
+    free_memory = comp->free_memory;
+    free_memory(comp->instance_name);
+    free_memory(comp);
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* initialization, termination, reset                                                              */
+/* ------------------------------------------------------------------------------------------------ */
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+
+    (void)toleranceDefined; /* exact discretisation: no tolerance */
+    (void)tolerance;
+    if (!check_state(comp, "fmi2SetupExperiment", FMU_INSTANTIATED)) {
+        return fmi2Error;
+    }
+    if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime))) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "fmi2SetupExperiment: bad startTime %g / stopTime %g.",
+                startTime, stopTime);
+        return fmi2Error;
+    }
+    comp->start_time = startTime;
+    comp->time = startTime;
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2SetupExperiment: startTime = %g", startTime);
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+
+    if (!check_state(comp, "fmi2EnterInitializationMode", FMU_INSTANTIATED)) {
+        return fmi2Error;
+    }
+    comp->state = FMU_INITIALIZATION_MODE;
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2EnterInitializationMode");
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+    fmi2Status status;
+
+    if (!check_state(comp, "fmi2ExitInitializationMode", FMU_INITIALIZATION_MODE)) {
+        return fmi2Error;
+    }
+    status = model_exit_initialization(comp);
+    if (status >= fmi2Error) {
+        comp->state = FMU_ERROR;
+        return status;
+    }
+    comp->state = FMU_STEP_COMPLETE;
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2ExitInitializationMode");
+    return status;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+
+    if (!check_state(comp, "fmi2Terminate", FMU_STEP_COMPLETE)) {
+        return fmi2Error;
+    }
+    comp->state = FMU_TERMINATED;
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Terminate at t = %g", comp->time);
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+
+    if (!check_state(comp, "fmi2Reset", MASK_RESET)) {
+        return fmi2Error;
+    }
+    comp->state = FMU_INSTANTIATED;
+    comp->start_time = 0.0;
+    comp->time = 0.0;
+    model_set_start_values(comp);
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Reset");
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* getting and setting variable values                                                             */
+/* ------------------------------------------------------------------------------------------------ */
+
+#define GETTER(fname, ctype, model_fn)                                                                  \
+    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[])         \
+    {                                                                                                   \
+        ModelInstance *comp = (ModelInstance *)c;                                                       \
+        fmi2Status status = fmi2OK;                                                                     \
+        size_t i;                                                                                       \
+        if (!check_state(comp, #fname, MASK_GET)) {                                                     \
+            return fmi2Error;                                                                           \
+        }                                                                                               \
+        CHECK_ARRAYS(comp, #fname, vr, nvr, value);                                                     \
+        for (i = 0; i < nvr; i++) {                                                                     \
+            fmi2Status s = model_fn(comp, vr[i], &value[i]);                                            \
+            if (s > status) {                                                                           \
+                status = s;                                                                             \
+            }                                                                                           \
+            if (status >= fmi2Error) {                                                                  \
+                return status;                                                                          \
+            }                                                                                           \
+        }                                                                                               \
+        return status;                                                                                  \
+    }
+
+#define SETTER(fname, ctype, model_fn)                                                                  \
+    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const ctype value[])   \
+    {                                                                                                   \
+        ModelInstance *comp = (ModelInstance *)c;                                                       \
+        fmi2Status status = fmi2OK;                                                                     \
+        size_t i;                                                                                       \
+        if (!check_state(comp, #fname, MASK_SET)) {                                                     \
+            return fmi2Error;                                                                           \
+        }                                                                                               \
+        CHECK_ARRAYS(comp, #fname, vr, nvr, value);                                                     \
+        for (i = 0; i < nvr; i++) {                                                                     \
+            fmi2Status s = model_fn(comp, vr[i], value[i]);                                             \
+            if (s > status) {                                                                           \
+                status = s;                                                                             \
+            }                                                                                           \
+            if (status >= fmi2Error) {                                                                  \
+                return status;                                                                          \
+            }                                                                                           \
+        }                                                                                               \
+        return status;                                                                                  \
+    }
+
+GETTER(fmi2GetReal, fmi2Real, model_get_real)
+GETTER(fmi2GetInteger, fmi2Integer, model_get_integer)
+GETTER(fmi2GetBoolean, fmi2Boolean, model_get_boolean)
+GETTER(fmi2GetString, fmi2String, model_get_string)
+SETTER(fmi2SetReal, fmi2Real, model_set_real)
+SETTER(fmi2SetInteger, fmi2Integer, model_set_integer)
+SETTER(fmi2SetBoolean, fmi2Boolean, model_set_boolean)
+SETTER(fmi2SetString, fmi2String, model_set_string)
+
+/* ------------------------------------------------------------------------------------------------ */
+/* FMU state and directional derivatives: not supported (canGetAndSetFMUstate="false")             */
+/* ------------------------------------------------------------------------------------------------ */
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    (void)FMUstate;
+    return not_supported((ModelInstance *)c, "fmi2GetFMUstate");
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    (void)FMUstate;
+    return not_supported((ModelInstance *)c, "fmi2SetFMUstate");
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    (void)FMUstate;
+    return not_supported((ModelInstance *)c, "fmi2FreeFMUstate");
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    (void)FMUstate;
+    (void)size;
+    return not_supported((ModelInstance *)c, "fmi2SerializedFMUstateSize");
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size)
+{
+    (void)FMUstate;
+    (void)serializedState;
+    (void)size;
+    return not_supported((ModelInstance *)c, "fmi2SerializeFMUstate");
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    (void)serializedState;
+    (void)size;
+    (void)FMUstate;
+    return not_supported((ModelInstance *)c, "fmi2DeSerializeFMUstate");
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref;
+    (void)nUnknown;
+    (void)vKnown_ref;
+    (void)nKnown;
+    (void)dvKnown;
+    (void)dvUnknown;
+    return not_supported((ModelInstance *)c, "fmi2GetDirectionalDerivative");
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* co-simulation                                                                                    */
+/* ------------------------------------------------------------------------------------------------ */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return not_supported((ModelInstance *)c, "fmi2SetRealInputDerivatives (canInterpolateInputs=\"false\")");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return not_supported((ModelInstance *)c, "fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder=\"0\")");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+    fmi2Status status;
+
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!check_state(comp, "fmi2DoStep", FMU_STEP_COMPLETE)) {
+        return fmi2Error;
+    }
+    if (!isfinite(currentCommunicationPoint) || !isfinite(communicationStepSize) || !(communicationStepSize > 0.0)) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+                "fmi2DoStep: bad communication point %g or step size %g (must be finite and > 0).",
+                currentCommunicationPoint, communicationStepSize);
+        return fmi2Error;
+    }
+    if (fabs(currentCommunicationPoint - comp->time) > 1e-9 * (1.0 + fabs(comp->time))) {
+        fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2DoStep: communication point %.17g differs from the FMU time %.17g.",
+                currentCommunicationPoint, comp->time);
+    }
+    comp->time = currentCommunicationPoint;
+    status = model_do_step(comp, communicationStepSize);
+    if (status >= fmi2Error) {
+        comp->state = FMU_ERROR;
+        return status;
+    }
+    comp->time = currentCommunicationPoint + communicationStepSize;
+    return status;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    return not_supported((ModelInstance *)c, "fmi2CancelStep (fmi2DoStep never returns fmi2Pending)");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)s;
+    (void)value;
+    return not_supported((ModelInstance *)c, "fmi2GetStatus (fmi2DoStep never returns fmi2Pending)");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+
+    if (!check_state(comp, "fmi2GetRealStatus", MASK_GET)) {
+        return fmi2Error;
+    }
+    if (s == fmi2LastSuccessfulTime && value != NULL) {
+        *value = comp->time;
+        return fmi2OK;
+    }
+    return not_supported(comp, "fmi2GetRealStatus (only fmi2LastSuccessfulTime)");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s;
+    (void)value;
+    return not_supported((ModelInstance *)c, "fmi2GetIntegerStatus");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    ModelInstance *comp = (ModelInstance *)c;
+
+    if (!check_state(comp, "fmi2GetBooleanStatus", MASK_GET)) {
+        return fmi2Error;
+    }
+    if (s == fmi2Terminated && value != NULL) {
+        *value = fmi2False; /* the FMU never asks to stop the simulation */
+        return fmi2OK;
+    }
+    return not_supported(comp, "fmi2GetBooleanStatus (only fmi2Terminated)");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s;
+    (void)value;
+    return not_supported((ModelInstance *)c, "fmi2GetStringStatus");
+}

@@ -1,0 +1,588 @@
+/*
+ * model.c -- the single flexible-link plant: start values, model construction from the parameters,
+ * exact zero-order-hold stepping, and get/set by value reference.
+ *
+ * Models (parameter `model`):
+ *   "physical"     assumed modes with clamped-free beam shapes, generalised coordinates [theta, q1..qN]:
+ *                  M00 = J_hub + rhoA L^3/3 + m_tip L^2,  M0i = rhoA 2/beta_i^2 + m_tip L phi_i(L),
+ *                  Mij = rhoA L delta_ij + m_tip phi_i(L) phi_j(L),  Kij = EI beta_i^4 L delta_ij,
+ *                  D00 = hub_friction,  Dii = 2 zeta_i sqrt(Kii Mii),  b = [motor_gain, 0..0],
+ *                  beta_i L the i-th root of 1 + cos z cosh z = 0, phi_i(L) = 2 (-1)^(i+1),
+ *                  rhoA = density width thickness, EI = E width thickness^3 / 12;
+ *                  x = [theta, q, theta', q'], A = [[0, I], [-M^-1 K, -M^-1 D]], B = [0; M^-1 b].
+ *   "rigid-eq20"   the paper's eq. (20): A = [[0, 1], [0, -0.0599]], B = [0, 0.0528]^T.
+ *   "printed-eq24" the paper's eq. (24) exactly as printed (very likely corrupted by OCR or typesetting:
+ *                  it has an unstable open-loop eigenvalue); x = [theta, q1, q2, theta', q1', q2'].
+ * Outputs: hub_angle = theta, hub_rate = theta', q_i, tip_deflection = sum phi_i(L) q_i (q1 + q2 for
+ * printed-eq24, 0 for rigid-eq20), tip_arc = length hub_angle + tip_deflection.
+ * Stepping: [Phi Gamma; 0 I] = expm([[A, B], [0, 0]] h), cached for the last h; x <- Phi x + Gamma u.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2_layer.h"
+#include "linalg.h"
+
+#define PI 3.14159265358979323846
+
+static const char *const MODEL_NAMES[3] = {"physical", "rigid-eq20", "printed-eq24"};
+
+/* ------------------------------------------------------------------------------------------------ */
+/* start values                                                                                     */
+/* ------------------------------------------------------------------------------------------------ */
+
+void model_set_start_values(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+    static const double zeta_defaults[MAX_MODES] = PLANT_DEFAULT_ZETAS;
+
+    memset(m, 0, sizeof *m);
+    m->length = PLANT_DEFAULT_LENGTH;
+    m->width = PLANT_DEFAULT_WIDTH;
+    m->thickness = PLANT_DEFAULT_THICKNESS;
+    m->youngs_modulus = PLANT_DEFAULT_YOUNGS_MODULUS;
+    m->density = PLANT_DEFAULT_DENSITY;
+    m->hub_inertia = PLANT_DEFAULT_HUB_INERTIA;
+    m->tip_mass = PLANT_DEFAULT_TIP_MASS;
+    m->motor_gain = PLANT_DEFAULT_MOTOR_GAIN;
+    m->hub_friction = PLANT_DEFAULT_HUB_FRICTION;
+    m->theta0 = PLANT_DEFAULT_THETA0;
+    memcpy(m->zeta, zeta_defaults, sizeof m->zeta);
+    m->n_modes = PLANT_DEFAULT_N_MODES;
+    snprintf(m->model, sizeof m->model, "%s", PLANT_DEFAULT_MODEL);
+    m->torque = 0.0;
+    m->built = 0;
+    m->have_zoh = 0;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* parameter checks (messages as fmus.plant.params.PhysicalParams.validated)                       */
+/* ------------------------------------------------------------------------------------------------ */
+
+static int check_positive(ModelInstance *comp, const char *name, double v)
+{
+    if (isfinite(v) && v > 0.0) {
+        return 1;
+    }
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s' must be positive and finite, got %.17g", name, v);
+    return 0;
+}
+
+static int check_non_negative(ModelInstance *comp, const char *name, double v)
+{
+    if (isfinite(v) && v >= 0.0) {
+        return 1;
+    }
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s' must be non-negative and finite, got %.17g", name, v);
+    return 0;
+}
+
+/* s equals name apart from leading and trailing white space (as Python's str.strip()) */
+static int name_matches(const char *s, const char *name)
+{
+    size_t len = strlen(name);
+
+    while (*s == ' ' || *s == '\t' || *s == '\n' || *s == '\r' || *s == '\v' || *s == '\f') {
+        s++;
+    }
+    if (strncmp(s, name, len) != 0) {
+        return 0;
+    }
+    for (s += len; *s != '\0'; s++) {
+        if (!(*s == ' ' || *s == '\t' || *s == '\n' || *s == '\r' || *s == '\v' || *s == '\f')) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int check_parameters(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+    int ok = 1, i, k;
+
+    ok &= check_positive(comp, "length", m->length);
+    ok &= check_positive(comp, "width", m->width);
+    ok &= check_positive(comp, "thickness", m->thickness);
+    ok &= check_positive(comp, "youngs_modulus", m->youngs_modulus);
+    ok &= check_positive(comp, "density", m->density);
+    ok &= check_non_negative(comp, "hub_inertia", m->hub_inertia);
+    ok &= check_non_negative(comp, "tip_mass", m->tip_mass);
+    ok &= check_non_negative(comp, "hub_friction", m->hub_friction);
+    if (!(isfinite(m->motor_gain) && m->motor_gain != 0.0)) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'motor_gain' must be finite and non-zero, got %.17g",
+                m->motor_gain);
+        ok = 0;
+    }
+    if (!isfinite(m->theta0)) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'theta0' must be finite, got %.17g", m->theta0);
+        ok = 0;
+    }
+    if (m->n_modes < 1 || m->n_modes > MAX_MODES) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'n_modes' must be an integer in 1..%d, got %d", MAX_MODES,
+                m->n_modes);
+        ok = 0;
+    } else {
+        for (i = 0; i < m->n_modes; i++) {
+            double z = m->zeta[i];
+            if (!(isfinite(z) && z >= 0.0 && z < 1.0)) {
+                fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'zeta%d' must be in [0, 1), got %.17g", i + 1, z);
+                ok = 0;
+            }
+        }
+    }
+    m->kind = PLANT_PHYSICAL;
+    for (k = 0; k < 3; k++) {
+        if (name_matches(m->model, MODEL_NAMES[k])) {
+            m->kind = (PlantKind)k;
+            break;
+        }
+    }
+    if (k == 3) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+                "parameter 'model' must be one of 'physical', 'rigid-eq20', 'printed-eq24', got '%s'", m->model);
+        ok = 0;
+    }
+    return ok;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* model construction                                                                               */
+/* ------------------------------------------------------------------------------------------------ */
+
+/* beta_i L: the i-th (1-based) positive root of 1 + cos z cosh z = 0, by Newton on cos z + 1/cosh z */
+static double clamped_free_root(int i)
+{
+    static const double guesses[3] = {1.8751, 4.6941, 7.8548};
+    double z = i <= 3 ? guesses[i - 1] : (2.0 * i - 1.0) * PI / 2.0;
+    int it;
+
+    for (it = 0; it < 100; it++) {
+        double ch = cosh(z);
+        double f = cos(z) + 1.0 / ch;
+        double df = -sin(z) - tanh(z) / ch;
+        double dz = f / df;
+        z -= dz;
+        if (fabs(dz) <= 1e-15 * fabs(z)) {
+            break;
+        }
+    }
+    return z;
+}
+
+static int build_physical(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+    const int n = m->n_modes, nc = 1 + n, nx = 2 * nc, nr = 2 * nc + 1;
+    double M[MAX_COORDS * MAX_COORDS];
+    double R[MAX_COORDS * (2 * MAX_COORDS + 1)]; /* [K | D | b], overwritten by M^-1 [K | D | b] */
+    double beta[MAX_MODES], phi[MAX_MODES], kdiag[MAX_MODES];
+    const double L = m->length;
+    const double rhoA = m->density * m->width * m->thickness;
+    const double EI = m->youngs_modulus * m->width * pow(m->thickness, 3) / 12.0;
+    int i, j;
+
+    for (i = 0; i < n; i++) {
+        beta[i] = clamped_free_root(i + 1) / L;
+        phi[i] = (i % 2 == 0) ? 2.0 : -2.0; /* 2 (-1)^(i+1), i 1-based */
+        kdiag[i] = EI * pow(beta[i], 4) * L;
+    }
+    /* mass matrix */
+    M[0] = m->hub_inertia + rhoA * L * L * L / 3.0 + m->tip_mass * L * L;
+    for (i = 0; i < n; i++) {
+        double m0i = rhoA * 2.0 / (beta[i] * beta[i]) + m->tip_mass * L * phi[i];
+        M[0 * nc + (i + 1)] = m0i;
+        M[(i + 1) * nc + 0] = m0i;
+        for (j = 0; j < n; j++) {
+            M[(i + 1) * nc + (j + 1)] = (i == j ? rhoA * L : 0.0) + m->tip_mass * phi[i] * phi[j];
+        }
+    }
+    /* right-hand sides K, D, b */
+    memset(R, 0, sizeof R);
+    for (i = 0; i < nc; i++) {
+        if (i == 0) {
+            R[0 * nr + nc + 0] = m->hub_friction;                       /* D00 */
+            R[0 * nr + 2 * nc] = m->motor_gain;                         /* b0 */
+        } else {
+            double kii = kdiag[i - 1];
+            R[i * nr + i] = kii;                                        /* Kii */
+            R[i * nr + nc + i] = 2.0 * m->zeta[i - 1] * sqrt(kii * M[i * nc + i]); /* Dii */
+        }
+    }
+    if (la_solve(nc, M, R, nr) != 0) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+                "the mass matrix is singular: check parameters 'hub_inertia', 'tip_mass', 'density', 'length'");
+        return 0;
+    }
+    m->nq = n;
+    m->nx = nx;
+    memset(m->A, 0, sizeof m->A);
+    memset(m->B, 0, sizeof m->B);
+    for (i = 0; i < nc; i++) {
+        m->A[i * nx + (nc + i)] = 1.0;
+        for (j = 0; j < nc; j++) {
+            m->A[(nc + i) * nx + j] = -R[i * nr + j];
+            m->A[(nc + i) * nx + (nc + j)] = -R[i * nr + nc + j];
+        }
+        m->B[nc + i] = R[i * nr + 2 * nc];
+    }
+    for (i = 0; i < MAX_MODES; i++) {
+        m->tip_coef[i] = i < n ? phi[i] : 0.0;
+    }
+    return 1;
+}
+
+static void build_rigid_eq20(ModelData *m)
+{
+    m->nq = 0;
+    m->nx = 2;
+    memset(m->A, 0, sizeof m->A);
+    memset(m->B, 0, sizeof m->B);
+    memset(m->tip_coef, 0, sizeof m->tip_coef);
+    m->A[0 * 2 + 1] = 1.0;
+    m->A[1 * 2 + 1] = -0.0599;
+    m->B[1] = 0.0528;
+}
+
+static void build_printed_eq24(ModelData *m)
+{
+    static const double A24[6][6] = {
+        {0.0, 0.0, 0.0, 1.0, 0.0, 0.0},
+        {0.0, 0.0, 0.0, 0.0, 1.0, 0.0},
+        {0.0, 0.0, 0.0, 0.0, 0.0, 1.0},
+        {0.0, 139.090, 871.680, -3.8716, 0.0, 0.0},
+        {0.0, -58.406, -359.970, 1.5988, 0.0, 0.0},
+        {0.0, -9165.7, -9536.3, 0.2551, 0.0, 0.0}};
+    static const double B24[6] = {0.0, 0.0, 0.0, 6988.5, -2886.0, 460.5};
+    int i, j;
+
+    m->nq = 2;
+    m->nx = 6;
+    memset(m->A, 0, sizeof m->A);
+    memset(m->B, 0, sizeof m->B);
+    memset(m->tip_coef, 0, sizeof m->tip_coef);
+    for (i = 0; i < 6; i++) {
+        for (j = 0; j < 6; j++) {
+            m->A[i * 6 + j] = A24[i][j];
+        }
+        m->B[i] = B24[i];
+    }
+    m->tip_coef[0] = 1.0;
+    m->tip_coef[1] = 1.0;
+}
+
+fmi2Status model_exit_initialization(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+    int i;
+
+    m->built = 0;
+    m->have_zoh = 0;
+    if (!check_parameters(comp)) {
+        return fmi2Error;
+    }
+    switch (m->kind) {
+    case PLANT_PHYSICAL:
+        if (!build_physical(comp)) {
+            return fmi2Error;
+        }
+        break;
+    case PLANT_RIGID_EQ20:
+        build_rigid_eq20(m);
+        break;
+    case PLANT_PRINTED_EQ24:
+        build_printed_eq24(m);
+        break;
+    }
+    for (i = 0; i < m->nx * m->nx; i++) {
+        if (!isfinite(m->A[i])) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "model '%s': the system matrix is not finite", m->model);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < m->nx; i++) {
+        if (!isfinite(m->B[i])) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "model '%s': the input matrix is not finite", m->model);
+            return fmi2Error;
+        }
+    }
+    memset(m->x, 0, sizeof m->x);
+    m->x[0] = m->theta0;
+    m->built = 1;
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "model '%s' built: %d modal coordinates, %d states", m->model, m->nq, m->nx);
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* stepping                                                                                         */
+/* ------------------------------------------------------------------------------------------------ */
+
+static int update_zoh(ModelData *m, double h)
+{
+    const int nx = m->nx, na = nx + 1;
+    double aug[(MAX_STATES + 1) * (MAX_STATES + 1)];
+    double e[(MAX_STATES + 1) * (MAX_STATES + 1)];
+    int i, j;
+
+    memset(aug, 0, sizeof aug);
+    for (i = 0; i < nx; i++) {
+        for (j = 0; j < nx; j++) {
+            aug[i * na + j] = m->A[i * nx + j] * h;
+        }
+        aug[i * na + nx] = m->B[i] * h;
+    }
+    if (la_expm(na, aug, e) != 0) {
+        return 0;
+    }
+    for (i = 0; i < nx; i++) {
+        for (j = 0; j < nx; j++) {
+            m->Phi[i * nx + j] = e[i * na + j];
+        }
+        m->Gamma[i] = e[i * na + nx];
+    }
+    m->zoh_h = h;
+    m->have_zoh = 1;
+    return 1;
+}
+
+fmi2Status model_do_step(ModelInstance *comp, double h)
+{
+    ModelData *m = &comp->data;
+    double xn[MAX_STATES];
+    const int nx = m->nx;
+    int i, j;
+
+    if (!m->built) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "doStep: the model is not built");
+        return fmi2Error;
+    }
+    if (!m->have_zoh || m->zoh_h != h) {
+        if (!update_zoh(m, h)) {
+            m->have_zoh = 0;
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+                    "doStep at t = %.17g: the matrix exponential for step size %.17g failed", comp->time, h);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < nx; i++) {
+        double s = m->Gamma[i] * m->torque;
+        for (j = 0; j < nx; j++) {
+            s += m->Phi[i * nx + j] * m->x[j];
+        }
+        if (!isfinite(s)) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+                    "doStep at t = %.17g, h = %.17g: the state would become non-finite (torque = %.17g)", comp->time,
+                    h, m->torque);
+            return fmi2Error;
+        }
+        xn[i] = s;
+    }
+    memcpy(m->x, xn, (size_t)nx * sizeof(double));
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* get and set                                                                                      */
+/* ------------------------------------------------------------------------------------------------ */
+
+static double tip_deflection(const ModelData *m);
+
+/* modal coordinate q_k (1-based), 0 beyond the model's coordinates */
+static double modal(const ModelData *m, int k)
+{
+    return (m->built && k <= m->nq) ? m->x[k] : 0.0;
+}
+
+/* Before a successful fmi2ExitInitializationMode the outputs are those of the initial state
+   [theta0, 0, ...]; a non-finite parameter (reported by fmi2ExitInitializationMode) reads as 0 here, so
+   that no output is ever NaN or infinite. */
+static double hub_angle(const ModelData *m)
+{
+    if (m->built) {
+        return m->x[0];
+    }
+    return isfinite(m->theta0) ? m->theta0 : 0.0;
+}
+
+static double tip_arc(const ModelData *m)
+{
+    double v = m->length * hub_angle(m) + tip_deflection(m);
+    return isfinite(v) ? v : 0.0;
+}
+
+static double hub_rate(const ModelData *m)
+{
+    return m->built ? m->x[m->nx / 2] : 0.0;
+}
+
+static double tip_deflection(const ModelData *m)
+{
+    double s = 0.0;
+    int i;
+
+    if (!m->built) {
+        return 0.0;
+    }
+    for (i = 0; i < m->nq; i++) {
+        s += m->tip_coef[i] * m->x[1 + i];
+    }
+    return s;
+}
+
+static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
+    return fmi2Error;
+}
+
+static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
+    return fmi2Error;
+}
+
+fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
+{
+    const ModelData *m = &comp->data;
+
+    switch (vr) {
+    case vr_hub_angle: *value = hub_angle(m); return fmi2OK;
+    case vr_hub_rate: *value = hub_rate(m); return fmi2OK;
+    case vr_tip_deflection: *value = tip_deflection(m); return fmi2OK;
+    case vr_tip_arc: *value = tip_arc(m); return fmi2OK;
+    case vr_q1: case vr_q2: case vr_q3: case vr_q4: case vr_q5: case vr_q6: case vr_q7: case vr_q8:
+        *value = modal(m, (int)(vr - vr_q1) + 1);
+        return fmi2OK;
+    case vr_torque: *value = m->torque; return fmi2OK;
+    case vr_length: *value = m->length; return fmi2OK;
+    case vr_width: *value = m->width; return fmi2OK;
+    case vr_thickness: *value = m->thickness; return fmi2OK;
+    case vr_youngs_modulus: *value = m->youngs_modulus; return fmi2OK;
+    case vr_density: *value = m->density; return fmi2OK;
+    case vr_hub_inertia: *value = m->hub_inertia; return fmi2OK;
+    case vr_tip_mass: *value = m->tip_mass; return fmi2OK;
+    case vr_motor_gain: *value = m->motor_gain; return fmi2OK;
+    case vr_hub_friction: *value = m->hub_friction; return fmi2OK;
+    case vr_theta0: *value = m->theta0; return fmi2OK;
+    case vr_zeta1: case vr_zeta2: case vr_zeta3: case vr_zeta4:
+    case vr_zeta5: case vr_zeta6: case vr_zeta7: case vr_zeta8:
+        *value = m->zeta[vr - vr_zeta1];
+        return fmi2OK;
+    default:
+        return unknown_vr(comp, "Real", vr);
+    }
+}
+
+fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value)
+{
+    ModelData *m = &comp->data;
+    double *target = NULL;
+    const char *name = NULL;
+    char zname[16];
+
+    switch (vr) {
+    case vr_torque:
+        if (!isfinite(value)) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "input 'torque' must be finite, got %.17g", value);
+            return fmi2Error;
+        }
+        m->torque = value;
+        return fmi2OK;
+    case vr_length: target = &m->length; name = "length"; break;
+    case vr_width: target = &m->width; name = "width"; break;
+    case vr_thickness: target = &m->thickness; name = "thickness"; break;
+    case vr_youngs_modulus: target = &m->youngs_modulus; name = "youngs_modulus"; break;
+    case vr_density: target = &m->density; name = "density"; break;
+    case vr_hub_inertia: target = &m->hub_inertia; name = "hub_inertia"; break;
+    case vr_tip_mass: target = &m->tip_mass; name = "tip_mass"; break;
+    case vr_motor_gain: target = &m->motor_gain; name = "motor_gain"; break;
+    case vr_hub_friction: target = &m->hub_friction; name = "hub_friction"; break;
+    case vr_theta0: target = &m->theta0; name = "theta0"; break;
+    case vr_zeta1: case vr_zeta2: case vr_zeta3: case vr_zeta4:
+    case vr_zeta5: case vr_zeta6: case vr_zeta7: case vr_zeta8:
+        target = &m->zeta[vr - vr_zeta1];
+        snprintf(zname, sizeof zname, "zeta%u", (unsigned)(vr - vr_zeta1 + 1));
+        name = zname;
+        break;
+    case vr_hub_angle: case vr_hub_rate: case vr_tip_deflection: case vr_tip_arc:
+    case vr_q1: case vr_q2: case vr_q3: case vr_q4: case vr_q5: case vr_q6: case vr_q7: case vr_q8:
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output value reference %u cannot be set", (unsigned)vr);
+        return fmi2Error;
+    default:
+        return unknown_vr(comp, "Real", vr);
+    }
+    if (!fmu_parameters_settable(comp)) {
+        return parameter_locked(comp, name);
+    }
+    *target = value; /* checked in fmi2ExitInitializationMode */
+    return fmi2OK;
+}
+
+fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
+{
+    if (vr == vr_n_modes) {
+        *value = comp->data.n_modes;
+        return fmi2OK;
+    }
+    return unknown_vr(comp, "Integer", vr);
+}
+
+fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
+{
+    if (vr != vr_n_modes) {
+        return unknown_vr(comp, "Integer", vr);
+    }
+    if (!fmu_parameters_settable(comp)) {
+        return parameter_locked(comp, "n_modes");
+    }
+    comp->data.n_modes = value; /* checked in fmi2ExitInitializationMode */
+    return fmi2OK;
+}
+
+fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
+{
+    (void)value;
+    return unknown_vr(comp, "Boolean", vr);
+}
+
+fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
+{
+    (void)value;
+    return unknown_vr(comp, "Boolean", vr);
+}
+
+fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
+{
+    if (vr == vr_model) {
+        *value = comp->data.model;
+        return fmi2OK;
+    }
+    return unknown_vr(comp, "String", vr);
+}
+
+fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
+{
+    size_t len;
+
+    if (vr != vr_model) {
+        return unknown_vr(comp, "String", vr);
+    }
+    if (!fmu_parameters_settable(comp)) {
+        return parameter_locked(comp, "model");
+    }
+    if (value == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'model' must not be NULL");
+        return fmi2Error;
+    }
+    len = strlen(value);
+    if (len >= MODEL_NAME_MAX) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+                "parameter 'model' must be one of 'physical', 'rigid-eq20', 'printed-eq24' (got a %lu-character string)",
+                (unsigned long)len);
+        return fmi2Error;
+    }
+    memcpy(comp->data.model, value, len + 1); /* checked in fmi2ExitInitializationMode */
+    return fmi2OK;
+}
