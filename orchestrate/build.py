@@ -8,6 +8,7 @@ outputs have direct feedthrough.
 """
 from __future__ import annotations
 
+import contextlib
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -45,7 +46,14 @@ def _bundle(part: str, dest: Path) -> Path:
     return lib
 
 
-def fix_model_structure(fmu: Path, dependencies: dict[str, list[str]]) -> None:
+# At initialisation some outputs also depend on parameters (the C plant declares the same).
+INITIAL_DEPENDENCIES = {
+    "plant": {"hub_angle": ["theta0"], "tip_arc": ["length", "theta0"]},
+}
+
+
+def fix_model_structure(fmu: Path, dependencies: dict[str, list[str]],
+                        initial_dependencies: dict[str, list[str]] | None = None) -> None:
     """Rewrite ModelStructure with Outputs and InitialUnknowns carrying explicit dependencies."""
     with zipfile.ZipFile(fmu) as zf:
         entries = [(info, zf.read(info.filename)) for info in zf.infolist()]
@@ -57,10 +65,11 @@ def fix_model_structure(fmu: Path, dependencies: dict[str, list[str]]) -> None:
     structure = root.find("ModelStructure")
     for child in list(structure):
         structure.remove(child)
-    for section in ("Outputs", "InitialUnknowns"):
+    initial = {name: dependencies.get(name, []) + (initial_dependencies or {}).get(name, []) for name in outputs}
+    for section, table in (("Outputs", dependencies), ("InitialUnknowns", initial)):
         node = ET.SubElement(structure, section)
         for name in outputs:
-            deps = " ".join(str(index[d]) for d in dependencies.get(name, []))
+            deps = " ".join(str(i) for i in sorted(index[d] for d in table.get(name, [])))
             ET.SubElement(node, "Unknown", index=str(index[name]), dependencies=deps)
     ET.indent(root)
     xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
@@ -69,6 +78,30 @@ def fix_model_structure(fmu: Path, dependencies: dict[str, list[str]]) -> None:
         for i, (info, data) in enumerate(entries):
             zf.writestr(info.filename, xml if i == md_index else data)
     tmp.replace(fmu)
+
+
+@contextlib.contextmanager
+def _exact_real_start_values():
+    """pythonfmu writes Real start values with '%.16g', which can be 1-3 ulp off; write repr instead.
+
+    Only for the duration of our build, so the model description's start values equal the defaults the
+    FMU uses internally bit for bit (and equal the C plant's).
+    """
+    from pythonfmu import variables
+
+    original = variables.Real.to_xml
+
+    def to_xml(self):
+        parent = variables.ScalarVariable.to_xml(self)
+        attrib = {} if self.start is None else {"start": repr(float(self.start))}
+        ET.SubElement(parent, "Real", attrib)
+        return parent
+
+    variables.Real.to_xml = to_xml
+    try:
+        yield
+    finally:
+        variables.Real.to_xml = original
 
 
 def build_python_fmu(part: str, out: Path) -> Path:
@@ -81,9 +114,10 @@ def build_python_fmu(part: str, out: Path) -> Path:
         staged = Path(tmp) / script.name
         shutil.copy2(script, staged)
         lib = _bundle(part, Path(tmp))
-        built = FmuBuilder.build_FMU(staged, dest=Path(tmp) / "out", project_files=[lib])
+        with _exact_real_start_values():
+            built = FmuBuilder.build_FMU(staged, dest=Path(tmp) / "out", project_files=[lib])
         shutil.move(str(built), out)
-    fix_model_structure(out, OUTPUT_DEPENDENCIES[part])
+    fix_model_structure(out, OUTPUT_DEPENDENCIES[part], INITIAL_DEPENDENCIES.get(part))
     return out
 
 

@@ -43,7 +43,7 @@ class shaper(Fmi2Slave):
             if self.type == "none":
                 return OnlineShaper([0.0], [1.0], self._t0, self.initial_command)
             if self.type == "impulses":
-                design = shapers.parse_impulses(self.impulses)
+                design = shapers.from_impulses(*shapers.parse_impulses(self.impulses))
             else:
                 if not 1 <= self.n_modes <= MAX_MODES:
                     fail(f"parameter 'n_modes' must be in 1..{MAX_MODES}, got {self.n_modes}")

@@ -1,0 +1,385 @@
+"""Input-shaper registry: impulse sequences that cancel the vibration of lightly damped modes.
+
+One short function per shaper maps one mode (wn = undamped natural frequency in rad/s, zeta in [0, 1))
+to (amplitudes, times); the registry `SHAPERS` is a list of small records and everything looks a shaper
+up by name; `design` convolves one shaper per mode.  Pure numpy/scipy with relative imports only, so the
+package can be copied into an FMU's resources under another name.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import reduce
+from math import comb
+from typing import Callable, Iterable
+
+import numpy as np
+
+#: impulses closer than this (s) are one impulse
+MERGE_TOL = 1e-12
+#: default vibration limit of the extra-insensitive shapers (5 %)
+DEFAULT_VTOL = 0.05
+
+
+class ShaperError(ValueError):
+    """A bad shaper request or impulse list; the message names the culprit in one line."""
+
+
+@dataclass(frozen=True, eq=False)
+class Shaper:
+    """An impulse sequence, kept canonical so shapers compare and convolve simply.
+
+    On construction times are sorted ascending, impulses within MERGE_TOL s merged (at the earliest
+    time), exact-zero amplitudes dropped, and the arrays made read-only.  Validated: 1-D, same length,
+    finite, times >= 0, non-zero sum.  Designed shapers have amplitudes summing to 1 (unit static gain);
+    `from_impulses(..., normalise=False)` may keep another gain.
+    """
+
+    times: np.ndarray
+    amplitudes: np.ndarray
+
+    def __post_init__(self):
+        t = np.array(self.times, dtype=float).reshape(-1)
+        a = np.array(self.amplitudes, dtype=float).reshape(-1)
+        if t.shape != a.shape:
+            raise ShaperError(f"times and amplitudes differ in length ({t.size} vs {a.size})")
+        if t.size == 0:
+            raise ShaperError("a shaper needs at least one impulse")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
+            raise ShaperError("impulse times and amplitudes must be finite")
+        if np.any(t < 0):
+            raise ShaperError(f"impulse times must be >= 0, got {t.min()!r}")
+        order = np.argsort(t, kind="stable")
+        t, a = t[order], a[order]
+        # merge clusters: a new impulse starts when it lies more than MERGE_TOL after the cluster's start
+        starts = [0]
+        for i in range(1, t.size):
+            if t[i] - t[starts[-1]] > MERGE_TOL:
+                starts.append(i)
+        t = t[starts]
+        a = np.add.reduceat(a, starts)
+        keep = a != 0.0
+        t, a = t[keep], a[keep]
+        if t.size == 0 or abs(a.sum()) <= 1e-12 * np.abs(a).sum():
+            raise ShaperError("impulse amplitudes must have a non-zero sum")
+        t.flags.writeable = False
+        a.flags.writeable = False
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "amplitudes", a)
+
+    @property
+    def duration(self) -> float:
+        """Time of the last impulse (s): how much the shaper lengthens any command that starts at 0."""
+        return float(self.times[-1])
+
+    @property
+    def gain(self) -> float:
+        """Sum of the amplitudes (1 for designed shapers): the static gain."""
+        return float(self.amplitudes.sum())
+
+    def __len__(self) -> int:
+        return int(self.times.size)
+
+    def __repr__(self) -> str:
+        pairs = ", ".join(f"{t:.6g}:{a:.6g}" for t, a in zip(self.times, self.amplitudes))
+        return f"Shaper({pairs})"
+
+
+# --------------------------------------------------------------------------- validation helpers
+
+def _finite(x) -> bool:
+    try:
+        return bool(np.isfinite(float(x)))
+    except (TypeError, ValueError):
+        return False
+
+
+def check_mode(wn, zeta, index: int | None = None) -> tuple[float, float]:
+    """Validate one mode; errors name the parameter ('zeta1 must be in [0, 1), got 1.2')."""
+    sfx = "" if index is None else str(index)
+    if not (_finite(wn) and float(wn) > 0):
+        raise ShaperError(f"wn{sfx} must be finite and > 0 rad/s, got {wn!r}")
+    if not (_finite(zeta) and 0.0 <= float(zeta) < 1.0):
+        raise ShaperError(f"zeta{sfx} must be in [0, 1), got {zeta!r}")
+    return float(wn), float(zeta)
+
+
+def check_modes(modes) -> list[tuple[float, float]]:
+    """Validate a list of (wn, zeta) pairs (modes numbered from 1 in error messages)."""
+    try:
+        pairs = [tuple(m) for m in modes]
+    except TypeError:
+        raise ShaperError("modes must be a list of (wn, zeta) pairs") from None
+    if not pairs:
+        raise ShaperError("modes must contain at least one (wn, zeta) pair")
+    for m in pairs:
+        if len(m) != 2:
+            raise ShaperError(f"modes must be a list of (wn, zeta) pairs, got item {m!r}")
+    return [check_mode(wn, z, i) for i, (wn, z) in enumerate(pairs, start=1)]
+
+
+def _check_vtol(vtol) -> float:
+    if not (_finite(vtol) and 0.0 < float(vtol) < 1.0):
+        raise ShaperError(f"vtol must be in (0, 1), got {vtol!r}")
+    return float(vtol)
+
+
+# --------------------------------------------------------------------------- one function per shaper
+# Each returns (amplitudes, times) for ONE mode; wn is the undamped natural frequency (rad/s).
+
+def _damped(wn: float, zeta: float) -> tuple[float, float]:
+    """(wd, K): damped frequency and the per-half-period decay K = exp(-zeta pi / sqrt(1 - zeta^2))."""
+    df = np.sqrt(1.0 - zeta * zeta)
+    return wn * df, float(np.exp(-zeta * np.pi / df))
+
+
+def zvn(wn: float, zeta: float, n: int):
+    """ZV^n family (n=1 ZV, 2 ZVD, 3 ZVDD): A_i = C(n,i) K^i / (1+K)^n at t_i = i pi / wd.
+
+    Each extra 'D' sets one more derivative of the vibration with respect to frequency to zero at wn,
+    buying robustness for one more half period of delay."""
+    wd, K = _damped(wn, zeta)
+    i = np.arange(n + 1)
+    amps = np.array([comb(n, k) for k in i], dtype=float) * K ** i / (1.0 + K) ** n
+    return amps, i * np.pi / wd
+
+
+def zv(wn, zeta):
+    """Smith's two-impulse shaper, eqs. (16)-(19): 1/(1+K), K/(1+K) at 0, pi/wd."""
+    return zvn(wn, zeta, 1)
+
+
+def zvd(wn, zeta):
+    """Table 1 of the paper (Singer and Seering): 1, 2K, K^2 over (1+K)^2 at 0, T/2, T."""
+    return zvn(wn, zeta, 2)
+
+
+def zvdd(wn, zeta):
+    """Four impulses 1, 3K, 3K^2, K^3 over (1+K)^3: ZV convolved with itself three times."""
+    return zvn(wn, zeta, 3)
+
+
+def _ei_fit(zeta: float, vtol: float):
+    """Singhose's curve fits for the damped EI shaper (as in Klipper's shaper_defs), in fractions of the
+    damped period, with the constant terms replaced by the exact undamped solution
+    ((1+V)/4, 1/2, (1+V)/4) so that zeta = 0 is exact; the fitted damping terms are kept."""
+    z, v = zeta, vtol
+    a1 = (1 + v) / 4 + ((0.80008 + 1.23328 * v) + (0.49599 + 3.17316 * v) * z) * z
+    a3 = (1 + v) / 4 + ((-0.83249 + 1.41498 * v) + (0.85181 - 4.90094 * v) * z) * z
+    t2 = 0.5 + (((0.46159 + 8.57843 * v) * v)
+                + (((4.26169 - 108.644 * v) * v) + ((1.75601 + 336.989 * v) * v) * z) * z) * z
+    return a1, a3, t2
+
+
+def _ei_solve(zeta: float, vtol: float, a1: float, a3: float, t2: float):
+    """Solve the EI constraints exactly (Singhose, Seering, Singer 1994) starting from the fits.
+
+    Unknowns a1, a3, t2, t3 and the two zero frequencies r_lo, r_hi (units: wn = 1).  Equations:
+    V = 0 at r_lo and r_hi (real and imaginary parts), V(1) = vtol and dV/dr(1) = 0 (the hump sits on
+    the design frequency).  Returns (a1, a2, a3, t2, t3) with t in units of 1/wn, or None."""
+    from scipy.optimize import root
+
+    s = np.sqrt(1.0 - zeta * zeta)
+    td = 2.0 * np.pi / s
+    r0 = np.arccos(-(1.0 - vtol) / (1.0 + vtol)) / np.pi  # undamped zero below wn
+    x0 = np.array([a1, a3, t2 * td, td, r0, 2.0 - r0])
+
+    def phasor(r, a, mu):
+        return np.sum(a * np.exp(r * mu))
+
+    def eqs(x):
+        b1, b3, t2_, t3_, rl, rh = x
+        a = np.array([b1, 1.0 - b1 - b3, b3])
+        t = np.array([0.0, t2_, t3_])
+        mu = zeta * (t - t3_) + 1j * s * t  # V(r) = |sum a exp(r mu)|
+        wl, wh, w1 = phasor(rl, a, mu), phasor(rh, a, mu), phasor(1.0, a, mu)
+        dw1 = np.sum(a * mu * np.exp(mu))
+        return [wl.real, wl.imag, wh.real, wh.imag, abs(w1) ** 2 - vtol ** 2, (np.conj(w1) * dw1).real]
+
+    with np.errstate(all="ignore"):
+        sol = root(eqs, x0, method="hybr", options={"xtol": 1e-14})
+        res = np.max(np.abs(eqs(sol.x)))
+    b1, b3, t2_, t3_, rl, rh = sol.x
+    amps = np.array([b1, 1.0 - b1 - b3, b3])
+    near = (np.max(np.abs(amps - [a1, 1.0 - a1 - a3, a3])) < 0.1
+            and abs(t2_ - x0[2]) < 0.1 * td and abs(t3_ - td) < 0.1 * td)  # the fits' branch
+    if not (np.isfinite(res) and res < 1e-10 and near and np.all(amps > 0) and 0 < t2_ < t3_ and rl < 1 < rh):
+        return None
+    return amps, np.array([0.0, t2_, t3_])
+
+
+def ei(wn, zeta, vtol: float = DEFAULT_VTOL, exact: bool = True):
+    """Singhose's extra-insensitive shaper: vibration held at vtol on wn (a hump with zero slope there),
+    zero on either side, so the <= vtol band is much wider than ZVD's for the same duration.
+
+    zeta = 0: exactly (1+V)/4, (1-V)/2, (1+V)/4 at 0, T/2, T.  Damped: the curve fits (anchored at the
+    exact undamped values), then, with exact=True, polished by solving the EI constraints so that
+    V(wn) = vtol exactly (needed for a clean 5 % band); exact=False returns the fits as they are."""
+    vtol = _check_vtol(vtol)
+    if zeta == 0.0:
+        T = 2.0 * np.pi / wn
+        return np.array([(1 + vtol) / 4, (1 - vtol) / 2, (1 + vtol) / 4]), np.array([0.0, T / 2, T])
+    a1, a3, t2 = _ei_fit(zeta, vtol)
+    if exact:
+        sol = _ei_solve(zeta, vtol, a1, a3, t2)
+        if sol is None:
+            raise ShaperError(f"ei: cannot solve the EI constraints for zeta={zeta!r}, vtol={vtol!r}; "
+                              "use exact=False for the curve fits")
+        amps, tau = sol
+        return amps, tau / wn
+    td = 2.0 * np.pi / (wn * np.sqrt(1.0 - zeta * zeta))
+    return np.array([a1, 1.0 - a1 - a3, a3]), np.array([0.0, t2 * td, td])
+
+
+# Singhose's fits for the two-hump EI (V_tol = 5 %), as in Klipper's get_2hump_ei_shaper: each row is
+# the cubic in zeta (constant first) for one impulse; times in undamped periods 2 pi / wn.
+_EI2_T = np.array([[0.0, 0.0, 0.0, 0.0],
+                   [0.49890, 0.16270, -0.54262, 6.16180],
+                   [0.99748, 0.18382, -1.58270, 8.17120],
+                   [1.49920, -0.09297, -0.28338, 1.85710]])
+_EI2_A = np.array([[0.16054, 0.76699, 2.26560, -1.22750],
+                   [0.33911, 0.45081, -2.58080, 1.73650],
+                   [0.34089, -0.61533, -0.68765, 0.42261],
+                   [0.15997, -0.60246, 1.00280, -0.93145]])
+
+
+def ei2_undamped(vtol: float = DEFAULT_VTOL):
+    """Exact undamped two-hump EI (Singhose): A1 = (3X^2 + 2X + 3V^2) / (16X), X = (V^2 (sqrt(1-V^2)+1))^(1/3),
+    amplitudes A1, 1/2 - A1, 1/2 - A1, A1 at 0, 1/2, 1, 3/2 periods (returned in periods)."""
+    X = (vtol ** 2 * (np.sqrt(1.0 - vtol ** 2) + 1.0)) ** (1.0 / 3.0)
+    a1 = (3 * X * X + 2 * X + 3 * vtol ** 2) / (16 * X)
+    return np.array([a1, 0.5 - a1, 0.5 - a1, a1]), np.array([0.0, 0.5, 1.0, 1.5])
+
+
+def ei2(wn, zeta, vtol: float = DEFAULT_VTOL):
+    """Two-hump EI: V(wn) = 0 between two humps of height vtol, for a wider band still.
+
+    zeta = 0 is the exact solution for any vtol.  Damped uses Singhose's cubic fits (as in Klipper's
+    2hump_ei), which exist for vtol = 5 % only, with the constant terms replaced by the exact undamped
+    solution and amplitudes renormalised to sum 1.  The fits are approximate: for zeta <= 0.1 the humps
+    stay within about 10 % of 5 % and V(wn) below 0.5 %.  Damped with another vtol raises ShaperError
+    (carrying the 5 % damping terms over is off by up to 2x in the humps)."""
+    vtol = _check_vtol(vtol)
+    a0, t0 = ei2_undamped(vtol)
+    if zeta == 0.0:
+        return a0, t0 * (2.0 * np.pi / wn)
+    if abs(vtol - DEFAULT_VTOL) > 1e-12:
+        raise ShaperError(f"ei2: damped designs exist for vtol = {DEFAULT_VTOL} only (Singhose's fits), "
+                          f"got vtol={vtol!r} with zeta={zeta!r}")
+    p = np.array([1.0, zeta, zeta ** 2, zeta ** 3])
+    amps = a0 + _EI2_A[:, 1:] @ p[1:]
+    tau = t0 + _EI2_T[:, 1:] @ p[1:]
+    return amps / amps.sum(), tau * (2.0 * np.pi / wn)
+
+
+# --------------------------------------------------------------------------- the registry
+
+@dataclass(frozen=True)
+class ShaperDef:
+    """One registry entry: name, function (wn, zeta, **options) -> (amplitudes, times), description."""
+
+    name: str
+    func: Callable
+    description: str
+    options: tuple[str, ...] = ()
+
+
+SHAPERS: list[ShaperDef] = [
+    ShaperDef("zv", zv, "Smith's two-impulse zero-vibration shaper (eqs. 16-19); half a damped period long"),
+    ShaperDef("zvd", zvd, "three-impulse ZVD (Table 1); zero vibration and zero slope at wn; one period"),
+    ShaperDef("zvdd", zvdd, "four-impulse ZVDD; zero vibration, slope and curvature at wn; 1.5 periods"),
+    ShaperDef("ei", ei, "three-impulse extra-insensitive shaper; V = vtol at wn, zeros either side; "
+                        "one period", ("vtol", "exact")),
+    ShaperDef("ei2", ei2, "four-impulse two-hump EI; V = 0 at wn between two vtol humps (damped: "
+                          "vtol 5 % only); 1.5 periods", ("vtol",)),
+]
+
+
+def known_types() -> list[str]:
+    """Names of the registered shaper types, in registry order."""
+    return [s.name for s in SHAPERS]
+
+
+def shaper_def(type: str) -> ShaperDef:
+    """Registry entry by (case-insensitive) name; ShaperError listing the known ones otherwise."""
+    name = type.strip().lower() if isinstance(type, str) else type
+    for s in SHAPERS:
+        if s.name == name:
+            return s
+    raise ShaperError(f"unknown shaper type {type!r}; known: {', '.join(known_types())}")
+
+
+def _check_options(d: ShaperDef, options: dict) -> None:
+    bad = sorted(set(options) - set(d.options))
+    if bad:
+        takes = ", ".join(d.options) if d.options else "none"
+        raise ShaperError(f"shaper '{d.name}' has no option {', '.join(map(repr, bad))}; its options: {takes}")
+
+
+def mode_shapers(type: str, modes, **options) -> list[Shaper]:
+    """One Shaper per mode (validated), before convolution; digitise_design needs them separately."""
+    d = shaper_def(type)
+    _check_options(d, options)
+    out = []
+    for wn, z in check_modes(modes):
+        amps, times = d.func(wn, z, **options)
+        out.append(from_impulses(times, amps, normalise=True))
+    return out
+
+
+def design(type: str, modes, **options) -> Shaper:
+    """Shaper of the given type cancelling every mode in `modes` (list of (wn, zeta)): one shaper per mode,
+    convolved, so the residual vibration at each mode is that mode's shaper's (V multiplies)."""
+    return reduce(convolve, mode_shapers(type, modes, **options))
+
+
+def convolve(a: Shaper, b: Shaper) -> Shaper:
+    """Convolution of two impulse sequences: every pair of impulses, times added, amplitudes multiplied."""
+    t = (a.times[:, None] + b.times[None, :]).ravel()
+    amp = (a.amplitudes[:, None] * b.amplitudes[None, :]).ravel()
+    return Shaper(t, amp)
+
+
+def from_impulses(times: Iterable[float], amplitudes: Iterable[float], normalise: bool = True) -> Shaper:
+    """Shaper from explicit impulses, validated (non-negative finite times, finite amplitudes, non-zero
+    sum); with normalise the amplitudes are scaled to sum 1 (unit static gain)."""
+    try:
+        t = np.asarray(list(times) if not isinstance(times, np.ndarray) else times, dtype=float).reshape(-1)
+        a = np.asarray(list(amplitudes) if not isinstance(amplitudes, np.ndarray) else amplitudes,
+                       dtype=float).reshape(-1)
+    except (TypeError, ValueError) as e:
+        raise ShaperError(f"impulse times and amplitudes must be numbers ({e})") from None
+    s = Shaper(t, a)
+    if normalise:
+        s = Shaper(s.times, s.amplitudes / s.amplitudes.sum())
+    return s
+
+
+def parse_impulses(text: str) -> tuple[np.ndarray, np.ndarray]:
+    """(times, amplitudes) from text 't:a, t:a, ...' (times in s; commas, semicolons or newlines between
+    impulses); syntax checked here, values by from_impulses: `from_impulses(*parse_impulses(text))`."""
+    if not isinstance(text, str):
+        raise ShaperError(f"impulse list must be text 't:a, t:a, ...', got {type(text).__name__}")
+    items = [p.strip() for p in text.replace(";", ",").replace("\n", ",").split(",")]
+    items = [p for p in items if p]
+    if not items:
+        raise ShaperError("impulse list is empty; expected 't:a, t:a, ...'")
+    times, amps = [], []
+    for k, item in enumerate(items, start=1):
+        parts = item.split(":")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            t, a = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ShaperError(f"impulse {k} {item!r} is not 'time:amplitude'") from None
+        times.append(t)
+        amps.append(a)
+    return np.array(times), np.array(amps)
+
+
+__all__ = [
+    "MERGE_TOL", "DEFAULT_VTOL", "ShaperError", "Shaper", "ShaperDef", "SHAPERS",
+    "zvn", "zv", "zvd", "zvdd", "ei", "ei2", "ei2_undamped",
+    "known_types", "shaper_def", "check_mode", "check_modes", "mode_shapers", "design", "convolve",
+    "from_impulses", "parse_impulses",
+]
