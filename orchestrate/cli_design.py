@@ -63,9 +63,9 @@ def _design_smc(args) -> int:
     from fmus.controller.design import design_report, format_table, parse_matrix
 
     try:
-        A = parse_matrix(args.A)
-        B = parse_matrix(args.B)
-        S = parse_matrix(args.S) if args.S else None
+        A = parse_matrix(args.A, name="--A")
+        B = parse_matrix(args.B, name="--B")
+        S = parse_matrix(args.S, name="--S") if args.S else None
         poles = _floats("--surface-poles", args.surface_poles) if args.surface_poles else None
         report = design_report(A, B, surface_poles=poles, S=S, eps=_floats("--eps", args.eps),
                                sample_time=args.sample_time)
