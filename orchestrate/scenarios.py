@@ -1,0 +1,127 @@
+"""The bundled scenarios: one folder per experiment of the paper under ``ssp/``.
+
+Each ``ssp/<name>/SystemStructure.ssd`` (plus .ssv files) references its FMUs as
+``resources/<part>.fmu``; the built FMUs live elsewhere (``build/fmus/``) and are found through the
+``fmu_dirs`` of ``orchestrate.ssd.read_ssd``.
+
+``resolve_system(x)`` turns what a user types into an SSD path: a scenario name, a .ssd file, a folder
+holding SystemStructure.ssd, or a .ssp archive (extracted, safely, to a folder).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Union
+
+from lxml import etree
+
+from .errors import SmsiError, SystemDescriptionError
+from .schema import NS_SSD, display_path
+
+PathLike = Union[str, os.PathLike]
+
+SSD_FILE_NAME = "SystemStructure.ssd"
+DEFAULT_SCENARIO = "smsi"
+FMU_DIRS_ENV = "SMSI_FMU_DIRS"      # os.pathsep-separated folders searched for FMUs
+
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def _candidates() -> list[Path]:
+    return [
+        _PACKAGE_DIR.parent / "ssp",                     # source checkout / editable install
+        _PACKAGE_DIR / "ssp",                            # if shipped as package data
+        Path(sys.prefix) / "share" / "smsi" / "ssp",     # if shipped as data files
+    ]
+
+
+def ssp_root() -> Path:
+    """The folder holding the bundled scenario folders."""
+    for c in _candidates():
+        if c.is_dir() and any((d / SSD_FILE_NAME).is_file() for d in c.iterdir() if d.is_dir()):
+            return c
+    raise SmsiError("the bundled scenarios (ssp/ folder) are not installed; looked in "
+                    + ", ".join(str(c) for c in _candidates()))
+
+
+def default_fmu_dirs() -> list[Path]:
+    """Folders searched for FMUs by default: $SMSI_FMU_DIRS, then <checkout>/build/fmus (if present)."""
+    dirs = [Path(p) for p in os.environ.get(FMU_DIRS_ENV, "").split(os.pathsep) if p]
+    build = _PACKAGE_DIR.parent / "build" / "fmus"
+    if build.is_dir():
+        dirs.append(build)
+    return dirs
+
+
+def _description(ssd: Path) -> str:
+    """The ssd:System description (or the root's), without validating the file."""
+    try:
+        root = etree.parse(str(ssd), etree.XMLParser(resolve_entities=False, no_network=True)).getroot()
+    except (OSError, etree.XMLSyntaxError):
+        return ""
+    system = root.find(f"{{{NS_SSD}}}System")
+    return (system.get("description") if system is not None else None) or root.get("description") or ""
+
+
+def list_scenarios() -> list[tuple[str, str, Path]]:
+    """(name, description, SSD path) of every bundled scenario, sorted by name."""
+    root = ssp_root()
+    out = []
+    for d in sorted(root.iterdir()):
+        ssd = d / SSD_FILE_NAME
+        if d.is_dir() and ssd.is_file():
+            out.append((d.name, _description(ssd), ssd))
+    return out
+
+
+def scenario_names() -> list[str]:
+    return [name for name, _, _ in list_scenarios()]
+
+
+def scenario_path(name: str) -> Path:
+    """The SSD of a bundled scenario; SmsiError listing the known ones if there is none of that name."""
+    for n, _, path in list_scenarios():
+        if n == name:
+            return path
+    raise SmsiError(f"unknown scenario '{name}' (known: {', '.join(scenario_names())})")
+
+
+def resolve_system(name_or_path: PathLike, extract_dir: PathLike | None = None) -> Path:
+    """The SSD a user means by ``name_or_path``.
+
+    Accepts a bundled scenario name (``smsi``), a ``.ssd`` file, a folder containing
+    ``SystemStructure.ssd``, or a ``.ssp`` archive, which is extracted (refusing unsafe entries) into
+    ``extract_dir`` or, if None, a new temporary folder that is left for the caller (the FMUs inside
+    must outlive the run). An existing path wins over a scenario of the same name.
+    """
+    text = os.fspath(name_or_path)
+    p = Path(text)
+    if p.is_file():
+        suffix = p.suffix.lower()
+        if suffix == ".ssd":
+            return p
+        if suffix == ".ssp":
+            from .ssp_archive import open_ssp
+            dest = Path(extract_dir) if extract_dir is not None else Path(tempfile.mkdtemp(prefix="smsi-ssp-"))
+            return open_ssp(p, dest)
+        raise SystemDescriptionError(f"{display_path(p)}: not a system description "
+                                     f"(expected a .ssd or .ssp file, a folder with {SSD_FILE_NAME}, "
+                                     f"or a scenario name)")
+    if p.is_dir():
+        if (p / SSD_FILE_NAME).is_file():
+            return p / SSD_FILE_NAME
+        if text not in _safe_names():
+            raise SystemDescriptionError(f"{display_path(p)}: folder has no {SSD_FILE_NAME}")
+    names = _safe_names()
+    if text in names:
+        return scenario_path(text)
+    raise SmsiError(f"no scenario or file '{text}' (scenarios: {', '.join(names) or 'none installed'})")
+
+
+def _safe_names() -> list[str]:
+    try:
+        return scenario_names()
+    except SmsiError:
+        return []

@@ -1,0 +1,601 @@
+"""Read an SSP 1.0 SystemStructureDescription (.ssd) into plain data (``orchestrate.system.System``).
+
+One module per SSP file type (the OMSimulator pattern): this one knows ``.ssd`` XML, ``ssv.py`` knows
+parameter sets, ``schema.py`` validates; the master only ever sees the ``System`` produced here.
+
+``read_ssd(path, fmu_dirs)``:
+
+1. validates the file against the SSP 1.0 schema (and inline parameter sets against the SSV schema);
+   the first problem, with its line, becomes a ``SystemDescriptionError``;
+2. reads the components (``ssd:Component``, type ``application/x-fmu-sharedlibrary``): their connectors
+   (kind, and type from ``ssc:Real|Integer|Boolean|String``), their FMU (the ``source`` resolved
+   relative to the SSD's folder, else looked up by file name in each of ``fmu_dirs`` in order; the FMU
+   is never opened), their parameter bindings (inline ``ssd:ParameterValues/ssv:ParameterSet`` or
+   ``source="x.ssv"`` relative to the SSD, honouring ``prefix``; system-level bindings name
+   ``<component>.<variable>`` and take precedence over component-level ones; later bindings win over
+   earlier ones at the same level, as the standard says);
+3. reads the connections (with ``ssc:LinearTransformation`` factor/offset) and checks them: both ends
+   exist, the start is an output (or a system input), the end an input (or a system output), both ends
+   have the same type, no input is driven twice;
+4. reads the experiment: ``ssd:DefaultExperiment`` start/stop time, and the step sizes from the
+   annotations -- ours (type ``org.smsi.master``) and libcosim/OSP's (type
+   ``com.opensimulationplatform``). Ours wins where both give a value; with only OSP's, it is used
+   (and the algorithm is then ``jacobi``, which is what libcosim's fixed-step algorithm does).
+
+Our annotation, in ``ssd:DefaultExperiment/ssd:Annotations`` (the SSD root's ``ssd:Annotations`` is
+accepted too)::
+
+    <ssc:Annotation type="org.smsi.master">
+      <smsi:Master xmlns:smsi="https://smsi.example/ssp/master" algorithm="gauss-seidel" baseStep="0.001">
+        <smsi:Component name="controller" period="0.005"/>
+      </smsi:Master>
+    </ssc:Annotation>
+
+OSP's (as libcosim's ssp_parser reads it), in ``ssd:DefaultExperiment/ssd:Annotations``::
+
+    <ssc:Annotation type="com.opensimulationplatform">
+      <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.001"/></osp:Algorithm>
+    </ssc:Annotation>
+
+and per component, in ``ssd:Component/ssd:Annotations``::
+
+    <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="0.005"/></ssc:Annotation>
+
+(libcosim turns the hint into a decimation factor floor(hint / baseStepSize), at least 1).
+
+Connections to the system's own connectors (no ``startElement``/``endElement``) are represented with
+``start_element == ""`` / ``end_element == ""``.
+
+Every error is a one-line ``SystemDescriptionError`` naming the file and the component, connector or
+parameter at fault, e.g. ``ssp/pd/SystemStructure.ssd: connection plant.hub_angel ->
+controller.hub_angle: component 'plant' has no connector 'hub_angel'``.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence, Union
+from urllib.parse import unquote, urlsplit
+
+from lxml import etree
+
+from .errors import SystemDescriptionError
+from .schema import NS_SSC, NS_SSD, NS_SSV, display_path, parse, validate_tree
+from .ssv import Parameter, parameters_from_element, read_parameters, ssv_type
+from .system import Component, Connection, Connector, System, Value
+
+PathLike = Union[str, os.PathLike]
+
+SSD_FILE_NAME = "SystemStructure.ssd"
+FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
+PARAMETER_SET_MIME_TYPE = "application/x-ssp-parameter-set"
+
+SMSI_ANNOTATION = "org.smsi.master"
+NS_SMSI = "https://smsi.example/ssp/master"
+OSP_ANNOTATION = "com.opensimulationplatform"
+NS_OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+TYPES = ("Real", "Integer", "Boolean", "String")
+
+_OUT_KINDS = ("output", "inout", "calculatedParameter")   # may start a connection (component side)
+_IN_KINDS = ("input", "inout")                            # may end a connection (component side)
+_SYS_OUT_KINDS = ("input", "inout", "parameter")          # system connectors that feed the inside
+_SYS_IN_KINDS = ("output", "inout")                       # system connectors fed from the inside
+
+# relative tolerance for "period is a whole multiple of the base step"
+_MULTIPLE_TOL = 1e-9
+
+
+def _d(tag: str) -> str:
+    return f"{{{NS_SSD}}}{tag}"
+
+
+def _c(tag: str) -> str:
+    return f"{{{NS_SSC}}}{tag}"
+
+
+def _local(el: etree._Element) -> str:
+    return etree.QName(el).localname
+
+
+def _elements(parent: etree._Element | None) -> list[etree._Element]:
+    """Element children (no comments or processing instructions)."""
+    return [] if parent is None else [c for c in parent if isinstance(c.tag, str)]
+
+
+class _Reporter:
+    """Builds one-line errors prefixed with the file shown relative to the working directory."""
+
+    def __init__(self, path: PathLike):
+        self.path = Path(path)
+        self.shown = display_path(path)
+
+    def error(self, message: str) -> SystemDescriptionError:
+        return SystemDescriptionError(f"{self.shown}: {message}")
+
+
+# --------------------------------------------------------------------------------------------------
+# Loading and validating
+
+
+def load_tree(path: PathLike) -> etree._ElementTree:
+    """Parse and schema-validate an SSD; SystemDescriptionError with the first problem (and its line)."""
+    tree, problems = parse(path)
+    if tree is None:
+        raise SystemDescriptionError(problems[0])
+    problems = validate_tree(tree, path)
+    if problems:
+        more = f" (and {len(problems) - 1} more schema problem{'s' if len(problems) > 2 else ''})" \
+            if len(problems) > 1 else ""
+        raise SystemDescriptionError(f"{problems[0]}{more}")
+    if tree.getroot().tag != _d("SystemStructureDescription"):
+        raise SystemDescriptionError(
+            f"{display_path(path)}:{tree.getroot().sourceline}: not an ssd:SystemStructureDescription")
+    return tree
+
+
+def source_path(source: str, base_dir: Path) -> Path | None:
+    """The local file a ``source`` URI names (relative to ``base_dir``), or None for non-file URIs."""
+    parts = urlsplit(source)
+    if parts.scheme in ("", "file") or len(parts.scheme) == 1:   # one letter: a Windows drive
+        if parts.scheme == "file":
+            p = Path(unquote(parts.path))
+        else:
+            p = Path(unquote(source))
+        return p if p.is_absolute() else base_dir / p
+    return None
+
+
+def resolve_fmu(source: str, ssd_dir: Path, fmu_dirs: Sequence[PathLike] = ()) -> tuple[Path | None, list[Path]]:
+    """Find the FMU a component's ``source`` names.
+
+    Looks at the source relative to the SSD's folder first, then for a file of the same name in each of
+    ``fmu_dirs`` in order. Returns (resolved path or None, the candidates looked at).
+    """
+    primary = source_path(source, ssd_dir)
+    name = Path(unquote(urlsplit(source).path)).name if primary is None else primary.name
+    candidates = ([primary] if primary is not None else []) + [Path(d) / name for d in fmu_dirs]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve(), candidates
+    return None, candidates
+
+
+# --------------------------------------------------------------------------------------------------
+# Parameters
+
+
+def split_parameter_name(components: Iterable[str], name: str) -> tuple[str, str] | None:
+    """Split a hierarchical name ``<component>.<variable>`` (longest matching component name wins)."""
+    best = None
+    for comp in components:
+        if name.startswith(comp + ".") and len(name) > len(comp) + 1:
+            if best is None or len(comp) > len(best):
+                best = comp
+    return None if best is None else (best, name[len(best) + 1:])
+
+
+def _coerce(value: Value, value_type: str, connector: Connector | None, where: str,
+            full_name: str, rep: _Reporter) -> Value:
+    """Check a bound value against the connector declared for it (if any); Integer -> Real is allowed."""
+    if connector is None or connector.type == value_type:
+        return value
+    if connector.type == "Real" and value_type == "Integer":
+        return float(value)
+    raise rep.error(f"{where}: parameter '{full_name}' is bound as {value_type} "
+                    f"but its connector is declared {connector.type}")
+
+
+def bind_parameters(system: System, values: Mapping[str, Value], where: str = "parameters") -> None:
+    """Apply system-level bindings ``{'<component>.<variable>': value}`` to ``system`` in place.
+
+    The names are hierarchical as in the SSP standard (e.g. ``plant.length``). Used for system-level
+    ParameterBindings and handy for command-line overrides read from a .ssv. A name that matches no
+    component, or a value whose type disagrees with the connector declared for it, raises
+    SystemDescriptionError naming ``system.source``, ``where`` and the parameter.
+    """
+    rep = _Reporter(system.source)
+    for full, value in values.items():
+        _bind_one(system, full, value, ssv_type(value), where, rep)
+
+
+def _bind_one(system: System, full: str, value: Value, value_type: str, where: str, rep: _Reporter) -> None:
+    split = split_parameter_name(system.components, full)
+    if split is None:
+        known = ", ".join(system.components) or "none"
+        raise rep.error(f"{where}: parameter '{full}' names no component of the system "
+                        f"(expected <component>.<variable>; components: {known})")
+    comp_name, var = split
+    comp = system.components[comp_name]
+    conn = next((c for c in comp.connectors if c.name == var), None)
+    comp.parameters[var] = _coerce(value, value_type, conn, where, full, rep)
+
+
+@dataclass
+class _Binding:
+    where: str                               # for messages: "<file>:<line>" or the .ssv shown path
+    parameters: list[Parameter] = field(default_factory=list)
+    prefix: str = ""
+    source: str | None = None                # the source attribute, if any (for packing)
+    line: int = 0
+
+
+def _read_binding(binding: etree._Element, owner: str, ssd_dir: Path, rep: _Reporter) -> _Binding:
+    line = binding.sourceline or 0
+    btype = binding.get("type", PARAMETER_SET_MIME_TYPE)
+    if btype != PARAMETER_SET_MIME_TYPE:
+        raise rep.error(f"{owner}: parameter binding (line {line}) of type '{btype}' is not supported "
+                        f"(only {PARAMETER_SET_MIME_TYPE})")
+    if binding.find(_d("ParameterMapping")) is not None:
+        raise rep.error(f"{owner}: parameter binding (line {line}): ssd:ParameterMapping is not supported")
+    prefix = binding.get("prefix", "")
+    source = binding.get("source")
+    values = binding.find(_d("ParameterValues"))
+    if source:
+        if _elements(values):
+            raise rep.error(f"{owner}: parameter binding (line {line}) has both a source and inline values")
+        if binding.get("sourceBase", "SSD") != "SSD":
+            raise rep.error(f"{owner}: parameter binding source '{source}' with sourceBase="
+                            f"'{binding.get('sourceBase')}' is not supported (only sourceBase=\"SSD\")")
+        ssv_path = source_path(source, ssd_dir)
+        if ssv_path is None:
+            raise rep.error(f"{owner}: parameter binding source '{source}' is not a local file")
+        if not ssv_path.is_file():
+            raise rep.error(f"{owner}: parameter binding source '{source}' not found ({display_path(ssv_path)})")
+        params = read_parameters(ssv_path)
+        return _Binding(display_path(ssv_path), params, prefix, source, line)
+    sets = [c for c in _elements(values) if c.tag == f"{{{NS_SSV}}}ParameterSet"]
+    params = parameters_from_element(sets[0], rep.path) if sets else []
+    return _Binding(f"parameter binding (line {line})", params, prefix, None, line)
+
+
+# --------------------------------------------------------------------------------------------------
+# Annotations
+
+
+def _annotations(parent: etree._Element | None, annotation_type: str) -> list[etree._Element]:
+    """The ssc:Annotation elements of ``type`` directly under ``parent``'s ssd:Annotations."""
+    if parent is None:
+        return []
+    out = []
+    for anns in parent.findall(_d("Annotations")):
+        out += [a for a in anns.findall(_c("Annotation")) if a.get("type") == annotation_type]
+    return out
+
+
+def _positive(text: str | None, what: str, rep: _Reporter) -> float:
+    try:
+        v = float(text) if text is not None else math.nan
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise rep.error(f"{what} must be a positive number of seconds, got {text!r}")
+    return v
+
+
+@dataclass
+class _Master:
+    algorithm: str | None = None
+    base_step: float | None = None
+    periods: dict[str, float] = field(default_factory=dict)
+
+
+def _read_smsi(root: etree._Element, rep: _Reporter) -> _Master | None:
+    found = (_annotations(root.find(_d("DefaultExperiment")), SMSI_ANNOTATION)
+             + _annotations(root, SMSI_ANNOTATION))
+    masters = [m for a in found for m in _elements(a) if _local(m) == "Master"]
+    if not masters:
+        return None
+    if len(masters) > 1:
+        raise rep.error(f"annotation {SMSI_ANNOTATION}: smsi:Master is given {len(masters)} times "
+                        f"(lines {', '.join(str(m.sourceline) for m in masters)})")
+    m = masters[0]
+    out = _Master()
+    alg = m.get("algorithm")
+    if alg is not None:
+        if alg not in ALGORITHMS:
+            raise rep.error(f"annotation {SMSI_ANNOTATION}: unknown algorithm '{alg}' "
+                            f"(expected one of: {', '.join(ALGORITHMS)})")
+        out.algorithm = alg
+    if m.get("baseStep") is not None:
+        out.base_step = _positive(m.get("baseStep"), f"annotation {SMSI_ANNOTATION}: baseStep", rep)
+    for c in _elements(m):
+        if _local(c) != "Component":
+            raise rep.error(f"annotation {SMSI_ANNOTATION}: unexpected element '{_local(c)}' "
+                            f"(line {c.sourceline}) in smsi:Master")
+        name = c.get("name")
+        if not name:
+            raise rep.error(f"annotation {SMSI_ANNOTATION}: smsi:Component without a name (line {c.sourceline})")
+        if name in out.periods:
+            raise rep.error(f"annotation {SMSI_ANNOTATION}: component '{name}' is given twice")
+        out.periods[name] = _positive(c.get("period"),
+                                      f"annotation {SMSI_ANNOTATION}: period of component '{name}'", rep)
+    return out
+
+
+def _read_osp_base_step(root: etree._Element, rep: _Reporter) -> tuple[bool, float | None]:
+    """(OSP annotation present, its FixedStepAlgorithm baseStepSize)."""
+    anns = _annotations(root.find(_d("DefaultExperiment")), OSP_ANNOTATION)
+    present = bool(anns)
+    base = None
+    for a in anns:
+        for alg in _elements(a):
+            if _local(alg) != "Algorithm":
+                continue
+            for kind in _elements(alg):
+                if _local(kind) == "FixedStepAlgorithm":
+                    base = _positive(kind.get("baseStepSize"),
+                                     f"annotation {OSP_ANNOTATION}: FixedStepAlgorithm baseStepSize", rep)
+                else:
+                    raise rep.error(f"annotation {OSP_ANNOTATION}: algorithm '{_local(kind)}' "
+                                    f"(line {kind.sourceline}) is not supported (only osp:FixedStepAlgorithm)")
+    return present, base
+
+
+def _read_osp_hint(component: etree._Element, name: str, rep: _Reporter) -> float | None:
+    hint = None
+    for a in _annotations(component, OSP_ANNOTATION):
+        for h in _elements(a):
+            if _local(h) == "StepSizeHint":
+                hint = _positive(h.get("value"), f"component '{name}': OSP StepSizeHint", rep)
+    return hint
+
+
+# --------------------------------------------------------------------------------------------------
+# Connectors
+
+
+@dataclass
+class _ConnInfo:
+    connector: Connector
+    unit: str | None
+    line: int
+
+
+def _read_connectors(parent: etree._Element, owner: str, rep: _Reporter) -> dict[str, _ConnInfo]:
+    out: dict[str, _ConnInfo] = {}
+    conns = parent.find(_d("Connectors"))
+    for c in [] if conns is None else conns.findall(_d("Connector")):
+        name = c.get("name")
+        if name in out:
+            raise rep.error(f"{owner}: connector '{name}' is declared twice "
+                            f"(lines {out[name].line} and {c.sourceline})")
+        typed = [t for t in _elements(c) if t.tag.startswith(f"{{{NS_SSC}}}")]
+        if not typed:
+            raise rep.error(f"{owner}: connector '{name}' declares no type "
+                            f"(give one of ssc:Real, ssc:Integer, ssc:Boolean, ssc:String)")
+        ctype = _local(typed[0])
+        if ctype not in TYPES:
+            raise rep.error(f"{owner}: connector '{name}' has type ssc:{ctype}, which is not supported "
+                            f"(only ssc:Real, ssc:Integer, ssc:Boolean, ssc:String)")
+        unit = typed[0].get("unit") if ctype == "Real" else None
+        out[name] = _ConnInfo(Connector(name, c.get("kind"), ctype), unit, c.sourceline or 0)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# The reader
+
+
+@dataclass
+class ParsedSSD:
+    """Everything read from an SSD, before FMU lookup: what ``read_ssd`` and ``pack`` build on."""
+    path: Path
+    tree: etree._ElementTree
+    system: System                                       # component sources not yet resolved
+    sources: dict[str, str] = field(default_factory=dict)            # component -> source attribute
+    component_elements: dict[str, etree._Element] = field(default_factory=dict)
+    ssv_sources: list[str] = field(default_factory=list)             # ParameterBinding source attrs
+
+
+def parse_ssd(path: PathLike) -> ParsedSSD:
+    """Validate and read an SSD without looking for its FMUs (``Component.source`` is the unresolved
+    source path relative to the SSD's folder). Raises SystemDescriptionError."""
+    path = Path(path)
+    rep = _Reporter(path)
+    tree = load_tree(path)
+    root = tree.getroot()
+    ssd_dir = path.parent
+    sys_el = root.find(_d("System"))
+    system = System(name=root.get("name") or sys_el.get("name"), source=path,
+                    description=sys_el.get("description") or root.get("description") or "")
+    parsed = ParsedSSD(path, tree, system)
+
+    system_connectors = _read_connectors(sys_el, f"system '{sys_el.get('name')}'", rep)
+    connectors: dict[str, dict[str, _ConnInfo]] = {}
+    bindings: dict[str, list[_Binding]] = {}
+    hints: dict[str, float | None] = {}
+
+    # ---- components
+    for el in _elements(sys_el.find(_d("Elements"))):
+        kind, name = _local(el), el.get("name")
+        if kind == "System":
+            raise rep.error(f"element '{name}': nested systems are not supported")
+        if kind != "Component":
+            raise rep.error(f"element '{name}': ssd:{kind} is not supported")
+        if name in system.components:
+            raise rep.error(f"component '{name}' is declared twice")
+        owner = f"component '{name}'"
+        ctype = el.get("type", FMU_MIME_TYPE)
+        if ctype != FMU_MIME_TYPE:
+            raise rep.error(f"{owner}: type '{ctype}' is not supported (only {FMU_MIME_TYPE})")
+        if el.get("implementation", "any") == "ModelExchange":
+            raise rep.error(f"{owner}: implementation 'ModelExchange' is not supported (co-simulation FMUs only)")
+        source = el.get("source")
+        connectors[name] = _read_connectors(el, owner, rep)
+        bindings[name] = [_read_binding(b, owner, ssd_dir, rep)
+                          for pbs in el.findall(_d("ParameterBindings"))
+                          for b in pbs.findall(_d("ParameterBinding"))]
+        hints[name] = _read_osp_hint(el, name, rep)
+        system.components[name] = Component(
+            name=name, source=source_path(source, ssd_dir) or Path(source),
+            connectors=[ci.connector for ci in connectors[name].values()])
+        parsed.sources[name] = source
+        parsed.component_elements[name] = el
+
+    # ---- parameter bindings: component level in order, then system level (which takes precedence)
+    for name, blist in bindings.items():
+        comp = system.components[name]
+        for b in blist:
+            if b.source:
+                parsed.ssv_sources.append(b.source)
+            for p in b.parameters:
+                var = b.prefix + p.name
+                info = connectors[name].get(var)
+                comp.parameters[var] = _coerce(p.value, p.type, info and info.connector,
+                                               f"component '{name}': {b.where}", f"{name}.{var}", rep)
+    for pbs in sys_el.findall(_d("ParameterBindings")):
+        for bel in pbs.findall(_d("ParameterBinding")):
+            b = _read_binding(bel, "system", ssd_dir, rep)
+            if b.source:
+                parsed.ssv_sources.append(b.source)
+            for p in b.parameters:
+                _bind_one(system, b.prefix + p.name, p.value, p.type, f"system: {b.where}", rep)
+
+    # ---- experiment
+    exp = root.find(_d("DefaultExperiment"))
+    if exp is not None:
+        if exp.get("startTime") is not None:
+            system.start_time = float(exp.get("startTime"))
+        if exp.get("stopTime") is not None:
+            system.stop_time = float(exp.get("stopTime"))
+    if not (math.isfinite(system.start_time) and math.isfinite(system.stop_time)):
+        raise rep.error("ssd:DefaultExperiment: startTime and stopTime must be finite")
+    if system.stop_time <= system.start_time:
+        raise rep.error(f"ssd:DefaultExperiment: stopTime {system.stop_time:g} is not after "
+                        f"startTime {system.start_time:g}")
+
+    smsi = _read_smsi(root, rep)
+    osp_present, osp_base = _read_osp_base_step(root, rep)
+    if smsi is not None:
+        system.algorithm = smsi.algorithm or "gauss-seidel"
+        system.step = smsi.base_step if smsi.base_step is not None else osp_base
+        for cname in smsi.periods:
+            if cname not in system.components:
+                raise rep.error(f"annotation {SMSI_ANNOTATION}: component '{cname}' is not in the system "
+                                f"(components: {', '.join(system.components)})")
+    else:
+        system.algorithm = "jacobi" if osp_present else "gauss-seidel"
+        system.step = osp_base
+    for cname, comp in system.components.items():
+        period = smsi.periods.get(cname) if smsi is not None else None
+        comp.period = period if period is not None else hints[cname]
+        if comp.period is not None and system.step is not None:
+            ratio = comp.period / system.step
+            if ratio < 1 - _MULTIPLE_TOL or abs(ratio - round(ratio)) > _MULTIPLE_TOL * max(1.0, ratio):
+                raise rep.error(f"component '{cname}': period {comp.period:g} s is not a whole multiple "
+                                f"of the base step {system.step:g} s")
+
+    # ---- connections
+    driven: dict[tuple[str, str], tuple[str, int]] = {}
+    for c in _elements(sys_el.find(_d("Connections"))):
+        system.connections.append(_read_connection(c, system, connectors, system_connectors, driven, rep))
+    return parsed
+
+
+def _endpoint(element: str, connector: str) -> str:
+    return f"{element}.{connector}" if element else connector
+
+
+def _read_connection(c: etree._Element, system: System, connectors: dict[str, dict[str, _ConnInfo]],
+                     system_connectors: dict[str, _ConnInfo], driven: dict, rep: _Reporter) -> Connection:
+    se, sc = c.get("startElement") or "", c.get("startConnector")
+    ee, ec = c.get("endElement") or "", c.get("endConnector")
+    label = f"connection {_endpoint(se, sc)} -> {_endpoint(ee, ec)}"
+
+    def lookup(element: str, connector: str) -> _ConnInfo:
+        if not element:
+            if connector not in system_connectors:
+                raise rep.error(f"{label}: the system has no connector '{connector}'")
+            return system_connectors[connector]
+        if element not in connectors:
+            raise rep.error(f"{label}: no component '{element}' "
+                            f"(components: {', '.join(connectors) or 'none'})")
+        if connector not in connectors[element]:
+            declared = ", ".join(connectors[element]) or "none"
+            raise rep.error(f"{label}: component '{element}' has no connector '{connector}' "
+                            f"(declared: {declared})")
+        return connectors[element][connector]
+
+    start, end = lookup(se, sc), lookup(ee, ec)
+    s_ok = start.connector.kind in (_SYS_OUT_KINDS if not se else _OUT_KINDS)
+    e_ok = end.connector.kind in (_SYS_IN_KINDS if not ee else _IN_KINDS)
+    if not s_ok:
+        want = "a system input" if not se else "an output"
+        raise rep.error(f"{label}: start {_endpoint(se, sc)} is {_article(start.connector.kind)}, "
+                        f"not {want}")
+    if not e_ok:
+        want = "a system output" if not ee else "an input"
+        raise rep.error(f"{label}: end {_endpoint(ee, ec)} is {_article(end.connector.kind)}, not {want}")
+    if start.connector.type != end.connector.type:
+        raise rep.error(f"{label}: type mismatch: {_endpoint(se, sc)} is {start.connector.type} but "
+                        f"{_endpoint(ee, ec)} is {end.connector.type}")
+    key = (ee, ec)
+    if key in driven:
+        other, line = driven[key]
+        raise rep.error(f"{label}: input {_endpoint(ee, ec)} is already driven by {other} "
+                        f"(line {line}); an input takes one connection")
+    driven[key] = (_endpoint(se, sc), c.sourceline or 0)
+
+    factor, offset = 1.0, 0.0
+    transforms = [t for t in _elements(c) if t.tag.startswith(f"{{{NS_SSC}}}")]
+    for t in transforms:
+        if _local(t) != "LinearTransformation":
+            raise rep.error(f"{label}: ssc:{_local(t)} is not supported (only ssc:LinearTransformation)")
+        if start.connector.type != "Real":
+            raise rep.error(f"{label}: ssc:LinearTransformation needs Real connectors, "
+                            f"not {start.connector.type}")
+        factor = float(t.get("factor", "1.0"))
+        offset = float(t.get("offset", "0.0"))
+        if not (math.isfinite(factor) and math.isfinite(offset)):
+            raise rep.error(f"{label}: ssc:LinearTransformation factor and offset must be finite")
+    suppress = c.get("suppressUnitConversion", "false") in ("true", "1")
+    if start.unit and end.unit and start.unit != end.unit and not suppress:
+        raise rep.error(f"{label}: units differ ({start.unit} -> {end.unit}) and unit conversion is not "
+                        f"supported; convert with ssc:LinearTransformation and suppressUnitConversion=\"true\"")
+    return Connection(se, sc, ee, ec, factor, offset)
+
+
+def _article(kind: str) -> str:
+    return f"an {kind}" if kind[0] in "aeiou" else f"a {kind}"
+
+
+def read_ssd(path: PathLike, fmu_dirs: Sequence[PathLike] = (), *,
+             fmu_paths: Mapping[str, PathLike] | None = None) -> System:
+    """Read, validate and check an SSD; return the plain ``System`` the master runs.
+
+    ``fmu_dirs``: folders searched, in order, for an FMU by file name when a component's source does
+    not exist relative to the SSD. ``fmu_paths``: explicit FMU per component name (wins over lookup).
+    FMUs are located, never opened. Raises SystemDescriptionError (one line, naming the file and the
+    component/connector/parameter at fault).
+    """
+    return resolve_components(parse_ssd(path), fmu_dirs, fmu_paths)
+
+
+def resolve_components(parsed: ParsedSSD, fmu_dirs: Sequence[PathLike] = (),
+                       fmu_paths: Mapping[str, PathLike] | None = None) -> System:
+    """Locate the FMU of every component of a parsed SSD (see ``read_ssd``); returns its System."""
+    rep = _Reporter(parsed.path)
+    explicit = {k: Path(v) for k, v in (fmu_paths or {}).items()}
+    for name in explicit:
+        if name not in parsed.system.components:
+            raise rep.error(f"FMU given for component '{name}', which is not in the system "
+                            f"(components: {', '.join(parsed.system.components)})")
+    for name, comp in parsed.system.components.items():
+        source = parsed.sources[name]
+        if name in explicit:
+            if not explicit[name].is_file():
+                raise rep.error(f"component '{name}': FMU {display_path(explicit[name])} not found")
+            comp.source = explicit[name].resolve()
+            continue
+        found, looked = resolve_fmu(source, parsed.path.parent, fmu_dirs)
+        if found is None:
+            if not looked:
+                raise rep.error(f"component '{name}': source '{source}' is not a local file")
+            raise rep.error(f"component '{name}': FMU '{source}' not found "
+                            f"(looked for {', '.join(display_path(p) for p in looked)})")
+        comp.source = found
+    return parsed.system

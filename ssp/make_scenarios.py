@@ -1,0 +1,279 @@
+"""Generate the bundled scenario files ssp/<name>/SystemStructure.ssd (+ .ssv) from one table.
+
+The SSDs are checked in; this script is how they are made, so the numbers derived from the paper
+(undamped frequencies from its damped ones, PD gains, the rigid model) are computed in one place and
+the six files cannot drift apart. Run ``python ssp/make_scenarios.py`` after editing it;
+tests/test_ssp.py checks that the checked-in files equal what this script writes.
+
+Every SSD carries two equivalent descriptions of the master's time grid:
+  * ours, ``ssc:Annotation type="org.smsi.master"`` holding ``smsi:Master`` (algorithm, base step,
+    per-component period), read by orchestrate/ssd.py;
+  * libcosim/OSP's, ``type="com.opensimulationplatform"``: ``osp:Algorithm/osp:FixedStepAlgorithm
+    baseStepSize`` in the DefaultExperiment and ``osp:StepSizeHint value`` per component, so the packed
+    .ssp also runs in libcosim (which steps Jacobi-style; ours is Gauss-Seidel).
+libcosim applies only a component's first ParameterBinding and ignores system-level bindings and the
+``prefix`` attribute, so each component here has at most one binding, at component level, no prefix.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+from lxml import etree
+
+HERE = Path(__file__).resolve().parent
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "smsi": "https://smsi.example/ssp/master",
+}
+
+# ---- the paper's numbers -------------------------------------------------------------------------
+
+SLEW = math.pi / 2              # 90 degree slew (the paper rounds it to 1.5708 rad)
+STEP_TIME = 0.0                 # the step at t = 0, so the shaper's output lines up with Tables 2-3
+
+A22, B2 = -0.0599, 0.0528       # rigid model (20): theta'' = -0.0599 theta' + 0.0528 u
+INERTIA = 1 / B2                # controller's model J theta'' + b theta' = u: J = 18.9394
+DAMPING = -A22 / B2             # b = 1.13447
+LAMBDA1 = 7.2919                # surface (21) S = [7.2919 1]: sliding pole at -7.2919
+EPS1 = 5.7825                   # reaching gain of law (13)
+SAMPLE = 0.005                  # the rig's controller ran at 200 Hz (discrete poles 0.9715, 0.9642)
+
+
+def undamped(wd: float, zeta: float) -> float:
+    """Undamped natural frequency from a damped one: wn = wd / sqrt(1 - zeta^2)."""
+    return wd / math.sqrt(1 - zeta * zeta)
+
+
+# Table 2: ZVD with damped half period 0.6545 s, zeta 0.01492 -- the PD loop's rigid-body mode.
+ZETA_PD = 0.01492
+WN_PD = undamped(math.pi / 0.6545, ZETA_PD)                     # 4.80052 rad/s
+# PD gains that put the rigid closed loop J s^2 + (b + kd) s + kp exactly on that mode, so the
+# Table 2 shaper cancels it as the paper says ("elimination of the frequency corresponding to the
+# rigid body motion"); the loop is very lightly damped, as in Fig. 3 ("large overshoot, small damping").
+KP = INERTIA * WN_PD ** 2                                       # 436.459
+KD = 2 * ZETA_PD * WN_PD * INERTIA - DAMPING                    # 1.57855
+# Table 3: two ZVDs convolved (nine impulses), best fit of the printed table (see NOTES.md).
+ZETA_T3 = (0.0117, 0.0152)
+WN_T3 = (undamped(math.pi / 0.6549, ZETA_T3[0]), undamped(math.pi / 0.0242, ZETA_T3[1]))
+# Sliding-mode loop on the sixth-order model: poles -0.0165 +/- 31.072i -> damped 31.072 rad/s.
+ZETA_SM = 5.3e-4
+WN_SM = undamped(31.072, ZETA_SM)                               # 31.0720044 rad/s
+
+BASE_STEP = 0.001
+PERIODS = {"command": 0.001, "shaper": 0.001, "controller": SAMPLE, "plant": 0.001}
+
+PLANT_OUTPUTS = ["hub_angle", "hub_rate", "tip_deflection", "tip_arc"] + [f"q{i}" for i in range(1, 9)]
+
+SMC = {  # sliding-mode controller of section 4, eqs. (13), (20)-(23)
+    "mode": "smc", "law": "discrete", "sample_time": SAMPLE, "lambda1": LAMBDA1, "eps1": EPS1,
+    "inertia": INERTIA, "damping": DAMPING, "stiffness": 0.0, "coulomb_friction": 0.0,
+    "eta": 0.0, "phi": 0.01, "torque_limit": 0.0,
+}
+PD = {"mode": "pd", "sample_time": SAMPLE, "kp": KP, "kd": KD, "torque_limit": 0.0}
+COMMAND = {"profile": "step", "amplitude": SLEW, "start_time": STEP_TIME}
+PLANT = {"model": "physical", "n_modes": 2}
+
+
+def zvd(*modes: tuple[float, float], digitise: float = 0.0) -> dict:
+    p: dict = {"type": "zvd", "n_modes": len(modes)}
+    for i, (wn, zeta) in enumerate(modes, start=1):
+        p[f"wn{i}"] = wn
+        p[f"zeta{i}"] = zeta
+    p["digitise_period"] = digitise
+    return p
+
+
+@dataclass
+class Scenario:
+    name: str
+    description: str
+    comment: str                      # longer note, written as an XML comment
+    stop_time: float
+    controller: dict
+    shaper: dict | None               # None: the command drives controller.reference directly
+    ssv: tuple[str, ...] = ()         # components whose parameters go to <component>.ssv
+
+
+PD_STOP = 8.0
+PD_STOP_WHY = ("8 s: the PD loop's rigid mode decays at zeta*wn = 0.0716 1/s (time constant 14 s), so "
+               "8 s shows six periods of the unshaped ringing (Fig. 3) and more than 6 s of rest after "
+               "the shapers' last impulse (1.309 s, 1.358 s for nine impulses)")
+SM_STOP = 5.0
+SM_STOP_WHY = ("5 s: the sliding-mode loop (poles -5.78, -7.29) settles in about 1 s; the tip's "
+               "31 rad/s mode (damping 5.3e-4) keeps ringing without the shaper, which 5 s shows")
+
+SCENARIOS = [
+    Scenario("pd", "PD control of a 90 degree slew, no input shaping (paper Fig. 3)",
+             f"Paper Fig. 3: PD feedback, reference a 90 degree step; the rigid-body response overshoots "
+             f"and rings (PD gains kp = {KP:.4f}, kd = {KD:.5f} put the rigid closed loop at "
+             f"wn = {WN_PD:.5f} rad/s, zeta = {ZETA_PD}). Stop time {PD_STOP_WHY}.",
+             PD_STOP, PD, None),
+    Scenario("pd-zvd", "ZVD shaper (Table 2) + PD control of a 90 degree slew (paper Figs. 4-5)",
+             f"Paper Figs. 4-5, Table 2: three-impulse ZVD shaper for the PD loop's rigid-body mode, "
+             f"damped frequency pi/0.6545 rad/s, zeta = {ZETA_PD} (undamped wn = {WN_PD:.5f} rad/s); "
+             f"reference steps 0.4113, 1.1963, 1.5708 rad at 0, 0.6545, 1.3090 s. "
+             f"Stop time {PD_STOP_WHY}.",
+             PD_STOP, PD, zvd((WN_PD, ZETA_PD))),
+    Scenario("pd-zvd2", "Two-mode ZVD shaper, nine impulses (Table 3) + PD control (paper Figs. 6-7)",
+             f"Paper Figs. 6-7, Table 3: two ZVD shapers convolved (nine impulses); mode 1 damped "
+             f"pi/0.6549 rad/s, zeta {ZETA_T3[0]} (wn = {WN_T3[0]:.5f}); mode 2 damped pi/0.0242 rad/s, "
+             f"zeta {ZETA_T3[1]} (wn = {WN_T3[1]:.4f}). The printed table matches this to 0.01 rad "
+             f"(see NOTES.md). Shaper parameters are in shaper.ssv. Stop time {PD_STOP_WHY}.",
+             PD_STOP, PD, zvd((WN_T3[0], ZETA_T3[0]), (WN_T3[1], ZETA_T3[1])), ssv=("shaper",)),
+    Scenario("sm", "Sliding-mode controller alone, 90 degree slew (paper Figs. 8-10, 12)",
+             f"Paper Figs. 8-10 and 12: the sliding-mode controller (surface [7.2919 1], eps 5.7825, "
+             f"rigid model (20), sampled every 5 ms) without input shaping; the tip rings at "
+             f"31 rad/s. Controller parameters are in controller.ssv. Stop time {SM_STOP_WHY}.",
+             SM_STOP, SMC, None, ssv=("controller",)),
+    Scenario("smsi", "Sliding mode + ZVD shaped input at 31.072 rad/s (paper Figs. 8, 10, 11, 13); the default",
+             f"Paper Figs. 8, 10, 11 and 13: the sliding-mode controller of 'sm' with a ZVD shaper on "
+             f"its reference, tuned to the closed loop's mode -0.0165 +/- 31.072i: damped 31.072 rad/s, "
+             f"zeta {ZETA_SM} (undamped wn = {WN_SM:.7f} rad/s). Controller parameters are in "
+             f"controller.ssv. Stop time {SM_STOP_WHY}.",
+             SM_STOP, SMC, zvd((WN_SM, ZETA_SM)), ssv=("controller",)),
+    Scenario("smsi-sampled", "As smsi (paper Figs. 8, 10, 11, 13), with the ZVD digitised onto the "
+             "controller's 5 ms grid",
+             f"Paper Figs. 8, 10, 11 and 13 as 'smsi', but the ZVD impulses are moved onto the controller's 5 ms sample grid with "
+             f"Murphy and Watanabe's (1992) digitisation (shaper digitise_period = {SAMPLE}), which "
+             f"keeps zero residual vibration at the design mode. Stop time {SM_STOP_WHY}.",
+             SM_STOP, SMC, zvd((WN_SM, ZETA_SM), digitise=SAMPLE), ssv=("controller",)),
+]
+
+# ---- writing ---------------------------------------------------------------------------------------
+
+
+def q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def ssv_type(value) -> str:
+    if isinstance(value, bool):
+        return "Boolean"
+    if isinstance(value, int):
+        return "Integer"
+    if isinstance(value, float):
+        return "Real"
+    return "String"
+
+
+def text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def parameter_set(name: str, params: dict, nsmap: dict | None = None) -> etree._Element:
+    ps = etree.Element(q("ssv", "ParameterSet"), nsmap=nsmap)
+    ps.set("version", "1.0")
+    ps.set("name", name)
+    pe = etree.SubElement(ps, q("ssv", "Parameters"))
+    for k, v in params.items():
+        p = etree.SubElement(pe, q("ssv", "Parameter"), name=k)
+        etree.SubElement(p, q("ssv", ssv_type(v)), value=text(v))
+    return ps
+
+
+def component(elements: etree._Element, name: str, connectors: list[tuple[str, str, str]],
+              params: dict, folder: Path, files: dict, via_ssv: bool) -> None:
+    c = etree.SubElement(elements, q("ssd", "Component"), name=name, type="application/x-fmu-sharedlibrary",
+                         source=f"resources/{name}.fmu")
+    cs = etree.SubElement(c, q("ssd", "Connectors"))
+    for cname, kind, ctype in connectors + [(k, "parameter", ssv_type(v)) for k, v in params.items()]:
+        ce = etree.SubElement(cs, q("ssd", "Connector"), name=cname, kind=kind)
+        etree.SubElement(ce, q("ssc", ctype))
+    if params:
+        pbs = etree.SubElement(c, q("ssd", "ParameterBindings"))
+        if via_ssv:
+            etree.SubElement(pbs, q("ssd", "ParameterBinding"), source=f"{name}.ssv")
+            files[f"{name}.ssv"] = parameter_set(name, params, nsmap={"ssv": NS["ssv"]})
+        else:
+            pb = etree.SubElement(pbs, q("ssd", "ParameterBinding"))
+            pv = etree.SubElement(pb, q("ssd", "ParameterValues"))
+            pv.append(parameter_set(name, params))
+    anns = etree.SubElement(c, q("ssd", "Annotations"))
+    ann = etree.SubElement(anns, q("ssc", "Annotation"), type="com.opensimulationplatform")
+    etree.SubElement(ann, q("osp", "StepSizeHint"), value=text(PERIODS[name]))
+
+
+def build(s: Scenario) -> dict[str, bytes]:
+    """The files of one scenario folder: name -> bytes."""
+    files: dict[str, etree._Element] = {}
+    root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=NS, version="1.0", name=s.name)
+    system = etree.SubElement(root, q("ssd", "System"), name=s.name, description=s.description)
+    elements = etree.SubElement(system, q("ssd", "Elements"))
+    wrapped = textwrap.fill(s.comment, width=100, initial_indent="", subsequent_indent=" " * 11)
+    elements.append(etree.Comment(f" {wrapped}\n      "))
+    parts = ["command"] + (["shaper"] if s.shaper is not None else []) + ["controller", "plant"]
+    connectors = {
+        "command": [("command", "output", "Real")],
+        "shaper": [("command", "input", "Real"), ("reference", "output", "Real")],
+        "controller": [("reference", "input", "Real"), ("hub_angle", "input", "Real"),
+                       ("hub_rate", "input", "Real"), ("torque", "output", "Real"), ("sigma", "output", "Real")],
+        "plant": [("torque", "input", "Real")] + [(o, "output", "Real") for o in PLANT_OUTPUTS],
+    }
+    params = {"command": COMMAND, "shaper": s.shaper or {}, "controller": s.controller, "plant": PLANT}
+    for part in parts:
+        component(elements, part, connectors[part], params[part], HERE / s.name, files, part in s.ssv)
+    conns = etree.SubElement(system, q("ssd", "Connections"))
+    wiring = ([("command", "command", "shaper", "command"), ("shaper", "reference", "controller", "reference")]
+              if s.shaper is not None else [("command", "command", "controller", "reference")])
+    wiring += [("plant", "hub_angle", "controller", "hub_angle"), ("plant", "hub_rate", "controller", "hub_rate"),
+               ("controller", "torque", "plant", "torque")]
+    for se, sc, ee, ec in wiring:
+        etree.SubElement(conns, q("ssd", "Connection"), startElement=se, startConnector=sc,
+                         endElement=ee, endConnector=ec)
+    exp = etree.SubElement(root, q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=text(s.stop_time))
+    anns = etree.SubElement(exp, q("ssd", "Annotations"))
+    ours = etree.SubElement(anns, q("ssc", "Annotation"), type="org.smsi.master")
+    master = etree.SubElement(ours, q("smsi", "Master"), algorithm="gauss-seidel", baseStep=text(BASE_STEP))
+    for part in parts:
+        etree.SubElement(master, q("smsi", "Component"), name=part, period=text(PERIODS[part]))
+    osp = etree.SubElement(anns, q("ssc", "Annotation"), type="com.opensimulationplatform")
+    alg = etree.SubElement(osp, q("osp", "Algorithm"))
+    etree.SubElement(alg, q("osp", "FixedStepAlgorithm"), baseStepSize=text(BASE_STEP))
+
+    header = (f"<!-- smsi scenario '{s.name}': {s.description}.\n"
+              f"     Generated by ssp/make_scenarios.py; edit that script, not this file. -->\n")
+    out = {"SystemStructure.ssd": _serialise(root, header)}
+    for fname, el in files.items():
+        out[fname] = _serialise(el, f"<!-- smsi scenario '{s.name}': parameters of the {fname[:-4]}. "
+                                    f"Generated by ssp/make_scenarios.py. -->\n")
+    return out
+
+
+def _serialise(root: etree._Element, header: str) -> bytes:
+    body = etree.tostring(root, pretty_print=True, encoding="UTF-8").decode()
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + header + body).encode()
+
+
+def generate(out_dir: Path = HERE) -> dict[Path, bytes]:
+    """All scenario files: path -> content (not written)."""
+    files = {}
+    for s in SCENARIOS:
+        for fname, data in build(s).items():
+            files[out_dir / s.name / fname] = data
+    return files
+
+
+def main(argv: list[str]) -> int:
+    out_dir = Path(argv[1]) if len(argv) > 1 else HERE
+    for path, data in generate(out_dir).items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.exists() or path.read_bytes() != data:
+            path.write_bytes(data)
+            print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
