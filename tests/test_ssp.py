@@ -20,7 +20,6 @@ from orchestrate.system import Connection
 
 REPO = Path(__file__).resolve().parent.parent
 SSP = REPO / "ssp"
-BUILD_FMUS = REPO / "build" / "fmus"
 PARTS = ("command", "shaper", "controller", "plant")
 SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
 PLANT_OUTPUTS = {"hub_angle", "hub_rate", "tip_deflection", "tip_arc", *(f"q{i}" for i in range(1, 9))}
@@ -633,14 +632,11 @@ def test_duplicate_component(tmp_path, placeholders):
 # libcosim reads our SSDs
 
 
-def test_libcosim_loads_a_packed_scenario(tmp_path):
-    libcosim = pytest.importorskip("libcosimpy.CosimExecution")
-    missing = [p for p in PARTS if not (BUILD_FMUS / f"{p}.fmu").is_file()]
-    if missing:
-        pytest.skip(f"real FMUs not built yet ({', '.join(f'build/fmus/{p}.fmu' for p in missing)} missing)")
+def test_libcosim_loads_a_packed_scenario(tmp_path, fmu_dir):
+    import libcosimpy.CosimExecution as libcosim   # a test dependency: installed by the test command
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     log_output_level(CosimLogLevel.ERROR)
-    archive = pack(SSP / "smsi" / "SystemStructure.ssd", None, tmp_path / "smsi.ssp", fmu_dirs=[BUILD_FMUS])
+    archive = pack(SSP / "smsi" / "SystemStructure.ssd", None, tmp_path / "smsi.ssp", fmu_dirs=[fmu_dir])
     execution = libcosim.CosimExecution.from_ssp_file(str(archive))
     assert execution.num_slaves() == 4
     names = {info.name.decode() for info in execution.slave_infos()}
