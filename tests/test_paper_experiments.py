@@ -1,0 +1,102 @@
+"""The paper's experiments as co-simulations: agreement with an independent numpy loop, and its claims.
+
+Each bundled scenario runs once per test session (5 s of simulated time at a 1 ms base step).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from reference_loop import closed_loop
+
+
+@pytest.fixture(scope="session")
+def runs(fmu_dir, tmp_path_factory):
+    from orchestrate.run import run
+    from orchestrate.scenarios import scenario_path
+
+    cache = {}
+
+    def get(name, **options):
+        key = (name, tuple(sorted((k, repr(v)) for k, v in options.items())))
+        if key not in cache:
+            out = tmp_path_factory.mktemp(name)
+            cache[key] = run(scenario_path(name), out, fmu_dirs=[fmu_dir], progress=False, **options)
+        return cache[key]
+    return get
+
+
+def _shaper_of(name):
+    from fmus.shaper.shapers import design
+    if name == "sm":
+        return [0.0], [1.0]
+    s = design("zvd", [(31.072, 5.3e-4)])
+    return s.times, s.amplitudes
+
+
+@pytest.mark.parametrize("name", ["sm", "smsi"])
+def test_closed_loop_matches_independent_numpy_reference(runs, name):
+    """Co-simulation vs exact discretisation + sampled controller + shaper in plain numpy: 1e-9 of range."""
+    from fmus.plant.models import physical
+    result = runs(name)
+    data = result.data
+    times, amplitudes = _shaper_of(name)
+    # the scenarios command a 90 degree slew of exactly pi/2 at t = 0
+    ref = closed_loop(physical(), times, amplitudes, amplitude=np.pi / 2, stop_time=float(data["time"][-1]))
+    assert len(data["time"]) == len(ref["time"])
+    np.testing.assert_array_equal(data["time"], ref["time"])
+    for column, key in (("plant.hub_angle", "hub_angle"), ("plant.hub_rate", "hub_rate"),
+                        ("plant.tip_deflection", "tip_deflection"), ("plant.tip_arc", "tip_arc"),
+                        ("controller.torque", "torque")):
+        span = np.ptp(ref[key])
+        err = np.max(np.abs(data[column] - ref[key]))
+        assert err <= 1e-9 * span, f"{column}: max error {err:.3g} vs range {span:.3g}"
+
+
+def test_smsi_cuts_residual_vibration_tenfold(runs):
+    """The paper: with the shaper, tip deflection is an order of magnitude smaller than with SM alone."""
+    sm = runs("sm").summary["metrics"]["tip_residual_peak"]
+    smsi = runs("smsi").summary["metrics"]["tip_residual_peak"]
+    assert smsi * 10 <= sm, (sm, smsi)
+
+
+def test_shaped_torque_is_closer_to_symmetric_about_zero(runs):
+    """The paper (Figs. 11-12): the SM-SI torque is symmetric about zero, the SM torque is not.
+
+    Measure: torque_asymmetry = |max + min| / (max - min), 0 for a torque symmetric about zero."""
+    for unshaped, shaped in (("sm", "smsi"), ("pd", "pd-zvd")):
+        a = runs(unshaped).summary["metrics"]["torque_asymmetry"]
+        b = runs(shaped).summary["metrics"]["torque_asymmetry"]
+        assert b < a, (unshaped, a, shaped, b)
+
+
+def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
+    """A plain ZVD sampled by the 5 ms controller slips its impulses to the next sample; the digitised one
+    (Murphy-Watanabe) keeps zero residual vibration at the design mode."""
+    plain = runs("smsi").summary["metrics"]["tip_residual_peak"]
+    digitised = runs("smsi-sampled").summary["metrics"]["tip_residual_peak"]
+    assert digitised * 3 <= plain, (plain, digitised)
+
+
+def test_pd_shapers_reduce_tip_vibration(runs):
+    pd = runs("pd").summary["metrics"]["tip_residual_peak"]
+    assert runs("pd-zvd").summary["metrics"]["tip_residual_peak"] < pd
+    assert runs("pd-zvd2").summary["metrics"]["tip_residual_peak"] < pd
+
+
+def test_c_plant_swapped_in_gives_the_same_results(runs, fmu_dir):
+    python = runs("smsi").data
+    c = runs("smsi", replace={"plant": fmu_dir / "plant_c.fmu"}).data
+    for column in ("plant.hub_angle", "plant.tip_deflection", "controller.torque"):
+        span = np.ptp(python[column])
+        assert np.max(np.abs(c[column] - python[column])) <= 1e-9 * span, column
+
+
+def test_same_scenario_is_bit_identical(runs, fmu_dir, tmp_path):
+    from orchestrate.run import run
+    from orchestrate.scenarios import scenario_path
+    first = runs("smsi")
+    again = run(scenario_path("smsi"), tmp_path / "again", fmu_dirs=[fmu_dir], progress=False)
+    assert (first.out_dir / "results.csv").read_bytes() == (tmp_path / "again" / "results.csv").read_bytes()
