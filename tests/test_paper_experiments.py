@@ -4,8 +4,6 @@ Each bundled scenario runs once per test session (5 s of simulated time at a 1 m
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
