@@ -63,11 +63,15 @@ def test_smsi_cuts_residual_vibration_tenfold(runs):
 def test_shaped_torque_is_closer_to_symmetric_about_zero(runs):
     """The paper (Figs. 11-12): the SM-SI torque is symmetric about zero, the SM torque is not.
 
-    Measure: torque_asymmetry = |max + min| / (max - min), 0 for a torque symmetric about zero."""
-    for unshaped, shaped in (("sm", "smsi"), ("pd", "pd-zvd")):
-        a = runs(unshaped).summary["metrics"]["torque_asymmetry"]
-        b = runs(shaped).summary["metrics"]["torque_asymmetry"]
-        assert b < a, (unshaped, a, shaped, b)
+    Measure: torque_asymmetry = |max + min| / (max - min), 0 for a torque symmetric about zero. In our
+    model the shaped torque is closer to symmetric (about 0.63 against 0.76) but not symmetric: the
+    first shaped step still asks for more accelerating than braking torque. The PD runs are already
+    symmetric (both about 0.014), so they carry no claim."""
+    a = runs("sm").summary["metrics"]["torque_asymmetry"]
+    b = runs("smsi").summary["metrics"]["torque_asymmetry"]
+    assert b < a - 0.05, (a, b)
+    # and the peak torque the shaped run needs is far smaller: the paper's "more available torque"
+    assert runs("smsi").summary["metrics"]["torque_max"] < 0.6 * runs("sm").summary["metrics"]["torque_max"]
 
 
 def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
