@@ -1,0 +1,130 @@
+"""`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
+
+    smsi run [NAME|PATH] --out DIR [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
+             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
+    smsi compare DIR1 DIR2 ... --out FILE.png
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import SmsiError, SystemDescriptionError
+
+
+def add_run_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "run", help="run a system (scenario name, .ssd, folder or .ssp) and write results into a folder",
+        description="Run a co-simulation: DIR/results.mcap, results.csv, summary.json, panels.png.")
+    p.add_argument("system", nargs="?", default="smsi",
+                   help="bundled scenario name (default: smsi), .ssd file, folder with SystemStructure.ssd, or .ssp")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
+                   help="run component C with another FMU (same connectors); repeatable")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
+                   help="set a parameter or input start value, parsed per its declared type; repeatable")
+    p.add_argument("--parameters", type=Path, metavar="F.ssv",
+                   help="parameter set applied over the SSD bindings (names COMPONENT.VARIABLE)")
+    p.add_argument("--stop-time", type=float, metavar="S")
+    p.add_argument("--step", type=float, metavar="H", help="base communication step (s)")
+    p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
+    p.add_argument("--no-log", action="store_true",
+                   help="write no results (summary.json only): for timing runs")
+    p.set_defaults(handler=cmd_run)
+    return p
+
+
+def add_compare_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("compare", help="overlay the four panels of several runs (the paper's Figs. 8-13)")
+    p.add_argument("runs", nargs="+", type=Path, metavar="DIR", help="run folders (with results.csv)")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    p.add_argument("--label", action="append", metavar="TEXT", help="legend label per run, in order")
+    p.set_defaults(handler=cmd_compare)
+    return p
+
+
+def _fmu_build_dir() -> Path:
+    try:
+        from .fmu_store import fmu_dir
+        return fmu_dir()
+    except ImportError:
+        return Path("build") / "fmus"
+
+
+def _ensure_fmus(directory: Path) -> None:
+    try:
+        from .fmu_store import ensure_fmus
+    except ImportError:
+        ensure_fmus = None
+    if ensure_fmus is not None:
+        ensure_fmus(directory, quiet=not sys.stderr.isatty())
+        return
+    from .build import build_all
+    if not any(directory.glob("*.fmu")):
+        build_all(directory)
+
+
+def _is_bundled(ssd: Path) -> bool:
+    try:
+        from .scenarios import ssp_root
+        return ssd.resolve().is_relative_to(ssp_root().resolve())
+    except (ImportError, SmsiError):
+        return False
+
+
+def load_named_system(name_or_path):
+    """Resolve a scenario name or path to a System, building the project FMUs if they are needed."""
+    from .scenarios import resolve_system
+    from .ssd import read_ssd
+    try:
+        from .scenarios import default_fmu_dirs
+        extra = default_fmu_dirs()
+    except ImportError:
+        extra = []
+    ssd = resolve_system(name_or_path)
+    build_dir = _fmu_build_dir()
+    dirs = [build_dir] + [d for d in extra if Path(d).resolve() != build_dir.resolve()]
+    if _is_bundled(ssd):
+        _ensure_fmus(build_dir)
+        return read_ssd(ssd, dirs)
+    try:
+        return read_ssd(ssd, dirs)
+    except SystemDescriptionError:
+        # an SSD of the user's own that uses the project's FMUs: build them and try once more
+        _ensure_fmus(build_dir)
+        return read_ssd(ssd, dirs)
+
+
+def cmd_run(args) -> int:
+    from .run import run
+    system = load_named_system(args.system)
+    result = run(system, args.out, replace=args.replace or None, sets=args.sets,
+                 parameters=args.parameters, stop_time=args.stop_time, step=args.step,
+                 algorithm=args.algorithm, log=not args.no_log)
+    s = result.summary
+    m = s.get("metrics", {})
+    rtf = s.get("realtime_factor")
+    line = (f"{s['scenario']}: {s['steps']} steps to t={s['stop_time']:g} s ({s['algorithm']}, "
+            f"macro step {s['macro_step']:g} s) in {s['wall_time_s']:.3g} s"
+            + (f", {rtf:.3g}x real time" if rtf else ""))
+    print(line)
+    if m:
+        keys = ("hub_final", "hub_overshoot", "settling_time", "tip_peak", "tip_residual_peak",
+                "torque_min", "torque_max", "torque_asymmetry")
+        print("  " + ", ".join(f"{k}={m[k]:.4g}" if isinstance(m.get(k), float) else f"{k}={m.get(k)}"
+                               for k in keys if k in m))
+    print(f"  results in {args.out}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .plots import compare
+    if args.label and len(args.label) != len(args.runs):
+        raise SmsiError(f"compare: {len(args.label)} --label for {len(args.runs)} runs")
+    for d in args.runs:
+        if not (d / "results.csv").is_file():
+            raise SmsiError(f"compare: {d} has no results.csv (run it with logging on)")
+    out = compare(args.runs, args.out, labels=args.label)
+    print(f"wrote {out}")
+    return 0

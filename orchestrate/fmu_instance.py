@@ -1,0 +1,340 @@
+"""One FMI 2.0 co-simulation FMU instance, driven through fmpy's low-level API with no per-call waste.
+
+fmpy's `FMU2Slave.getReal(vrs)` builds two ctypes arrays and a list on every call, and its `fmi2GetReal`
+method wraps the C function in a status check that raises. The hot path here instead calls the raw
+ctypes function pointers fmpy loaded (`fmu._functions['fmi2GetReal']`, with argtypes already set) on
+value-reference arrays and value buffers allocated once per instance (`PortGroup`), and checks the
+returned status itself.
+
+Each instance has its own logger callback collecting the FMU's messages (with fmpy's native proxy that
+formats the printf-style arguments), so an error can quote the last message the FMU logged.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import weakref
+from collections import deque
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import fmpy
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from .errors import SimulationError, SmsiError, SystemDescriptionError
+from .system import Connector
+
+STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+
+# Model-description type -> (SSP connector type, ctypes element type of a value buffer)
+_CTYPE = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Enumeration": ctypes.c_int,
+          "Boolean": ctypes.c_int}
+_GETTER = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Enumeration": "fmi2GetInteger",
+           "Boolean": "fmi2GetBoolean", "String": "fmi2GetString"}
+_SETTER = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Enumeration": "fmi2SetInteger",
+           "Boolean": "fmi2SetBoolean", "String": "fmi2SetString"}
+SETTABLE_CAUSALITIES = ("parameter", "input")
+
+# Log messages are routed by the instance name the FMU passes to the logger, not by which callback
+# struct received them: FMUs sharing one shared library (every pythonfmu FMU loads the same
+# libpythonfmu-export) may keep a single process-wide logger, the last one instantiated.
+# For the same reason the callback structs are never freed while the process lives (one small struct
+# per instance): a library may call a logger after the instance that registered it is gone.
+_BY_INSTANCE_NAME: "weakref.WeakValueDictionary[str, FmuInstance]" = weakref.WeakValueDictionary()
+_CALLBACKS_KEPT: list = []
+
+
+def _make_logger(owner: "FmuInstance"):
+    ref = weakref.ref(owner)
+
+    def logger(env, instance_name, status, category, message):
+        try:
+            text = message.decode("utf-8", "replace") if message else ""
+            cat = category.decode("utf-8", "replace") if category else ""
+            who = instance_name.decode("utf-8", "replace") if instance_name else ""
+            target = _BY_INSTANCE_NAME.get(who) or ref()
+            if target is not None:
+                target.messages.append((int(status), cat, text))
+        except Exception:  # never let an exception cross the C boundary
+            pass
+    return logger
+
+
+def fmt_time(t: float) -> str:
+    return f"{t:.9g}"
+
+
+def type_name(var) -> str:
+    """SSP connector type of a model variable ('Enumeration' is carried as Integer)."""
+    return "Integer" if var.type == "Enumeration" else var.type
+
+
+def read_model_description(path: Path, what: str):
+    path = Path(path)
+    if not path.is_file():
+        raise SystemDescriptionError(f"{what}: FMU file not found: {path}")
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as e:  # fmpy raises plain Exceptions for broken archives and XML
+        raise SystemDescriptionError(f"{what}: cannot read {path}: {_one_line(str(e))}") from None
+    if not md.fmiVersion or not md.fmiVersion.startswith("2."):
+        raise SystemDescriptionError(f"{what}: {path} is FMI {md.fmiVersion}, only FMI 2.0 is supported")
+    if md.coSimulation is None:
+        raise SystemDescriptionError(f"{what}: {path} has no co-simulation interface")
+    return md
+
+
+def connector_mismatch(connectors: Iterable[Connector], md, fmu_name: str) -> str | None:
+    """The first connector declared for a component that the FMU does not provide as declared, or None."""
+    variables = {v.name: v for v in md.modelVariables}
+    for c in connectors:
+        v = variables.get(c.name)
+        if v is None:
+            return f"connector '{c.name}' ({c.kind} {c.type}) is not a variable of {fmu_name}"
+        if v.causality != c.kind:
+            return f"connector '{c.name}' is {c.kind} in the SSD but {v.causality} in {fmu_name}"
+        if type_name(v) != c.type:
+            return f"connector '{c.name}' is {c.type} in the SSD but {type_name(v)} in {fmu_name}"
+    return None
+
+
+def check_value(var, value: Any, label: str) -> Any:
+    """`value` converted for `var`'s declared type, or SmsiError naming `label` (component.variable)."""
+    t = type_name(var)
+    ok = False
+    if t == "Real":
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        value = float(value) if ok else value
+    elif t == "Integer":
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif t == "Boolean":
+        ok = isinstance(value, bool)
+    elif t == "String":
+        ok = isinstance(value, str)
+    if not ok:
+        raise SmsiError(f"'{label}' is {t}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def parse_value(var, text: str, label: str) -> Any:
+    """Parse command-line text per `var`'s declared type, or SmsiError naming `label`."""
+    t = type_name(var)
+    s = text.strip()
+    try:
+        if t == "Real":
+            return float(s)
+        if t == "Integer":
+            return int(s)
+        if t == "Boolean":
+            low = s.lower()
+            if low in ("true", "1"):
+                return True
+            if low in ("false", "0"):
+                return False
+            raise ValueError(s)
+        return text
+    except ValueError:
+        raise SmsiError(f"'{label}' is {t}, cannot parse {text!r}") from None
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+class PortGroup:
+    """Value references and a value buffer of one type, allocated once, for one raw get/set call."""
+    __slots__ = ("type", "names", "n", "vrs", "buf", "fname", "fn")
+
+    def __init__(self, type_: str, names: Sequence[str], vrs: Sequence[int], fname: str):
+        self.type = type_
+        self.names = list(names)
+        self.n = len(names)
+        self.vrs = (ctypes.c_uint * self.n)(*vrs)
+        self.buf = (_CTYPE[type_] * self.n)()
+        self.fname = fname      # fmi2GetReal, fmi2SetBoolean, ...
+        self.fn = None          # the raw function pointer, bound once the FMU is loaded (bind())
+
+
+class FmuInstance:
+    """An FMU2Slave with preallocated ports, collected log messages and checked status codes."""
+
+    def __init__(self, name: str, path: Path, md=None, log_size: int = 200):
+        self.name = name
+        self.path = Path(path)
+        self.md = md if md is not None else read_model_description(self.path, f"component '{name}'")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.messages: deque = deque(maxlen=log_size)
+        self.fmu: FMU2Slave | None = None
+        self.component = None
+        self.unzipdir: str | None = None
+        self.initialized = False
+        self.fatal = False
+        self._callbacks = None
+        self._raw: dict[str, Any] = {}
+
+    # -- structure ---------------------------------------------------------------------------------
+    def variable(self, name: str, origin: str = ""):
+        v = self.variables.get(name)
+        if v is None:
+            pre = f"{origin}: " if origin else ""
+            raise SmsiError(f"{pre}component '{self.name}' has no variable '{name}'")
+        return v
+
+    def outputs_feedthrough(self, outputs: Iterable[str]) -> set[str]:
+        """Names of inputs that any of `outputs` depends on directly.
+
+        ModelStructure/Outputs lists each output's dependencies; no `dependencies` attribute means the
+        output may depend on every input (FMI 2.0 section 2.2.8), an empty one means none.
+        """
+        inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
+        wanted = set(outputs)
+        listed = {u.variable.name: u for u in self.md.outputs}
+        result: set[str] = set()
+        for name in wanted:
+            u = listed.get(name)
+            if u is None or u.dependencies is None:
+                result |= inputs
+            else:
+                result |= {d.name for d in u.dependencies if d.name in inputs}
+        return result
+
+    def port_group_list(self, names: Sequence[str], setter: bool) -> list[PortGroup]:
+        """Group variables by type (declared order kept within a type) into PortGroups."""
+        by_type: dict[str, list[str]] = {}
+        for n in names:
+            t = self.variables[n].type
+            t = "Integer" if t == "Enumeration" else t
+            if t == "String":
+                raise SystemDescriptionError(
+                    f"component '{self.name}': String variable '{n}' cannot be connected or logged")
+            by_type.setdefault(t, []).append(n)
+        groups = []
+        for t in ("Real", "Integer", "Boolean"):
+            if t in by_type:
+                fname = _SETTER[t] if setter else _GETTER[t]
+                groups.append(PortGroup(t, by_type[t], [self.variables[n].valueReference for n in by_type[t]],
+                                        fname))
+        return groups
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def last_message(self) -> str:
+        for status, _, text in reversed(self.messages):
+            if status >= WARNING and text:
+                return _one_line(text)
+        for _, _, text in reversed(self.messages):
+            if text:
+                return _one_line(text)
+        return ""
+
+    def bind(self, groups: Iterable[PortGroup]) -> None:
+        for g in groups:
+            g.fn = self.raw(g.fname)
+
+    def raw(self, fname: str):
+        """The ctypes function pointer fmpy loaded for `fname` (argtypes and restype set)."""
+        f = self._raw.get(fname)
+        if f is None:
+            f = getattr(self.fmu, "_functions", {}).get(fname)
+            if f is None:  # other fmpy versions: fall back to the library symbol with fmpy's signature
+                f = getattr(self.fmu.dll, fname)
+            self._raw[fname] = f
+        return f
+
+    def instantiate(self, logging_on: bool = True) -> None:
+        from fmpy import calloc, free
+        self.unzipdir = fmpy.extract(str(self.path))
+        try:
+            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                 instanceName=self.name)
+        except Exception as e:
+            raise SimulationError(f"component '{self.name}': cannot load {self.path}: {_one_line(e)}") from None
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_make_logger(self))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # the proxy only formats varargs; messages still arrive without it
+            pass
+        self._callbacks = cb
+        _CALLBACKS_KEPT.append(cb)
+        _BY_INSTANCE_NAME[self.name] = self
+        try:
+            self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+        except Exception:
+            raise SimulationError(self.failure("instantiate", None)) from None
+        self.component = ctypes.c_void_p(self.fmu.component)
+
+    def failure(self, call: str, t: float | None, status: int | None = None) -> str:
+        label = STATUS_NAMES[status] if status is not None and 0 <= status < len(STATUS_NAMES) else "an error"
+        at = f" at t={fmt_time(t)} s" if t is not None else ""
+        msg = self.last_message()
+        return f"component '{self.name}' returned {label} in {call}{at}" + (f": {msg}" if msg else "")
+
+    def check(self, status: int, call: str, t: float | None = None, allow_discard: bool = False) -> None:
+        if status > WARNING and not (allow_discard and status == DISCARD):
+            if status >= FATAL:
+                self.fatal = True
+            raise SimulationError(self.failure(call, t, status))
+
+    def setup_experiment(self, start_time: float) -> None:
+        f = self.raw("fmi2SetupExperiment")
+        self.check(f(self.component, 0, 0.0, float(start_time), 0, 0.0), "setupExperiment")
+
+    def set_value(self, name: str, value: Any) -> None:
+        """Set one (already type-checked) value by name, outside the hot path."""
+        v = self.variables[name]
+        t = type_name(v)
+        vr = (ctypes.c_uint * 1)(v.valueReference)
+        if t == "Real":
+            buf = (ctypes.c_double * 1)(float(value))
+        elif t in ("Integer", "Boolean"):
+            buf = (ctypes.c_int * 1)(int(value))
+        else:
+            buf = (ctypes.c_char_p * 1)(str(value).encode("utf-8"))
+        self.check(self.raw(_SETTER[v.type])(self.component, vr, 1, buf), f"set {name}")
+
+    def enter_initialization_mode(self) -> None:
+        self.check(self.raw("fmi2EnterInitializationMode")(self.component), "enterInitializationMode")
+        self.initialized = True
+
+    def exit_initialization_mode(self) -> None:
+        self.check(self.raw("fmi2ExitInitializationMode")(self.component), "exitInitializationMode")
+
+    def close(self) -> None:
+        """terminate (unless the FMU reported fmi2Fatal) and freeInstance; never raises."""
+        if self.fmu is not None and self.component is not None:
+            if self.initialized and not self.fatal:
+                try:
+                    self.raw("fmi2Terminate")(self.component)
+                except Exception:
+                    pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+        self.component = None
+        self.fmu = None
+        self._raw.clear()
+        if _BY_INSTANCE_NAME.get(self.name) is self:
+            del _BY_INSTANCE_NAME[self.name]
+        if self.unzipdir:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+            self.unzipdir = None
+
+
+def is_finite_sum(values) -> bool:
+    s = sum(values)
+    return s - s == 0.0
+
+
+def first_non_finite(names, values) -> tuple[str, float] | None:
+    for n, v in zip(names, values):
+        if not math.isfinite(v):
+            return n, v
+    return None

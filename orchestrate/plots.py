@@ -1,0 +1,147 @@
+"""The paper's four panels for a run, and overlays of several runs (matplotlib, Agg backend).
+
+(a) hub (rigid-body) angle, deg, with the command / shaped reference dashed
+(b) tip deflection from the rigid-body position, mm (the plant's metres x 1000)
+(c) control input (controller torque)
+(d) arc traversed by the tip, s = L * hub_angle + tip_deflection (m), L = plant.length from the run's
+    parameters (summary.json) or the default link length; a plant output named tip_arc is used as is.
+
+    plot_run("runs/smsi")                       -> runs/smsi/panels.png
+    compare(["runs/sm", "runs/smsi"], "fig8-13.png")   (the paper's Figs. 8-13 overlay)
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .errors import SmsiError  # noqa: E402
+from .metrics import COMMAND, HUB, TIP, TORQUE, find_column  # noqa: E402
+
+ARC = ("plant.tip_arc", "tip_arc")
+REFERENCE = ("shaper.reference", "reference")
+
+
+def read_results(path) -> dict[str, np.ndarray]:
+    """results.csv (a file or a run directory) -> {'time': array, 'plant.hub_angle': array, ...}."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "results.csv"
+    if not path.is_file():
+        raise SmsiError(f"no results.csv in {path.parent}" if path.name == "results.csv" else f"not found: {path}")
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise SmsiError(f"{path}: empty file") from None
+        rows = [r for r in reader if r]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows], dtype=float).reshape(len(rows), len(header))
+    except ValueError as e:
+        raise SmsiError(f"{path}: not a results table: {e}") from None
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _summary(run_dir: Path) -> dict:
+    p = Path(run_dir) / "summary.json"
+    try:
+        return json.loads(p.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _link_length(summary: dict) -> float:
+    value = summary.get("parameters", {}).get("plant.length")
+    if isinstance(value, (int, float)) and math.isfinite(value):
+        return float(value)
+    try:
+        from fmus.plant.params import DEFAULTS
+        return float(DEFAULTS.length)
+    except Exception:
+        return 0.5
+
+
+def panel_series(data: dict[str, np.ndarray], summary: dict | None = None) -> dict[str, np.ndarray | None]:
+    """The four panels' y data (None where the run lacks the signal) plus 'time' and 'command'."""
+    summary = summary or {}
+    hub, tip, torque = find_column(data, HUB), find_column(data, TIP), find_column(data, TORQUE)
+    arc = find_column(data, ARC)
+    ref = find_column(data, REFERENCE) or find_column(data, COMMAND)
+    out = {"time": data["time"],
+           "hub": np.degrees(data[hub]) if hub else None,
+           "command": np.degrees(data[ref]) if ref else None,
+           "tip": data[tip] * 1e3 if tip else None,
+           "torque": data[torque] if torque else None}
+    if arc:
+        out["arc"] = data[arc]
+    elif hub:
+        out["arc"] = _link_length(summary) * data[hub] + (data[tip] if tip else 0.0)
+    else:
+        out["arc"] = None
+    return out
+
+
+_PANELS = (("hub", "(a) hub angle", "deg"), ("tip", "(b) tip deflection", "mm"),
+           ("torque", "(c) control input", "torque"), ("arc", "(d) arc traversed by the tip", "m"))
+
+
+def _draw(axes, series: dict, label: str | None, with_command: bool, units: dict | None = None) -> None:
+    t = series["time"]
+    for ax, (key, title, unit) in zip(axes.flat, _PANELS):
+        if key == "torque" and units:
+            unit = next((u for k, u in units.items() if k.endswith(".torque")), unit)
+        y = series.get(key)
+        if y is not None:
+            ax.plot(t, y, lw=1.0, label=label)
+        if key == "hub" and with_command and series.get("command") is not None:
+            ax.plot(t, series["command"], "k--", lw=0.8, label="reference")
+        ax.set_title(title, fontsize=10, loc="left")
+        ax.set_ylabel(unit)
+        ax.set_xlabel("time (s)")
+        ax.grid(True, lw=0.3)
+
+
+def plot_run(run_dir, out_png=None) -> Path:
+    """The four panels of one run -> DIR/panels.png (or out_png)."""
+    run_dir = Path(run_dir)
+    data = read_results(run_dir)
+    summary = _summary(run_dir)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    _draw(axes, panel_series(data, summary), None, with_command=True, units=summary.get("units"))
+    fig.suptitle(summary.get("scenario", run_dir.name))
+    out = Path(out_png) if out_png else run_dir / "panels.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None) -> Path:
+    """Overlay the four panels of several runs (reading their results.csv) -> out_png."""
+    if not run_dirs:
+        raise SmsiError("compare: no run directories given")
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    for i, d in enumerate(run_dirs):
+        d = Path(d)
+        summary = _summary(d)
+        label = labels[i] if labels else (summary.get("scenario") or d.name)
+        if labels is None and summary.get("scenario") and sum(
+                _summary(Path(o)).get("scenario") == summary["scenario"] for o in run_dirs) > 1:
+            label = d.name
+        _draw(axes, panel_series(read_results(d), summary), label, with_command=False,
+              units=summary.get("units"))
+    for ax in axes.flat:
+        ax.legend(fontsize=8)
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

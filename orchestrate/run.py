@@ -1,0 +1,188 @@
+"""One run of a system, and everything it leaves in its output directory.
+
+    result = run("scenarios/smsi.ssd", "runs/smsi", sets=["shaper.type=zvd"])
+    result.summary["metrics"]["tip_residual_peak"]
+
+DIR/results.mcap   every output of every component (one channel per component; see sinks.mcap_sink)
+DIR/results.csv    time + one column per output COMPONENT.VARIABLE, repr-exact floats
+DIR/summary.json   scenario, stop_time, steps, wall_time_s (all of it: loading, initialisation, loop;
+                   loop_time_s is the loop alone), realtime_factor (simulated seconds per
+                   wall-clock second: > 1 is faster than real time), algorithm, macro_step, metrics{...}
+                   (see metrics.py), and start_time, base_step, communication_points, periods,
+                   parameters, units, files; plus "error" if the run failed
+DIR/panels.png     the paper's four panels (plots.plot_run)
+
+With log=False nothing but summary.json is written (no sinks, no metrics, no plots: for benchmarks).
+A failed run still finalises results.mcap / results.csv (the points up to the failure), writes
+summary.json with "error", then raises the SmsiError.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import SmsiError
+from .master import MasterResult, run_master
+from .metrics import compute_metrics
+from .sinks import CsvSink, McapSink, MemorySink
+from .system import System
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    summary: dict
+    data: dict | None = None                     # {'time': array, 'plant.hub_angle': array, ...}
+    files: dict[str, Path] = field(default_factory=dict)
+    master: MasterResult | None = None
+
+
+def load_system(system_or_path, fmu_dirs=None) -> System:
+    if isinstance(system_or_path, System):
+        return system_or_path
+    path = Path(system_or_path)
+    if not path.exists():
+        raise SmsiError(f"system description not found: {path}")
+    try:
+        from .ssd import read_ssd
+    except ImportError as e:
+        raise SmsiError(f"cannot read {path}: the SSD reader is not available ({e})") from None
+    return read_ssd(path, fmu_dirs) if fmu_dirs is not None else read_ssd(path)
+
+
+def _tqdm_progress(n_steps: int, enabled: bool | None):
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+    bar = tqdm(total=n_steps, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+
+    def update(k, n):
+        bar.update(k - bar.n)
+    return update, bar
+
+
+def _json_default(x):
+    if isinstance(x, Path):
+        return str(x)
+    if hasattr(x, "item"):
+        return x.item()
+    return str(x)
+
+
+def _clean(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+def run(system_path_or_System, out_dir, *, replace=None, sets=(), parameters=None,
+        stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
+        log: bool = True, progress: bool | None = None, pacer=None, fmu_dirs=None,
+        plots: bool = True) -> RunResult:
+    """Run a system (an SSD/SSP path or a System) into `out_dir`; see the module docstring.
+
+    progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    system = load_system(system_path_or_System, fmu_dirs)
+    files: dict[str, Path] = {}
+    memory = MemorySink()
+    sinks = []
+    if log:
+        files = {"mcap": out_dir / "results.mcap", "csv": out_dir / "results.csv"}
+        sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
+    # remove results of an earlier run in the same directory, so nothing stale is left beside a new summary
+    for name in ("results.mcap", "results.csv", "panels.png", "summary.json"):
+        (out_dir / name).unlink(missing_ok=True)
+
+    from .schedule import make_schedule
+    bar = None
+    callback = None
+    if progress is not False:
+        try:
+            n = make_schedule(system, stop_time=stop_time, step=step).n_steps
+        except SmsiError:
+            n = 0
+        callback, bar = _tqdm_progress(n, progress)
+
+    master: MasterResult | None = None
+    error: Exception | None = None
+    try:
+        master = run_master(system, sinks=sinks, pacer=pacer, replace=replace, sets=sets,
+                            parameters=parameters, stop_time=stop_time, step=step, algorithm=algorithm,
+                            progress=callback)
+    except Exception as e:  # SmsiError above all; anything else is still recorded, then re-raised
+        error = e
+        master = getattr(e, "result", None)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    data = memory.arrays() if (log and memory.meta) else None
+    summary = _summary(system, master, data, files, error, stop_time, algorithm)
+    result = RunResult(out_dir, summary, data, files, master)
+    if error is None and log and plots and data is not None and len(data["time"]):
+        try:
+            from .plots import plot_run
+            _write_summary(out_dir, summary)          # the plots read the run's parameters from it
+            files["panels"] = plot_run(out_dir)
+        except Exception as e:  # a plotting problem must not lose the run
+            summary["plot_error"] = f"{type(e).__name__}: {e}"
+    summary["files"] = {k: p.name for k, p in files.items() if p.exists()}
+    _write_summary(out_dir, summary)
+    if error is not None:
+        raise error
+    return result
+
+
+def _write_summary(out_dir: Path, summary: dict) -> None:
+    text = json.dumps(_clean(summary), indent=2, default=_json_default, allow_nan=False)
+    (out_dir / "summary.json").write_text(text + "\n", encoding="utf-8")
+
+
+def _summary(system: System, master: MasterResult | None, data, files, error: Exception | None,
+             stop_time, algorithm) -> dict:
+    s: dict[str, Any] = {"scenario": system.name}
+    if master is not None:
+        sch = master.schedule
+        sim_time = master.steps_done * sch.base_step
+        wall = master.wall_time_s
+        s.update({
+            "stop_time": sch.stop_time,
+            "steps": master.steps_done,
+            "wall_time_s": wall,
+            "loop_time_s": master.loop_time_s,
+            "realtime_factor": (sim_time / wall) if wall > 0 else None,
+            "algorithm": master.algorithm,
+            "macro_step": sch.macro_step,
+            "metrics": compute_metrics(data) if data is not None and len(data["time"]) else {},
+            "start_time": sch.start_time,
+            "base_step": sch.base_step,
+            "communication_points": master.points_logged if files else sch.communication_points,
+            "periods": {n: sch.step_size(n) for n in sch.periods},
+            "order": master.order,
+            "parameters": master.parameters,
+            "units": master.units,
+        })
+        if error is not None:
+            s["communication_points"] = master.points_logged
+            s["failed_at"] = sch.time(master.steps_done)
+    else:
+        s.update({"stop_time": stop_time if stop_time is not None else system.stop_time, "steps": 0,
+                  "wall_time_s": 0.0, "realtime_factor": None,
+                  "algorithm": algorithm or system.algorithm, "macro_step": None, "metrics": {}})
+    s["source"] = str(system.source)
+    if error is not None:
+        s["error"] = str(error) if isinstance(error, SmsiError) else f"{type(error).__name__}: {error}"
+    return s

@@ -1,0 +1,95 @@
+"""results.mcap: one JSON channel per component (topic = component name), schema listing its outputs.
+
+Each communication point is one message per component, {"output": value, ...}, with
+log_time = publish_time = simulation time in integer nanoseconds (round(t * 1e9)), so two identical runs
+give identical files. The system description is attached ("application/xml"); the parameter values
+(SSD bindings and every override, as set) are the metadata record "parameters", and the run settings
+(algorithm, steps, periods, the overrides given) the record "run". The writer is finished in close(), which the master calls also after a failure, so
+a failed run leaves a complete, readable file with the points up to the failure.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer
+
+_JSON_TYPE = {"Real": "number", "Integer": "integer", "Boolean": "integer"}
+
+
+def sim_time_ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+class McapSink:
+    def __init__(self, path, compression: str = "zstd"):
+        self.path = Path(path)
+        self.compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                            "none": CompressionType.NONE}[compression]
+        self._f = None
+        self._w = None
+        self._channels: dict[str, tuple[int, list[str]]] = {}
+        self._seq = 0
+
+    def open(self, system, meta):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(self.path, "wb")
+        self._w = Writer(self._f, compression=self.compression)
+        self._w.start(profile="", library="smsi")
+        for comp, names in meta["outputs"].items():
+            if not names:
+                continue
+            types = meta.get("output_types", {}).get(comp, ["Real"] * len(names))
+            schema = {
+                "title": comp, "type": "object",
+                "properties": {n: {"type": _JSON_TYPE.get(ty, "number"),
+                                   **({"unit": meta["units"][f"{comp}.{n}"]}
+                                      if f"{comp}.{n}" in meta.get("units", {}) else {})}
+                               for n, ty in zip(names, types)},
+                "required": list(names),
+            }
+            sid = self._w.register_schema(name=f"smsi.{comp}", encoding="jsonschema",
+                                          data=json.dumps(schema).encode())
+            cid = self._w.register_channel(topic=comp, message_encoding="json", schema_id=sid)
+            self._channels[comp] = (cid, list(names), self._template(names, types))
+        if meta.get("ssd_text"):
+            self._w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
+                                   media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
+        self._w.add_metadata("parameters", {k: repr(v) for k, v in meta.get("parameters", {}).items()})
+        run = {k: meta[k] for k in ("scenario", "source", "algorithm", "start_time", "stop_time",
+                                    "base_step", "macro_step", "n_steps") if k in meta}
+        run["periods"] = meta.get("periods", {})
+        run["overrides"] = meta.get("overrides", {})
+        self._w.add_metadata("run", {k: v if isinstance(v, str) else json.dumps(v) for k, v in run.items()})
+
+    @staticmethod
+    def _template(names, types):
+        """A %-format producing exactly json.dumps(dict(zip(names, values))) for finite Real values
+        (json writes floats with float.__repr__ too); None (use json.dumps) for other channels."""
+        if not all(t == "Real" for t in types):
+            return None
+        return "{" + ", ".join(json.dumps(n).replace("%", "%%") + ": %s" for n in names) + "}"
+
+    def write(self, t, values_by_component):
+        ns = sim_time_ns(t)
+        add = self._w.add_message
+        seq = self._seq
+        for comp, (cid, names, template) in self._channels.items():
+            values = values_by_component[comp]
+            if template is not None and all(map(math.isfinite, values)):
+                data = (template % tuple(map(float.__repr__, values))).encode()
+            else:
+                data = json.dumps(dict(zip(names, values))).encode()
+            add(cid, ns, data, ns, seq)
+        self._seq = seq + 1
+
+    def close(self):
+        try:
+            if self._w is not None:
+                self._w.finish()
+        finally:
+            self._w = None
+            if self._f is not None:
+                self._f.close()
+                self._f = None
