@@ -44,61 +44,10 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _fmu_build_dir() -> Path:
-    try:
-        from .fmu_store import fmu_dir
-        return fmu_dir()
-    except ImportError:
-        return Path("build") / "fmus"
-
-
-def _ensure_fmus(directory: Path) -> None:
-    try:
-        from .fmu_store import ensure_fmus
-    except ImportError:
-        ensure_fmus = None
-    if ensure_fmus is not None:
-        ensure_fmus(directory, quiet=not sys.stderr.isatty())
-        return
-    from .build import build_all
-    if not any(directory.glob("*.fmu")):
-        build_all(directory)
-
-
-def _is_bundled(ssd: Path) -> bool:
-    try:
-        from .scenarios import ssp_root
-        return ssd.resolve().is_relative_to(ssp_root().resolve())
-    except (ImportError, SmsiError):
-        return False
-
-
-def load_named_system(name_or_path):
-    """Resolve a scenario name or path to a System, building the project FMUs if they are needed."""
-    from .scenarios import resolve_system
-    from .ssd import read_ssd
-    try:
-        from .scenarios import default_fmu_dirs
-        extra = default_fmu_dirs()
-    except ImportError:
-        extra = []
-    ssd = resolve_system(name_or_path)
-    build_dir = _fmu_build_dir()
-    dirs = [build_dir] + [d for d in extra if Path(d).resolve() != build_dir.resolve()]
-    if _is_bundled(ssd):
-        _ensure_fmus(build_dir)
-        return read_ssd(ssd, dirs)
-    try:
-        return read_ssd(ssd, dirs)
-    except SystemDescriptionError:
-        # an SSD of the user's own that uses the project's FMUs: build them and try once more
-        _ensure_fmus(build_dir)
-        return read_ssd(ssd, dirs)
-
-
 def cmd_run(args) -> int:
     from .run import run
-    system = load_named_system(args.system)
+    from .fmu_store import load_system
+    system = load_system(args.system)
     result = run(system, args.out, replace=args.replace or None, sets=args.sets,
                  parameters=args.parameters, stop_time=args.stop_time, step=args.step,
                  algorithm=args.algorithm, log=not args.no_log)

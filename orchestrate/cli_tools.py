@@ -47,14 +47,11 @@ def _build(args) -> int:
 
 
 def _pack(args) -> int:
-    from .fmu_store import ensure_fmus
-    from .scenarios import resolve_system
-    from .ssd import read_ssd
+    from .fmu_store import load_system
     from .ssp_archive import pack
 
-    ssd = resolve_system(args.system)
-    system = read_ssd(ssd, fmu_dirs=[ensure_fmus()])
-    out = pack(ssd, {c.name: c.source for c in system.components.values()}, args.out)
+    system = load_system(args.system)
+    out = pack(system.source, {c.name: c.source for c in system.components.values()}, args.out)
     print(out)
     return 0
 
@@ -68,7 +65,7 @@ def _scenarios(args) -> int:
 
 
 def validate_path(path: Path) -> list[str]:
-    """Every problem found in an FMU, an SSD (with the FMUs it names) or an SSP archive."""
+    """Every problem found in an FMU, or in an SSD/.ssp (schema, references, and each FMU it names)."""
     import tempfile
     from .build import validate_fmu
 
@@ -76,10 +73,6 @@ def validate_path(path: Path) -> list[str]:
         return [f"{path}: no such file or folder"]
     if path.suffix == ".fmu":
         return [f"{path}: {p}" for p in validate_fmu(path)]
-    from .fmu_store import fmu_dir
-    from .schema import validate_file
-    from .ssd import read_ssd
-
     if path.suffix == ".ssp":
         from .ssp_archive import open_ssp
         with tempfile.TemporaryDirectory(prefix="smsi_validate_") as tmp:
@@ -88,16 +81,28 @@ def validate_path(path: Path) -> list[str]:
             except SmsiError as error:
                 return [str(error)]
             return validate_path(ssd)
+    from fmpy import read_model_description
+    from .fmu_instance import connector_mismatch
+    from .fmu_store import search_dirs
+    from .schema import validate
+    from .ssd import read_ssd
+
     ssd = path / "SystemStructure.ssd" if path.is_dir() else path
-    problems = [f"{ssd}: {p}" for p in validate_file(ssd)]
+    problems = validate(ssd)
     if problems:
         return problems
     try:
-        system = read_ssd(ssd, fmu_dirs=[fmu_dir()])
+        system = read_ssd(ssd, search_dirs())
     except SmsiError as error:
         return [str(error)]
     for component in system.components.values():
-        problems += [f"{component.name} ({component.source}): {p}" for p in validate_fmu(component.source)]
+        fmu_problems = validate_fmu(component.source)
+        problems += [f"{ssd}: component '{component.name}' ({component.source}): {p}" for p in fmu_problems]
+        if not fmu_problems:
+            mismatch = connector_mismatch(component.connectors, read_model_description(str(component.source)),
+                                          component.source.name)
+            if mismatch:
+                problems.append(f"{ssd}: component '{component.name}': {mismatch}")
     return problems
 
 

@@ -24,7 +24,6 @@ PathLike = Union[str, os.PathLike]
 
 SSD_FILE_NAME = "SystemStructure.ssd"
 DEFAULT_SCENARIO = "smsi"
-FMU_DIRS_ENV = "SMSI_FMU_DIRS"      # os.pathsep-separated folders searched for FMUs
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -46,13 +45,6 @@ def ssp_root() -> Path:
                     + ", ".join(str(c) for c in _candidates()))
 
 
-def default_fmu_dirs() -> list[Path]:
-    """Folders searched for FMUs by default: $SMSI_FMU_DIRS, then <checkout>/build/fmus (if present)."""
-    dirs = [Path(p) for p in os.environ.get(FMU_DIRS_ENV, "").split(os.pathsep) if p]
-    build = _PACKAGE_DIR.parent / "build" / "fmus"
-    if build.is_dir():
-        dirs.append(build)
-    return dirs
 
 
 def _description(ssd: Path) -> str:

@@ -8,6 +8,7 @@ step's start (the master cannot tell us more); the orchestrator's scenarios step
 """
 import math
 
+import numpy as np
 from pythonfmu import Fmi2Slave
 
 from smsi_controller_lib.fmu_support import check_finite, fail, guarded, refuse_if_failed, register_inputs, register_outputs, register_parameters
@@ -90,7 +91,8 @@ class controller(Fmi2Slave):
 
     def _compute(self) -> tuple[float, float]:
         law = self._law or self._build_law()
-        u, sigma = law([self.hub_angle, self.hub_rate], [self.reference, 0.0])
+        with np.errstate(all="ignore"):   # an overflow is reported by check_finite, not as a warning
+            u, sigma = law([self.hub_angle, self.hub_rate], [self.reference, 0.0])
         return float(u[0]), float(sigma[0])
 
     def _output(self):

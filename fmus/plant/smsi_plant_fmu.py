@@ -72,7 +72,8 @@ class plant(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if refuse_if_failed(self):
             return False
-        x = self._stepper.step(self._x, self.torque, step_size)
+        with np.errstate(all="ignore"):   # an overflow is reported below, not as a warning
+            x = self._stepper.step(self._x, self.torque, step_size)
         if not np.all(np.isfinite(x)):
             fail(f"state is not finite after the step at t={current_time} (torque={self.torque!r})")
         self._x = x

@@ -1,0 +1,136 @@
+"""Bad input to `smsi run` as a user meets it: one line naming the culprit, exit 2, no traceback, and the
+results up to a failure kept (MCAP and CSV finalised)."""
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+SMSI = REPO / "ssp" / "smsi"
+CONNECT = '<ssd:Connection startElement="command" startConnector="command" endElement="shaper" endConnector="command"/>'
+
+
+def smsi(fmu_dir, *args, cwd=None):
+    env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
+    return subprocess.run([sys.executable, "-m", "orchestrate.cli", *args], capture_output=True, text=True,
+                          env=env, cwd=cwd)
+
+
+def assert_one_line_error(out, *needles):
+    assert out.returncode == 2, (out.returncode, out.stdout, out.stderr)
+    assert "Traceback" not in out.stderr, out.stderr
+    lines = [l for l in out.stderr.strip().splitlines() if l.strip()]
+    assert len(lines) == 1 and lines[0].startswith("smsi: error: "), out.stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    return lines[0]
+
+
+def edited_scenario(tmp_path, old=None, new=None, text=None):
+    folder = tmp_path / "sys"
+    shutil.copytree(SMSI, folder)
+    ssd = folder / "SystemStructure.ssd"
+    if text is not None:
+        ssd.write_text(text)
+    else:
+        original = ssd.read_text()
+        assert old in original
+        ssd.write_text(original.replace(old, new))
+    return ssd
+
+
+def test_malformed_ssd(fmu_dir, tmp_path):
+    ssd = edited_scenario(tmp_path, text="<ssd:SystemStructureDescription")
+    assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "SystemStructure.ssd")
+
+
+def test_ssd_breaking_the_schema(fmu_dir, tmp_path):
+    ssd = edited_scenario(tmp_path, "<ssd:Elements>", "<ssd:Elements><ssd:Bogus/>")
+    assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "SystemStructure.ssd", "Bogus")
+
+
+def test_missing_fmu(fmu_dir, tmp_path):
+    ssd = edited_scenario(tmp_path, 'source="resources/plant.fmu"', 'source="resources/no_such_plant.fmu"')
+    assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "plant", "no_such_plant.fmu")
+
+
+def test_connection_to_unknown_connector(fmu_dir, tmp_path):
+    ssd = edited_scenario(tmp_path, 'startConnector="hub_rate" endElement="controller"',
+                          'startConnector="hub_speed" endElement="controller"')
+    assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "plant", "hub_speed")
+
+
+def test_connection_across_types(fmu_dir, tmp_path):
+    ssd = edited_scenario(tmp_path, CONNECT, CONNECT.replace('endElement="shaper" endConnector="command"',
+                                                             'endElement="shaper" endConnector="n_modes"'))
+    out = smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o"))
+    assert_one_line_error(out, "n_modes")
+
+
+def test_algebraic_loop_with_no_break(fmu_dir, tmp_path):
+    """controller.torque -> shaper.command -> shaper.reference -> controller.reference: both feed through."""
+    ssd = edited_scenario(tmp_path, CONNECT, CONNECT.replace('startElement="command" startConnector="command"',
+                                                             'startElement="controller" startConnector="torque"'))
+    line = assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "loop")
+    assert "controller" in line and "shaper" in line
+
+
+@pytest.mark.parametrize("setting, needle", [
+    ("plant.no_such_parameter=1", "plant.no_such_parameter"),
+    ("plant.length=abc", "plant.length"),
+    ("plant.n_modes=2.5", "plant.n_modes"),
+    ("nobody.length=1", "nobody"),
+    ("plantlength", "plantlength"),
+])
+def test_bad_set(fmu_dir, tmp_path, setting, needle):
+    assert_one_line_error(smsi(fmu_dir, "run", "smsi", "--set", setting, "--out", str(tmp_path / "o")), needle)
+
+
+def test_bad_parameter_value_is_refused_by_the_fmu_and_named(fmu_dir, tmp_path):
+    out = smsi(fmu_dir, "run", "smsi", "--set", "plant.length=-0.5", "--out", str(tmp_path / "o"))
+    assert_one_line_error(out, "plant", "length")
+
+
+def test_replace_with_an_fmu_lacking_a_connector(fmu_dir, tmp_path):
+    out = smsi(fmu_dir, "run", "smsi", "--replace", f"plant={fmu_dir / 'command.fmu'}", "--out", str(tmp_path / "o"))
+    assert_one_line_error(out, "plant")
+
+
+def test_zip_slip_archive_is_refused(fmu_dir, tmp_path):
+    archive = tmp_path / "evil.ssp"
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.writestr("SystemStructure.ssd", (SMSI / "SystemStructure.ssd").read_text())
+        zf.writestr("../evil.txt", "outside")
+    assert_one_line_error(smsi(fmu_dir, "run", str(archive), "--out", str(tmp_path / "o")), "evil.ssp", "../evil.txt")
+    assert not (tmp_path / "evil.txt").exists()
+
+
+def test_component_failing_part_way_keeps_results_up_to_the_failure(fmu_dir, tmp_path):
+    """A PD gain of the wrong sign makes the loop unstable: the torque overflows after about 3.8 s."""
+    out_dir = tmp_path / "o"
+    out = smsi(fmu_dir, "run", "pd", "--set", "controller.kp=-1e6", "--out", str(out_dir))
+    line = assert_one_line_error(out, "controller", "torque")
+    assert "t=" in line
+    with open(out_dir / "results.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][0] == "time" and len(rows) > 1000          # seconds of results before the failure
+    last_time = float(rows[-1][0])
+    assert 1.0 < last_time < 8.0
+    from mcap.reader import make_reader
+    with open(out_dir / "results.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()                        # present only when the file was finalised
+        assert summary is not None and summary.statistics.message_count > 1000
+    import json
+    assert "error" in json.loads((out_dir / "summary.json").read_text())
+
+
+def test_unknown_scenario_lists_the_known_ones(fmu_dir, tmp_path):
+    assert_one_line_error(smsi(fmu_dir, "run", "nonsense", "--out", str(tmp_path / "o")), "nonsense", "smsi")
