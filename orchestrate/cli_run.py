@@ -7,10 +7,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from .errors import SmsiError, SystemDescriptionError
+from .errors import SmsiError
 
 
 def add_run_parser(subparsers) -> argparse.ArgumentParser:

@@ -53,7 +53,6 @@ determinism
 from __future__ import annotations
 
 import copy
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -64,7 +63,7 @@ from .fmu_instance import (FmuInstance, SETTABLE_CAUSALITIES, check_value, conne
                            first_non_finite, fmt_time, parse_value, read_model_description, type_name)
 from .sinks import Sink
 from .schedule import Schedule, dependency_order, feedthrough_edges, make_schedule
-from .system import Component, System
+from .system import System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 # Precompute the due-lists of a whole macro cycle when it is at most this many ticks long.
@@ -133,52 +132,13 @@ def _split_name(name: str, system: System, origin: str) -> tuple[str, str]:
 
 
 def read_parameter_file(path: Path) -> dict[str, Any]:
-    """name -> value from an .ssv file: orchestrate.ssv.read_ssv if available, else a small reader."""
+    """name -> value from an .ssv file (names 'component.variable')."""
+    from .ssv import read_ssv
+
     path = Path(path)
     if not path.is_file():
         raise SmsiError(f"parameter file not found: {path}")
-    try:
-        from .ssv import read_ssv
-    except ImportError:
-        read_ssv = None
-    if read_ssv is not None:
-        values = read_ssv(path)
-        if hasattr(values, "values") and not isinstance(values, Mapping):  # a ParameterSet-like object
-            values = values.values
-        return dict(values)
-    return _read_ssv_minimal(path)
-
-
-def _read_ssv_minimal(path: Path) -> dict[str, Any]:
-    import xml.etree.ElementTree as ET
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as e:
-        raise SystemDescriptionError(f"{path}: not valid XML: {e}") from None
-    out: dict[str, Any] = {}
-    for p in root.iter():
-        if p.tag.rsplit("}", 1)[-1] != "Parameter":
-            continue
-        name = p.get("name")
-        for child in p:
-            kind = child.tag.rsplit("}", 1)[-1]
-            text = child.get("value")
-            if text is None:
-                continue
-            try:
-                if kind == "Real":
-                    out[name] = float(text)
-                elif kind in ("Integer", "Enumeration"):
-                    out[name] = int(text)
-                elif kind == "Boolean":
-                    if text.strip().lower() not in ("true", "false", "1", "0"):
-                        raise ValueError(text)
-                    out[name] = text.strip().lower() in ("true", "1")
-                elif kind == "String":
-                    out[name] = text
-            except ValueError:
-                raise SystemDescriptionError(f"{path}: parameter '{name}': bad {kind} value {text!r}") from None
-    return out
+    return dict(read_ssv(path))
 
 
 def configure(system: System, *, replace=None, sets: Iterable[str] = (), parameters=None,

@@ -100,5 +100,5 @@ def test_same_scenario_is_bit_identical(runs, fmu_dir, tmp_path):
     from orchestrate.run import run
     from orchestrate.scenarios import scenario_path
     first = runs("smsi")
-    again = run(scenario_path("smsi"), tmp_path / "again", fmu_dirs=[fmu_dir], progress=False)
+    run(scenario_path("smsi"), tmp_path / "again", fmu_dirs=[fmu_dir], progress=False)
     assert (first.out_dir / "results.csv").read_bytes() == (tmp_path / "again" / "results.csv").read_bytes()

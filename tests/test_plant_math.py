@@ -9,8 +9,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.signal import cont2discrete
 
-from fmus.plant.params import DEFAULTS, MAX_MODES, ParameterError, PhysicalParams
-from fmus.plant import models
+from fmus.plant.params import DEFAULTS, MAX_MODES, ParameterError
 from fmus.plant.models import (
     MODEL_NAMES, OUTPUT_NAMES, beam_root, beam_roots, build_model, modal_summary, mode_shape,
     mode_shape_coefficient, mode_shape_curvature_root, mode_shape_first_moment, mode_shape_tip,

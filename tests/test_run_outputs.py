@@ -18,7 +18,7 @@ from toyfmus import toy_system  # noqa: E402
 from orchestrate import cli_run, metrics, plots  # noqa: E402
 from orchestrate.errors import SimulationError, SmsiError  # noqa: E402
 from orchestrate.run import run  # noqa: E402
-from orchestrate.sinks import CsvSink, McapSink  # noqa: E402
+from orchestrate.sinks import CsvSink  # noqa: E402
 
 SUMMARY_KEYS = {"scenario", "stop_time", "steps", "wall_time_s", "realtime_factor", "algorithm",
                 "macro_step", "metrics"}

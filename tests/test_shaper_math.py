@@ -14,7 +14,7 @@ from scipy.optimize import minimize_scalar
 from fmus.shaper.analysis import insensitivity, insensitivity_band, residual_vibration, rounding_cost
 from fmus.shaper.digitise import digitise, digitise_design
 from fmus.shaper.report import format_table, shaper_report
-from fmus.shaper.shapers import (ShaperError, convolve, design, ei, ei2, from_impulses, known_types,
+from fmus.shaper.shapers import (ShaperError, convolve, design, ei, from_impulses, known_types,
                                  parse_impulses)
 from fmus.shaper.signals import shape_sampled, shaped_ramp, shaped_step, step_levels
 

@@ -35,7 +35,7 @@ Why each value:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 import math
 import numbers
 
