@@ -222,7 +222,7 @@ def normalise_algorithm(name: str) -> str:
 class _Node:
     """One component in the run loop: instance, port groups, transfers (connections into it)."""
     __slots__ = ("name", "inst", "c", "outs", "ins", "transfers", "ft", "late", "h", "dostep",
-                 "real_outs", "names")
+                 "names")
 
     def __init__(self, name, inst):
         self.name = name
@@ -235,7 +235,6 @@ class _Node:
         self.late = False     # an input's source is evaluated after it (re-set in phase 3)
         self.h = 0.0
         self.dostep = None
-        self.real_outs = []
         self.names = []
 
     def read(self, t):
@@ -244,14 +243,16 @@ class _Node:
             status = g.fn(c, g.vrs, g.n, g.buf)
             if status > 1:
                 self.inst.check(status, f"get outputs ({', '.join(g.names)})", t)
-        for g in self.real_outs:
-            s = sum(g.buf)
-            if s - s != 0.0:
-                bad = first_non_finite(g.names, g.buf)
-                if bad is not None:
-                    word = "NaN" if bad[1] != bad[1] else ("+inf" if bad[1] > 0 else "-inf")
-                    raise SimulationError(f"component '{self.name}' output '{bad[0]}' is {word} at "
-                                          f"t={fmt_time(t)} s")
+            if g.type == "Real":
+                s = sum(g.buf)           # NaN or inf anywhere makes s - s NaN: one C-level pass
+                if s - s != 0.0:
+                    self._non_finite(g, t)
+
+    def _non_finite(self, g, t):
+        bad = first_non_finite(g.names, g.buf)
+        if bad is not None:
+            word = "NaN" if bad[1] != bad[1] else ("+inf" if bad[1] > 0 else "-inf")
+            raise SimulationError(f"component '{self.name}' output '{bad[0]}' is {word} at t={fmt_time(t)} s")
 
     def write(self, t):
         for sb, si, db, di, f, o in self.transfers:
@@ -322,7 +323,6 @@ def _build_nodes(system: System, mds: dict) -> tuple[list[_Node], dict[str, set[
     for name, node in nodes.items():
         inst = node.inst
         node.outs = inst.port_group_list(outputs[name], setter=False) if outputs[name] else []
-        node.real_outs = [g for g in node.outs if g.type == "Real"]
         node.names = [n for g in node.outs for n in g.names]
         outputs[name] = node.names
         in_names = [c.end_connector for c in dests[name]]
@@ -363,7 +363,7 @@ def _make_plan(nodes_in_order, mask, algorithm) -> _Plan:
         return _Plan([], due, [], due)
     pre = [n for n in due if not n.ft]
     ev = [n for n in due if n.ft]
-    post = [n for n in due if not n.ft or n.late]
+    post = [n for n in due if (not n.ft or n.late) and (n.ins or n.transfers)]   # nothing to set: skip
     return _Plan(pre, ev, post, due)
 
 

@@ -1,0 +1,131 @@
+"""Orchestrator cost per macro step against a hand-written loop making the same FMI calls.
+
+System: the `smsi` scenario with the C plant swapped in (so FMU work is small and the master's own
+overhead shows), no logging. The hand loop sets the same parameters, then per 1 ms tick makes exactly
+the calls the Gauss-Seidel schedule needs, on preallocated ctypes arrays with the raw fmi2 function
+pointers: read every declared output of the due components, set the connected inputs in dependency
+order (command -> shaper -> controller -> plant), doStep the due ones (the controller every 5 ticks).
+Rounds alternate master / hand loop in one process and the ratio is taken per round, because this
+machine is shared and absolute times drift. Usage: python bench/master_overhead.py [--rounds N]
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from orchestrate.fmu_instance import FmuInstance  # noqa: E402
+from orchestrate.fmu_store import ensure_fmus, fmu_dir, load_system  # noqa: E402
+from orchestrate.master import configure, run_master  # noqa: E402
+
+
+def configured_system(stop_time):
+    ensure_fmus()
+    system = load_system("smsi")
+    system, _ = configure(system, replace={"plant": fmu_dir() / "plant_c.fmu"}, stop_time=stop_time)
+    return system
+
+
+class Raw:
+    """One FMU set up through FmuInstance, then driven by raw calls on preallocated arrays."""
+
+    def __init__(self, component, start):
+        self.inst = FmuInstance(component.name, component.source)
+        self.inst.instantiate(logging_on=False)
+        self.inst.setup_experiment(start)
+        self.inst.enter_initialization_mode()
+        for name, value in component.parameters.items():
+            self.inst.set_value(name, value)
+        self.inst.exit_initialization_mode()
+        outs = [c.name for c in component.connectors if c.kind == "output"]
+        ins = [c.name for c in component.connectors if c.kind == "input"]
+        var = self.inst.variables
+        self.out_index = {n: i for i, n in enumerate(outs)}
+        self.in_index = {n: i for i, n in enumerate(ins)}
+        self.out_vr = (ctypes.c_uint * len(outs))(*[var[n].valueReference for n in outs])
+        self.out_buf = (ctypes.c_double * len(outs))()
+        self.n_out = len(outs)
+        self.in_vr = (ctypes.c_uint * max(len(ins), 1))(*[var[n].valueReference for n in ins])
+        self.in_buf = (ctypes.c_double * max(len(ins), 1))()
+        self.n_in = len(ins)
+        self.c = self.inst.component
+        self.get = self.inst.raw("fmi2GetReal")
+        self.set = self.inst.raw("fmi2SetReal")
+        self.step = self.inst.raw("fmi2DoStep")
+
+
+def hand_loop(system) -> float:
+    start, base = system.start_time, system.step
+    n_steps = int(round((system.stop_time - start) / base))
+    fmus = {name: Raw(c, start) for name, c in system.components.items()}
+    cmd, sh, ctl, pl = fmus["command"], fmus["shaper"], fmus["controller"], fmus["plant"]
+    every = int(round(system.components["controller"].period / base))
+    i_cmd = cmd.out_index["command"]
+    i_ref = sh.out_index["reference"]
+    i_hub, i_rate = pl.out_index["hub_angle"], pl.out_index["hub_rate"]
+    i_tq = ctl.out_index["torque"]
+    c_ref, c_hub, c_rate = ctl.in_index["reference"], ctl.in_index["hub_angle"], ctl.in_index["hub_rate"]
+    t0 = time.perf_counter()
+    for k in range(n_steps + 1):
+        t = start + k * base
+        due_ctl = k % every == 0
+        cmd.get(cmd.c, cmd.out_vr, cmd.n_out, cmd.out_buf)
+        pl.get(pl.c, pl.out_vr, pl.n_out, pl.out_buf)
+        sh.in_buf[0] = cmd.out_buf[i_cmd]
+        sh.set(sh.c, sh.in_vr, sh.n_in, sh.in_buf)
+        sh.get(sh.c, sh.out_vr, sh.n_out, sh.out_buf)
+        if due_ctl:
+            ctl.in_buf[c_ref] = sh.out_buf[i_ref]
+            ctl.in_buf[c_hub] = pl.out_buf[i_hub]
+            ctl.in_buf[c_rate] = pl.out_buf[i_rate]
+            ctl.set(ctl.c, ctl.in_vr, ctl.n_in, ctl.in_buf)
+            ctl.get(ctl.c, ctl.out_vr, ctl.n_out, ctl.out_buf)
+        pl.in_buf[0] = ctl.out_buf[i_tq]
+        pl.set(pl.c, pl.in_vr, pl.n_in, pl.in_buf)
+        if k == n_steps:
+            break
+        cmd.step(cmd.c, t, base, 1)
+        sh.step(sh.c, t, base, 1)
+        pl.step(pl.c, t, base, 1)
+        if due_ctl:
+            ctl.step(ctl.c, t, base * every, 1)
+    elapsed = time.perf_counter() - t0
+    for f in fmus.values():
+        f.inst.close()
+    return elapsed / n_steps
+
+
+def master_loop(system) -> float:
+    result = run_master(system, sinks=())
+    return result.loop_time_s / result.steps_done
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--stop-time", type=float, default=2.0)
+    args = parser.parse_args(argv)
+    system = configured_system(args.stop_time)
+    master_loop(system), hand_loop(system)      # warm up (imports, first builds of the ZOH matrices)
+    rows = []
+    for _ in range(args.rounds):
+        m, h = master_loop(system), hand_loop(system)
+        rows.append((m, h, m / h))
+    m = statistics.median(r[0] for r in rows)
+    h = statistics.median(r[1] for r in rows)
+    ratio = statistics.median(r[2] for r in rows)
+    macro = 5
+    print(f"smsi with the C plant, {args.stop_time:g} s at 1 ms, no logging; median of {args.rounds} rounds")
+    print(f"{'':<26}{'per 1 ms tick':>14}{'per 5 ms macro step':>22}")
+    print(f"{'hand-written raw loop':<26}{h * 1e6:11.1f} us{h * macro * 1e6:19.1f} us")
+    print(f"{'orchestrator (run_master)':<26}{m * 1e6:11.1f} us{m * macro * 1e6:19.1f} us")
+    print(f"{'ratio orchestrator / raw':<26}{ratio:12.2f} x   (per-round {min(r[2] for r in rows):.2f} .. {max(r[2] for r in rows):.2f}; target <= 1.3)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
