@@ -143,5 +143,9 @@ def build_all(out_dir="build/fmus", parts=ALL_PARTS, validate: bool = True) -> d
 
 
 def validate_fmu(path: Path) -> list[str]:
+    """fmpy's problems with an FMU, as strings; an unreadable archive is a problem, not an exception."""
     from fmpy.validation import validate_fmu as _validate
-    return list(_validate(str(path)))
+    try:
+        return list(_validate(str(path)))
+    except (zipfile.BadZipFile, OSError, KeyError) as error:
+        return [f"not a readable FMU archive: {error}"]
