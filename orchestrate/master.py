@@ -180,24 +180,21 @@ def configure(system: System, *, replace=None, sets: Iterable[str] = (), paramet
         for var, value in comp.parameters.items():
             v = variable(name, var, f"{system.source}: binding")
             comp.parameters[var] = check_value(v, value, f"{name}.{var}")
-    if parameters is not None:
-        for full, value in read_parameter_file(parameters).items():
-            origin = f"{parameters}"
-            comp, var = _split_name(full, system, origin)
-            v = variable(comp, var, origin)
-            try:
-                system.components[comp].parameters[var] = check_value(v, value, full)
-            except SmsiError as e:
-                raise SmsiError(f"{origin}: {e}") from None
-    for item in sets:
-        left, text = _split_assignment(item, "--set")
-        origin = f"--set {item}"
-        comp, var = _split_name(left, system, origin)
+    def override(full: str, origin: str, convert) -> None:
+        """Bind component.variable to convert(model variable), the error prefixed by its origin."""
+        comp, var = _split_name(full, system, origin)
         v = variable(comp, var, origin)
         try:
-            system.components[comp].parameters[var] = parse_value(v, text, left)
+            system.components[comp].parameters[var] = convert(v)
         except SmsiError as e:
             raise SmsiError(f"{origin}: {e}") from None
+
+    if parameters is not None:
+        for full, value in read_parameter_file(parameters).items():
+            override(full, f"{parameters}", lambda v: check_value(v, value, full))
+    for item in sets:
+        left, text = _split_assignment(item, "--set")
+        override(left, f"--set {item}", lambda v: parse_value(v, text, left))
     if stop_time is not None:
         system.stop_time = float(stop_time)
     if step is not None:
