@@ -58,6 +58,8 @@ def _make_logger(owner: "FmuInstance"):
             target = _BY_INSTANCE_NAME.get(who) or ref()
             if target is not None:
                 target.messages.append((int(status), cat, text))
+                if status >= ERROR:
+                    target.errors_logged += 1
         except Exception:  # never let an exception cross the C boundary
             pass
     return logger
@@ -172,6 +174,7 @@ class FmuInstance:
         self.unzipdir: str | None = None
         self.initialized = False
         self.fatal = False
+        self.errors_logged = 0     # messages logged with status fmi2Error or worse
         self._callbacks = None
         self._raw: dict[str, Any] = {}
 
@@ -304,7 +307,13 @@ class FmuInstance:
         self.initialized = True
 
     def exit_initialization_mode(self) -> None:
+        """Also fails when the FMU logged an error but returned fmi2OK: pythonfmu FMUs cannot return
+        fmi2Error from this call without crashing the host (see fmus/fmu_support.py), so ours log it."""
+        before = self.errors_logged
         self.check(self.raw("fmi2ExitInitializationMode")(self.component), "exitInitializationMode")
+        if self.errors_logged > before:
+            raise SimulationError(f"component '{self.name}' logged an error in exitInitializationMode: "
+                                  f"{self.last_message()}")
 
     def close(self) -> None:
         """terminate (unless the FMU reported fmi2Fatal) and freeInstance; never raises."""
