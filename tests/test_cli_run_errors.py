@@ -95,7 +95,7 @@ def test_bad_set(fmu_dir, tmp_path, setting, needle):
 
 def test_bad_parameter_value_is_refused_by_the_fmu_and_named(fmu_dir, tmp_path):
     out = smsi(fmu_dir, "run", "smsi", "--set", "plant.length=-0.5", "--out", str(tmp_path / "o"))
-    assert_one_line_error(out, "plant", "length")
+    assert_one_line_error(out, "plant", "length", "exitInitializationMode")
 
 
 def test_replace_with_an_fmu_lacking_a_connector(fmu_dir, tmp_path):
