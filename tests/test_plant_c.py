@@ -55,8 +55,6 @@ def source_fmu(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def rebuilt_fmu(source_fmu, tmp_path_factory) -> Path:
     """The source-only FMU compiled by `fmpy compile` (fmpy's CMake project, all warnings as errors)."""
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake not available")
     fmu = tmp_path_factory.mktemp("plant_c_rebuilt") / "plant_c.fmu"
     shutil.copy(source_fmu, fmu)
     res = subprocess.run([sys.executable, "-m", "fmpy", "compile", "--all-warnings", "--warning-as-error",
@@ -218,8 +216,7 @@ def simulate_reference(A, B, C, theta0, torques, hs) -> np.ndarray:
 
 def simulate_project(model: str, p: PhysicalParams, theta0, torques, hs) -> np.ndarray:
     """What the Python plant FMU computes: fmus.plant.models.build_model + fmus.plant.zoh.ZohStepper."""
-    models = pytest.importorskip("fmus.plant.models")
-    zoh = pytest.importorskip("fmus.plant.zoh")
+    from fmus.plant import models, zoh
     m = models.build_model(model, p)
     assert tuple(m.output_names) == OUTPUTS
     stepper = zoh.ZohStepper(m.A, m.B)
@@ -328,11 +325,8 @@ def test_variables_are_the_contract(c_fmu):
 @pytest.fixture(scope="session")
 def python_plant(tmp_path_factory) -> Path:
     """The Python plant FMU (pythonfmu), built as the orchestrator builds it, unzipped."""
-    try:
-        from orchestrate.build import build_python_fmu
-        fmu = build_python_fmu("plant", tmp_path_factory.mktemp("plant_py") / "plant.fmu")
-    except Exception as e:  # the Python FMU is someone else's work in progress
-        pytest.skip(f"Python plant FMU not buildable here: {type(e).__name__}: {e}")
+    from orchestrate.build import build_python_fmu
+    fmu = build_python_fmu("plant", tmp_path_factory.mktemp("plant_py") / "plant.fmu")
     return Path(extract(str(fmu), unzipdir=str(tmp_path_factory.mktemp("plant_py_unzipped"))))
 
 
