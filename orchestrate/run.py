@@ -47,10 +47,7 @@ def load_system(system_or_path, fmu_dirs=None) -> System:
     path = Path(system_or_path)
     if not path.exists():
         raise SmsiError(f"system description not found: {path}")
-    try:
-        from .ssd import read_ssd
-    except ImportError as e:
-        raise SmsiError(f"cannot read {path}: the SSD reader is not available ({e})") from None
+    from .ssd import read_ssd
     return read_ssd(path, fmu_dirs) if fmu_dirs is not None else read_ssd(path)
 
 

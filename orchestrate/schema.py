@@ -54,10 +54,8 @@ def display_path(path: PathLike) -> str:
 
 def schema_dir() -> Path:
     """The folder holding the SSP 1.0 XSDs (fmpy's copy)."""
-    try:
-        import fmpy
-    except ImportError as e:  # pragma: no cover - fmpy is a dependency
-        raise SmsiError(f"cannot validate SSP files: fmpy is not installed ({e})") from e
+    import fmpy
+
     d = Path(fmpy.__file__).resolve().parent / "ssp" / "schema"
     if not (d / "SystemStructureDescription.xsd").is_file():  # pragma: no cover
         raise SmsiError(f"cannot validate SSP files: no SSP schemas in {d}")

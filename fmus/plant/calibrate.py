@@ -54,11 +54,8 @@ CHOSEN_HUB_INERTIA = 2.0        # kg m^2, see module docstring
 
 def sliding_mode_gain() -> np.ndarray:
     """K = (S B)^-1 (S A + eps S) on eq. (20), shape (2,)  (~[798.587, 246.487])."""
-    try:
-        from fmus.controller.design import equivalent_gain  # design-time only
-        K = equivalent_gain(A_RIGID, B_RIGID, S_SURFACE, EPS_REACHING)
-    except ImportError:
-        K = np.linalg.solve(S_SURFACE @ B_RIGID, S_SURFACE @ A_RIGID + EPS_REACHING * S_SURFACE)
+    from fmus.controller.design import equivalent_gain  # design-time only
+    K = equivalent_gain(A_RIGID, B_RIGID, S_SURFACE, EPS_REACHING)
     return np.asarray(K, dtype=float).reshape(2)
 
 
