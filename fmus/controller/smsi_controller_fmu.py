@@ -58,7 +58,7 @@ class controller(Fmi2Slave):
     def _build_law(self):
         T = self.sample_time
         if not (math.isfinite(T) and T > 0):
-            fail(f"parameter 'sample_time' must be positive, got {T}")
+            fail(f"parameter 'sample_time' must be positive and finite, got {T}")
         u_max = self.torque_limit if self.torque_limit > 0 else math.inf
         if self.torque_limit < 0:
             fail(f"parameter 'torque_limit' must be >= 0 (0 = no limit), got {self.torque_limit}")
@@ -70,7 +70,7 @@ class controller(Fmi2Slave):
             if self.law not in ("discrete", "continuous"):
                 fail(f"parameter 'law' must be 'discrete' or 'continuous', got {self.law!r}")
             if not (math.isfinite(self.inertia) and self.inertia > 0):
-                fail(f"parameter 'inertia' must be positive, got {self.inertia}")
+                fail(f"parameter 'inertia' must be positive and finite, got {self.inertia}")
             M, C, K = [[self.inertia]], [[self.damping]], [[self.stiffness]]
             nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
             if self.law == "continuous" or nonlinear:
