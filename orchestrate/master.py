@@ -501,13 +501,7 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
                             n.inst.check(status, f"set inputs ({', '.join(g.names)})", t)
                     n.read(t)
             else:
-                for n in plan.pre:
-                    n.read(t)
-                for n in plan.eval:
-                    n.write(t)
-                    n.read(t)
-                for n in plan.post:
-                    n.write(t)
+                _gs_evaluate(plan, t)
             if opened:
                 values = {n.name: n.values() for n in logged}
                 for s in opened:
