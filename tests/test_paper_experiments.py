@@ -26,11 +26,13 @@ def runs(fmu_dir, tmp_path_factory):
     return get
 
 
-def _shaper_of(name):
+def _shaper_of(result):
+    """The impulses of the run's shaper, designed from the mode the scenario binds (no shaper: one impulse)."""
     from fmus.shaper.shapers import design
-    if name == "sm":
+    p = result.summary["parameters"]
+    if "shaper.wn1" not in p:
         return [0.0], [1.0]
-    s = design("zvd", [(31.072, 5.3e-4)])
+    s = design(p["shaper.type"], [(p["shaper.wn1"], p["shaper.zeta1"])])
     return s.times, s.amplitudes
 
 
@@ -40,7 +42,7 @@ def test_closed_loop_matches_independent_numpy_reference(runs, name):
     from fmus.plant.models import physical
     result = runs(name)
     data = result.data
-    times, amplitudes = _shaper_of(name)
+    times, amplitudes = _shaper_of(result)
     # the scenarios command a 90 degree slew of exactly pi/2 at t = 0
     ref = closed_loop(physical(), times, amplitudes, amplitude=np.pi / 2, stop_time=float(data["time"][-1]))
     assert len(data["time"]) == len(ref["time"])
