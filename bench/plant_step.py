@@ -18,7 +18,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from orchestrate.fmu_store import ensure_fmus  # noqa: E402
+from smsi.orchestrate.fmu_store import ensure_fmus  # noqa: E402
 
 OUTPUTS = ("hub_angle", "hub_rate", "tip_deflection", "tip_arc")
 

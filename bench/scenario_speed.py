@@ -13,8 +13,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from orchestrate.fmu_store import ensure_fmus, fmu_dir, load_system  # noqa: E402
-from orchestrate.run import run  # noqa: E402
+from smsi.orchestrate.fmu_store import ensure_fmus, fmu_dir, load_system  # noqa: E402
+from smsi.orchestrate.run import run  # noqa: E402
 
 CONFIGS = [
     ("C plant, no logging", True, False),

@@ -128,7 +128,7 @@ def build_all(out_dir="build/fmus", parts=ALL_PARTS, validate: bool = True) -> d
     for part in parts:
         target = out_dir / f"{part}.fmu"
         if part == "plant_c":
-            from fmus.plant.build_c import build_plant_c
+            from smsi.fmus.plant.build_c import build_plant_c
             build_plant_c(target)
         elif part in PYTHON_PARTS:
             build_python_fmu(part, target)

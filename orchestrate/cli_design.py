@@ -48,7 +48,7 @@ def _floats(option: str, text: str) -> list[float]:
 
 
 def _design_shaper(args) -> int:
-    from fmus.shaper.report import format_table, shaper_report
+    from smsi.fmus.shaper.report import format_table, shaper_report
 
     options = {} if args.vtol is None else {"vtol": args.vtol}
     try:
@@ -60,7 +60,7 @@ def _design_shaper(args) -> int:
 
 
 def _design_smc(args) -> int:
-    from fmus.controller.design import design_report, format_table, parse_matrix
+    from smsi.fmus.controller.design import design_report, format_table, parse_matrix
 
     try:
         A = parse_matrix(args.A, name="--A")

@@ -64,7 +64,7 @@ def _link_length(summary: dict) -> float:
     if isinstance(value, (int, float)) and math.isfinite(value):
         return float(value)
     try:
-        from fmus.plant.params import DEFAULTS
+        from smsi.fmus.plant.params import DEFAULTS
         return float(DEFAULTS.length)
     except Exception:
         return 0.5

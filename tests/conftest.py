@@ -6,7 +6,7 @@ import pytest
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    from orchestrate.build import build_all
+    from smsi.orchestrate.build import build_all
 
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)   # validates each FMU with fmpy: a problem fails the whole session loudly

@@ -10,7 +10,7 @@ import pytest
 
 
 def smsi(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrate.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], capture_output=True, text=True)
 
 
 def test_design_shaper_table2_steps():

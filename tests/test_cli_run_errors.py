@@ -19,7 +19,7 @@ CONNECT = '<ssd:Connection startElement="command" startConnector="command" endEl
 
 def smsi(fmu_dir, *args, cwd=None):
     env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
-    return subprocess.run([sys.executable, "-m", "orchestrate.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], capture_output=True, text=True,
                           env=env, cwd=cwd)
 
 

@@ -7,12 +7,12 @@ import subprocess
 import sys
 import zipfile
 
-from orchestrate.build import validate_fmu
+from smsi.orchestrate.build import validate_fmu
 
 
 def smsi(fmu_dir, *args):
     env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
-    return subprocess.run([sys.executable, "-m", "orchestrate.cli", *args], capture_output=True, text=True, env=env)
+    return subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], capture_output=True, text=True, env=env)
 
 
 def test_main_job_writes_mcap_csv_plots_and_summary(fmu_dir, tmp_path):

@@ -17,8 +17,8 @@ import sys
 import numpy as np
 import pytest
 
-from fmus.controller import design as d
-from fmus.controller import laws as L
+from smsi.fmus.controller import design as d
+from smsi.fmus.controller import laws as L
 
 T = 0.005                                   # the rig's controller sample time (200 Hz)
 S21 = np.array([[7.2919, 1.0]])            # surface (21)

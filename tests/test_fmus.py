@@ -8,7 +8,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from fmi_helpers import driven_fmu
-from orchestrate.build import ALL_PARTS, validate_fmu
+from smsi.orchestrate.build import ALL_PARTS, validate_fmu
 
 
 @pytest.mark.parametrize("part", ALL_PARTS)
@@ -31,7 +31,7 @@ def test_python_fmus_have_distinct_module_names(fmu_dir):
 def test_plant_fmu_steps_by_exact_zoh(fmu_dir, model):
     """Against the model's own matrices discretised independently (scipy.signal.cont2discrete)."""
     from scipy.signal import cont2discrete
-    from fmus.plant.models import OUTPUT_NAMES, build_model
+    from smsi.fmus.plant.models import OUTPUT_NAMES, build_model
 
     plant = build_model(model)
     h = 0.001
@@ -109,7 +109,7 @@ def test_controller_fmu_continuous_law_is_eq22(fmu_dir):
 
 
 def test_controller_fmu_pd_mode(fmu_dir):
-    from fmus.controller.laws import DEFAULT_PD_KD, DEFAULT_PD_KP
+    from smsi.fmus.controller.laws import DEFAULT_PD_KD, DEFAULT_PD_KP
     with driven_fmu(fmu_dir / "controller.fmu", mode="pd") as fmu:
         fmu.set(reference=1.0, hub_angle=0.2, hub_rate=0.5)
         assert fmu.get("torque") == pytest.approx(-DEFAULT_PD_KP * (0.2 - 1.0) - DEFAULT_PD_KD * 0.5, rel=1e-12)
@@ -145,7 +145,7 @@ def _brute_force_shaped(times, amplitudes, grid, command):
 
 
 def test_shaper_fmu_is_exact_for_off_grid_impulses(fmu_dir):
-    from fmus.shaper.shapers import design
+    from smsi.fmus.shaper.shapers import design
     shaper = design("zvd", [(31.072, 5.3e-4)])
     h = 0.001
     grid = np.arange(400) * h
@@ -162,7 +162,7 @@ def test_shaper_fmu_is_exact_for_off_grid_impulses(fmu_dir):
 
 
 def test_shaper_fmu_digitised_zvd_lands_on_the_controller_grid(fmu_dir):
-    from fmus.shaper.digitise import digitise_design
+    from smsi.fmus.shaper.digitise import digitise_design
     d = digitise_design("zvd", [(31.072, 5.3e-4)], 0.005)
     h = 0.001
     with driven_fmu(fmu_dir / "shaper.fmu", type="zvd", wn1=31.072, zeta1=5.3e-4, digitise_period=0.005) as fmu:
@@ -193,7 +193,7 @@ def test_shaper_fmu_bad_zeta_names_it(fmu_dir):
 
 @pytest.mark.parametrize("profile", ["step", "ramp", "smooth"])
 def test_command_fmu_matches_profile(fmu_dir, profile):
-    from fmus.command.profiles import Profile
+    from smsi.fmus.command.profiles import Profile
     ref = Profile(profile, 1.5708, 0.1, 0.5)
     h = 0.01
     with driven_fmu(fmu_dir / "command.fmu", profile=profile, start_time=0.1, duration=0.5) as fmu:

@@ -12,12 +12,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
 
 from toyfmus import toy_fmus, toy_system  # noqa: E402
 
-from orchestrate import fmu_instance  # noqa: E402
-from orchestrate.errors import SimulationError, SmsiError, SystemDescriptionError  # noqa: E402
-from orchestrate.master import run_master  # noqa: E402
-from orchestrate.schedule import dependency_order, feedthrough_edges, make_schedule  # noqa: E402
-from orchestrate.sinks import MemorySink  # noqa: E402
-from orchestrate.system import Component, Connection, Connector, System  # noqa: E402
+from smsi.orchestrate import fmu_instance  # noqa: E402
+from smsi.orchestrate.errors import SimulationError, SmsiError, SystemDescriptionError  # noqa: E402
+from smsi.orchestrate.master import run_master  # noqa: E402
+from smsi.orchestrate.schedule import dependency_order, feedthrough_edges, make_schedule  # noqa: E402
+from smsi.orchestrate.sinks import MemorySink  # noqa: E402
+from smsi.orchestrate.system import Component, Connection, Connector, System  # noqa: E402
 
 
 def simulate(system, **kw):

@@ -12,8 +12,8 @@ from reference_loop import closed_loop
 
 @pytest.fixture(scope="session")
 def runs(fmu_dir, tmp_path_factory):
-    from orchestrate.run import run
-    from orchestrate.scenarios import scenario_path
+    from smsi.orchestrate.run import run
+    from smsi.orchestrate.scenarios import scenario_path
 
     cache = {}
 
@@ -28,7 +28,7 @@ def runs(fmu_dir, tmp_path_factory):
 
 def _shaper_of(result):
     """The impulses of the run's shaper, designed from the mode the scenario binds (no shaper: one impulse)."""
-    from fmus.shaper.shapers import design
+    from smsi.fmus.shaper.shapers import design
     p = result.summary["parameters"]
     if "shaper.wn1" not in p:
         return [0.0], [1.0]
@@ -39,7 +39,7 @@ def _shaper_of(result):
 @pytest.mark.parametrize("name", ["sm", "smsi"])
 def test_closed_loop_matches_independent_numpy_reference(runs, name):
     """Co-simulation vs exact discretisation + sampled controller + shaper in plain numpy: 1e-9 of range."""
-    from fmus.plant.models import physical
+    from smsi.fmus.plant.models import physical
     result = runs(name)
     data = result.data
     times, amplitudes = _shaper_of(result)
@@ -99,8 +99,8 @@ def test_c_plant_swapped_in_gives_the_same_results(runs, fmu_dir):
 
 
 def test_same_scenario_is_bit_identical(runs, fmu_dir, tmp_path):
-    from orchestrate.run import run
-    from orchestrate.scenarios import scenario_path
+    from smsi.orchestrate.run import run
+    from smsi.orchestrate.scenarios import scenario_path
     first = runs("smsi")
     run(scenario_path("smsi"), tmp_path / "again", fmu_dirs=[fmu_dir], progress=False)
     assert (first.out_dir / "results.csv").read_bytes() == (tmp_path / "again" / "results.csv").read_bytes()

@@ -25,9 +25,9 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
 from fmpy.validation import validate_fmu
 
-from fmus.plant import build_c
-from fmus.plant.build_c import build_plant_c
-from fmus.plant.params import DEFAULTS, MAX_MODES, PhysicalParams
+from smsi.fmus.plant import build_c
+from smsi.fmus.plant.build_c import build_plant_c
+from smsi.fmus.plant.params import DEFAULTS, MAX_MODES, PhysicalParams
 
 OUTPUTS = ("hub_angle", "hub_rate", "tip_deflection", "tip_arc") + tuple(f"q{i}" for i in range(1, 9))
 REAL_PARAMS = ("length", "width", "thickness", "youngs_modulus", "density", "hub_inertia", "tip_mass",
@@ -216,7 +216,7 @@ def simulate_reference(A, B, C, theta0, torques, hs) -> np.ndarray:
 
 def simulate_project(model: str, p: PhysicalParams, theta0, torques, hs) -> np.ndarray:
     """What the Python plant FMU computes: fmus.plant.models.build_model + fmus.plant.zoh.ZohStepper."""
-    from fmus.plant import models, zoh
+    from smsi.fmus.plant import models, zoh
     m = models.build_model(model, p)
     assert tuple(m.output_names) == OUTPUTS
     stepper = zoh.ZohStepper(m.A, m.B)
@@ -325,7 +325,7 @@ def test_variables_are_the_contract(c_fmu):
 @pytest.fixture(scope="session")
 def python_plant(tmp_path_factory) -> Path:
     """The Python plant FMU (pythonfmu), built as the orchestrator builds it, unzipped."""
-    from orchestrate.build import build_python_fmu
+    from smsi.orchestrate.build import build_python_fmu
     fmu = build_python_fmu("plant", tmp_path_factory.mktemp("plant_py") / "plant.fmu")
     return Path(extract(str(fmu), unzipdir=str(tmp_path_factory.mktemp("plant_py_unzipped"))))
 

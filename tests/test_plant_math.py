@@ -9,13 +9,13 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.signal import cont2discrete
 
-from fmus.plant.params import DEFAULTS, MAX_MODES, ParameterError
-from fmus.plant.models import (
+from smsi.fmus.plant.params import DEFAULTS, MAX_MODES, ParameterError
+from smsi.fmus.plant.models import (
     MODEL_NAMES, OUTPUT_NAMES, beam_root, beam_roots, build_model, modal_summary, mode_shape,
     mode_shape_coefficient, mode_shape_curvature_root, mode_shape_first_moment, mode_shape_tip,
     physical, printed_eq24, rigid_eq20, section_properties,
 )
-from fmus.plant.zoh import ZohStepper, zoh_matrices
+from smsi.fmus.plant.zoh import ZohStepper, zoh_matrices
 
 L2 = 0.5
 # The paper's sliding-mode gain, computed here independently of the package: K = (SB)^-1 (SA + eps S).
@@ -171,7 +171,7 @@ def test_default_plant_closed_loop_modes_match_paper():
 
 
 def test_default_plant_calibration_is_tight_and_current():
-    from fmus.plant.calibrate import calibrate, closed_loop_poles
+    from smsi.fmus.plant.calibrate import calibrate, closed_loop_poles
     osc = [lam for lam in closed_loop_poles(DEFAULTS) if lam.imag > 0]
     assert _rel(osc[0].imag, 31.072) < 1e-9                       # fitted: the paper's pole
     assert _rel(-osc[0].real / abs(osc[0]), 5.3e-4) < 1e-9        # fitted

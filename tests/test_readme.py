@@ -28,7 +28,7 @@ def test_readme_has_examples():
 def test_readme_example_runs(line, fmu_dir):
     env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
     args = shlex.split(line)[1:]
-    out = subprocess.run([sys.executable, "-m", "orchestrate.cli", *args], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], capture_output=True, text=True,
                          cwd=README.parent, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip()

@@ -15,10 +15,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
 
 from toyfmus import toy_system  # noqa: E402
 
-from orchestrate import cli_run, metrics, plots  # noqa: E402
-from orchestrate.errors import SimulationError, SmsiError  # noqa: E402
-from orchestrate.run import run  # noqa: E402
-from orchestrate.sinks import CsvSink  # noqa: E402
+from smsi.orchestrate import cli_run, metrics, plots  # noqa: E402
+from smsi.orchestrate.errors import SimulationError, SmsiError  # noqa: E402
+from smsi.orchestrate.run import run  # noqa: E402
+from smsi.orchestrate.sinks import CsvSink  # noqa: E402
 
 SUMMARY_KEYS = {"scenario", "stop_time", "steps", "wall_time_s", "realtime_factor", "algorithm",
                 "macro_step", "metrics"}
@@ -257,8 +257,8 @@ def test_cli_compare_and_run_parsers(tmp_path, capsys):
 # --- the project's own FMUs -------------------------------------------------------------------------
 
 def test_smsi_scenario_runs_with_python_and_c_plant(fmu_dir, tmp_path):
-    from orchestrate.scenarios import scenario_path
-    from orchestrate.ssd import read_ssd
+    from smsi.orchestrate.scenarios import scenario_path
+    from smsi.orchestrate.ssd import read_ssd
 
     system = read_ssd(scenario_path("smsi"), [fmu_dir])
     py = run(system, tmp_path / "py", stop_time=1.0)

@@ -11,12 +11,12 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import minimize_scalar
 
-from fmus.shaper.analysis import insensitivity, insensitivity_band, residual_vibration, rounding_cost
-from fmus.shaper.digitise import digitise, digitise_design
-from fmus.shaper.report import format_table, shaper_report
-from fmus.shaper.shapers import (ShaperError, convolve, design, ei, from_impulses, known_types,
+from smsi.fmus.shaper.analysis import insensitivity, insensitivity_band, residual_vibration, rounding_cost
+from smsi.fmus.shaper.digitise import digitise, digitise_design
+from smsi.fmus.shaper.report import format_table, shaper_report
+from smsi.fmus.shaper.shapers import (ShaperError, convolve, design, ei, from_impulses, known_types,
                                  parse_impulses)
-from fmus.shaper.signals import shape_sampled, shaped_ramp, shaped_step, step_levels
+from smsi.fmus.shaper.signals import shape_sampled, shaped_ramp, shaped_step, step_levels
 
 # the paper's SM-SI mode (section 4) and its second closed-loop mode (NOTES.md)
 PAPER_MODE = (31.072, 5.3e-4)

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from orchestrate import schema
-from orchestrate.errors import SmsiError, SystemDescriptionError
-from orchestrate.scenarios import list_scenarios, resolve_system, scenario_path, ssp_root
-from orchestrate.ssd import bind_parameters, read_ssd
-from orchestrate.ssp_archive import open_ssp, pack
-from orchestrate.ssv import read_parameters, read_ssv, write_ssv
-from orchestrate.system import Connection
+from smsi.orchestrate import schema
+from smsi.orchestrate.errors import SmsiError, SystemDescriptionError
+from smsi.orchestrate.scenarios import list_scenarios, resolve_system, scenario_path, ssp_root
+from smsi.orchestrate.ssd import bind_parameters, read_ssd
+from smsi.orchestrate.ssp_archive import open_ssp, pack
+from smsi.orchestrate.ssv import read_parameters, read_ssv, write_ssv
+from smsi.orchestrate.system import Connection
 
 REPO = Path(__file__).resolve().parent.parent
 SSP = REPO / "ssp"

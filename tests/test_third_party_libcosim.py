@@ -33,8 +33,8 @@ def run_in_libcosim(ssp, seconds):
 
 @pytest.fixture(scope="module")
 def libcosim_runs(fmu_dir, tmp_path_factory):
-    from orchestrate.scenarios import scenario_path
-    from orchestrate.ssp_archive import pack
+    from smsi.orchestrate.scenarios import scenario_path
+    from smsi.orchestrate.ssp_archive import pack
     out = {}
     for name in ("sm", "smsi"):
         archive = pack(scenario_path(name), None, tmp_path_factory.mktemp(name) / f"{name}.ssp", fmu_dirs=[fmu_dir])

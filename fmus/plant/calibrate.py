@@ -1,6 +1,6 @@
 """Design-time calibration of the physical plant's default parameters (not bundled into the FMUs).
 
-Run ``python -m fmus.plant.calibrate`` to print the calibrated values; they are pasted, at full
+Run ``python -m smsi.fmus.plant.calibrate`` to print the calibrated values; they are pasted, at full
 precision, as the defaults of :class:`fmus.plant.params.PhysicalParams`, so no FMU calibrates at run time.
 
 What is fixed, what is solved (see /work/shared/paper/NOTES.md and the paper, section 4):
@@ -54,7 +54,7 @@ CHOSEN_HUB_INERTIA = 2.0        # kg m^2, see module docstring
 
 def sliding_mode_gain() -> np.ndarray:
     """K = (S B)^-1 (S A + eps S) on eq. (20), shape (2,)  (~[798.587, 246.487])."""
-    from fmus.controller.design import equivalent_gain  # design-time only
+    from smsi.fmus.controller.design import equivalent_gain  # design-time only
     K = equivalent_gain(A_RIGID, B_RIGID, S_SURFACE, EPS_REACHING)
     return np.asarray(K, dtype=float).reshape(2)
 

@@ -4,7 +4,7 @@ Single source of truth for the default parameter set: the Python plant FMU, the 
 defaults.h is generated from here at build time) and the orchestrator all read it.
 
 The defaults are link 2 of the paper's rig (50 x 2.54 x 0.1587 cm aluminium, geared E350 motor),
-calibrated by ``python -m fmus.plant.calibrate`` (design time; values pasted here at full precision so no
+calibrated by ``python -m smsi.fmus.plant.calibrate`` (design time; values pasted here at full precision so no
 FMU calibrates at run time) so that the ``physical`` model (models.py) reproduces the paper's data:
 
 * rigid part = eq. (20): motor_gain / M00 = 0.0528 and hub_friction / M00 = 0.0599, M00 = hub_inertia +
