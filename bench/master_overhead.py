@@ -20,7 +20,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from smsi.orchestrate.fmu_instance import FmuInstance  # noqa: E402
 from smsi.orchestrate.fmu_store import ensure_fmus, fmu_dir, load_system  # noqa: E402
-from smsi.orchestrate.master import configure, run_master  # noqa: E402
+from smsi.orchestrate.configure import configure  # noqa: E402
+from smsi.orchestrate.master import run_master  # noqa: E402
 
 
 def configured_system(stop_time):

@@ -302,6 +302,13 @@ class FmuInstance:
             buf = (ctypes.c_char_p * 1)(str(value).encode("utf-8"))
         self.check(self.raw(_SETTER[v.type])(self.component, vr, 1, buf), f"set {name}")
 
+    def reset(self) -> None:
+        """fmi2Reset: back to the instantiated state with start values, for another run of the same
+        instance (a study reuses one instance set per process). The old run's messages are dropped."""
+        self.check(self.raw("fmi2Reset")(self.component), "reset")
+        self.initialized = False
+        self.messages.clear()
+
     def enter_initialization_mode(self) -> None:
         self.check(self.raw("fmi2EnterInitializationMode")(self.component), "enterInitializationMode")
         self.initialized = True

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SmsiError
+from .configure import parse_replacements
 from .master import MasterResult, run_master
 from .metrics import compute_metrics
 from .sinks import CsvSink, McapSink, MemorySink
@@ -103,7 +104,7 @@ def run(system_path_or_System, out_dir, *, replace=None, sets=(), parameters=Non
     for name in ("results.mcap", "results.csv", "panels.png", "summary.json"):
         (out_dir / name).unlink(missing_ok=True)
 
-    from .schedule import make_schedule
+    from .timegrid import make_schedule
     bar = None
     callback = None
     if progress is not False:
@@ -118,7 +119,9 @@ def run(system_path_or_System, out_dir, *, replace=None, sets=(), parameters=Non
     try:
         master = run_master(system, sinks=sinks, pacer=pacer, replace=replace, sets=sets,
                             parameters=parameters, stop_time=stop_time, step=step, algorithm=algorithm,
-                            progress=callback)
+                            progress=callback, meta=run_metadata(system, replace=replace, sets=sets,
+                                                                 parameters=parameters, stop_time=stop_time,
+                                                                 step=step, algorithm=algorithm))
     except Exception as e:  # SmsiError above all; anything else is still recorded, then re-raised
         error = e
         master = getattr(e, "result", None)
@@ -141,6 +144,36 @@ def run(system_path_or_System, out_dir, *, replace=None, sets=(), parameters=Non
     if error is not None:
         raise error
     return result
+
+
+def run_metadata(system: System, *, replace=None, sets=(), parameters=None, stop_time=None, step=None,
+                 algorithm=None) -> dict:
+    """What the sinks record about where a run came from: the system description's text and the
+    overrides as given (the master adds the plan's facts and the parameter values as set)."""
+    ssd_name, ssd_text = _ssd_text(system.source)
+    return {
+        "scenario": system.name, "source": str(system.source), "ssd_name": ssd_name, "ssd_text": ssd_text,
+        "overrides": {"replace": {k: str(v) for k, v in parse_replacements(replace).items()},
+                      "sets": list(sets), "parameters": str(parameters) if parameters is not None else None,
+                      "stop_time": stop_time, "step": step, "algorithm": algorithm},
+    }
+
+
+def _ssd_text(source) -> tuple[str | None, str | None]:
+    """(file name, text) of the system description the run came from, for the MCAP attachment."""
+    if not source:
+        return None, None
+    p = Path(source)
+    try:
+        if p.suffix.lower() == ".ssp":
+            import zipfile
+            with zipfile.ZipFile(p) as zf:
+                return "SystemStructure.ssd", zf.read("SystemStructure.ssd").decode("utf-8")
+        if p.is_file():
+            return p.name, p.read_text(encoding="utf-8")
+    except (OSError, KeyError, ValueError):
+        pass
+    return None, None
 
 
 def _write_summary(out_dir: Path, summary: dict) -> None:

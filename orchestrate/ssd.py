@@ -65,6 +65,7 @@ from .errors import SystemDescriptionError
 from .schema import NS_SSC, NS_SSD, NS_SSV, display_path, parse, validate_tree
 from .ssv import Parameter, parameters_from_element, read_parameters, ssv_type
 from .system import Component, Connection, Connector, System, Value
+from .timegrid import multiple_of
 
 PathLike = Union[str, os.PathLike]
 
@@ -84,9 +85,6 @@ _OUT_KINDS = ("output", "inout", "calculatedParameter")   # may start a connecti
 _IN_KINDS = ("input", "inout")                            # may end a connection (component side)
 _SYS_OUT_KINDS = ("input", "inout", "parameter")          # system connectors that feed the inside
 _SYS_IN_KINDS = ("output", "inout")                       # system connectors fed from the inside
-
-# relative tolerance for "period is a whole multiple of the base step"
-_MULTIPLE_TOL = 1e-9
 
 
 def _d(tag: str) -> str:
@@ -484,8 +482,7 @@ def parse_ssd(path: PathLike) -> ParsedSSD:
         period = smsi.periods.get(cname) if smsi is not None else None
         comp.period = period if period is not None else hints[cname]
         if comp.period is not None and system.step is not None:
-            ratio = comp.period / system.step
-            if ratio < 1 - _MULTIPLE_TOL or abs(ratio - round(ratio)) > _MULTIPLE_TOL * max(1.0, ratio):
+            if multiple_of(comp.period, system.step) is None:
                 raise rep.error(f"component '{cname}': period {comp.period:g} s is not a whole multiple "
                                 f"of the base step {system.step:g} s")
 

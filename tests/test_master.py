@@ -15,7 +15,8 @@ from toyfmus import toy_fmus, toy_system  # noqa: E402
 from smsi.orchestrate import fmu_instance  # noqa: E402
 from smsi.orchestrate.errors import SimulationError, SmsiError, SystemDescriptionError  # noqa: E402
 from smsi.orchestrate.master import run_master  # noqa: E402
-from smsi.orchestrate.schedule import dependency_order, feedthrough_edges, make_schedule  # noqa: E402
+from smsi.orchestrate.plan import dependency_order, feedthrough_edges  # noqa: E402
+from smsi.orchestrate.timegrid import make_schedule  # noqa: E402
 from smsi.orchestrate.sinks import MemorySink  # noqa: E402
 from smsi.orchestrate.system import Component, Connection, Connector, System  # noqa: E402
 

@@ -1,6 +1,7 @@
 """Where a run's values go: one object per destination, all with the same three methods.
 
-    open(system, meta)                 once, before initialisation (meta: see master.run_master)
+    open(system, meta)                 once, before initialisation (meta: plan.Plan.facts(), the
+                                       parameters, and the caller's run metadata: see run.run_metadata)
     write(t, values_by_component)      once per communication point; values_by_component maps a
                                        component name to its outputs' values, in meta['outputs'][name]
                                        order

@@ -1,0 +1,158 @@
+"""Configure a System for a run: component replacements and parameter overrides, checked against the FMUs.
+
+    system, mds = configure(system, replace=["plant=hil.fmu"], sets=["plant.tip_mass=0.1"],
+                            parameters="study.ssv", stop_time=2.0)
+
+Precedence of parameter values: SSD bindings < parameter file (.ssv, names 'component.variable') <
+`sets` ('component.variable=value', parsed per the variable's declared type). Every value is checked
+against the variable the FMU declares (it must exist, be a parameter or an input, and have that type),
+so a typo is an error naming it before anything is instantiated. The result is a new System; the input
+is never changed. `mds` maps component name -> the fmpy model description of the FMU it will run.
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from .errors import SmsiError, SystemDescriptionError
+from .fmu_instance import (SETTABLE_CAUSALITIES, check_value, connector_mismatch, parse_value,
+                           read_model_description)
+from .system import System
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+def _split_assignment(text: str, what: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise SmsiError(f"{what} {text}: expected NAME=VALUE")
+    left, right = text.split("=", 1)
+    return left.strip(), right.strip()
+
+
+def parse_replacements(replace) -> dict[str, Path]:
+    """{component: path} from a mapping or from 'COMPONENT=PATH.fmu' strings."""
+    if not replace:
+        return {}
+    if isinstance(replace, Mapping):
+        return {str(k): Path(v) for k, v in replace.items()}
+    out = {}
+    for item in replace:
+        if isinstance(item, (tuple, list)):
+            name, path = item
+        else:
+            name, path = _split_assignment(str(item), "--replace")
+        out[str(name)] = Path(path)
+    return out
+
+
+def _split_name(name: str, system: System, origin: str) -> tuple[str, str]:
+    comp, dot, var = name.partition(".")
+    if not dot or not comp or not var:
+        raise SmsiError(f"{origin}: '{name}' is not COMPONENT.VARIABLE")
+    if comp not in system.components:
+        known = ", ".join(system.components)
+        raise SmsiError(f"{origin}: no component '{comp}' in system '{system.name}' (components: {known})")
+    return comp, var
+
+
+def read_parameter_file(path: Path) -> dict[str, Any]:
+    """name -> value from an .ssv file (names 'component.variable')."""
+    from .ssv import read_ssv
+
+    path = Path(path)
+    if not path.is_file():
+        raise SmsiError(f"parameter file not found: {path}")
+    return dict(read_ssv(path))
+
+
+def normalise_algorithm(name: str) -> str:
+    a = str(name).strip().lower().replace("_", "-")
+    if a in ("gauss-seidel", "gaussseidel", "gs"):
+        return "gauss-seidel"
+    if a == "jacobi":
+        return "jacobi"
+    raise SmsiError(f"unknown algorithm {name!r}; known: {', '.join(ALGORITHMS)}")
+
+
+def _settable(mds: dict, comp: str, var: str, origin: str):
+    """The model variable `comp.var`, which must be a parameter or input; SmsiError otherwise."""
+    v = next((x for x in mds[comp].modelVariables if x.name == var), None)
+    if v is None:
+        raise SmsiError(f"{origin}: component '{comp}' has no variable '{var}'")
+    if v.causality not in SETTABLE_CAUSALITIES or v.variability == "constant":
+        raise SmsiError(f"{origin}: '{comp}.{var}' is a {v.variability} {v.causality}; "
+                        f"only parameters and inputs can be set")
+    return v
+
+
+def apply_replacements(system: System, replace) -> None:
+    """Point components at other FMUs (in place), each checked against the connectors the SSD declares."""
+    for name, path in parse_replacements(replace).items():
+        if name not in system.components:
+            raise SmsiError(f"--replace {name}={path}: no component '{name}' in system '{system.name}'")
+        md = read_model_description(path, f"--replace {name}={path}")
+        problem = connector_mismatch(system.components[name].connectors, md, Path(path).name)
+        if problem:
+            raise SmsiError(f"--replace {name}={path}: component '{name}': {problem}")
+        system.components[name].source = Path(path)
+
+
+def model_descriptions(system: System) -> dict:
+    """component name -> model description of its FMU, each checked against its SSD connectors."""
+    mds = {}
+    for name, comp in system.components.items():
+        md = read_model_description(comp.source, f"{system.source}: component '{name}'")
+        problem = connector_mismatch(comp.connectors, md, Path(comp.source).name)
+        if problem:
+            raise SystemDescriptionError(f"{system.source}: component '{name}': {problem}")
+        mds[name] = md
+    return mds
+
+
+def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), parameters=None,
+                    values: Mapping[str, Any] | None = None) -> None:
+    """Check the SSD bindings, then apply a parameter file, `values` and `sets` (in place, that order).
+
+    `values` maps 'component.variable' to Python values (a study's samples); `sets` are command-line
+    'component.variable=text' strings parsed per the declared type.
+    """
+    for name, comp in system.components.items():
+        for var, value in comp.parameters.items():
+            v = _settable(mds, name, var, f"{system.source}: binding")
+            comp.parameters[var] = check_value(v, value, f"{name}.{var}")
+
+    def override(full: str, origin: str, convert) -> None:
+        comp, var = _split_name(full, system, origin)
+        v = _settable(mds, comp, var, origin)
+        try:
+            system.components[comp].parameters[var] = convert(v)
+        except SmsiError as e:
+            raise SmsiError(f"{origin}: {e}") from None
+
+    if parameters is not None:
+        for full, value in read_parameter_file(parameters).items():
+            override(full, f"{parameters}", lambda v: check_value(v, value, full))
+    for full, value in (values or {}).items():
+        override(full, f"parameter {full}", lambda v: check_value(v, value, full))
+    for item in sets:
+        left, text = _split_assignment(item, "--set")
+        override(left, f"--set {item}", lambda v: parse_value(v, text, left))
+
+
+def configure(system: System, *, replace=None, sets: Iterable[str] = (), parameters=None,
+              values: Mapping[str, Any] | None = None, stop_time: float | None = None,
+              step: float | None = None, algorithm: str | None = None) -> tuple[System, dict]:
+    """A copy of `system` with replacements and overrides applied and checked; see the module docstring."""
+    system = copy.deepcopy(system)
+    apply_replacements(system, replace)
+    mds = model_descriptions(system)
+    apply_overrides(system, mds, sets=sets, parameters=parameters, values=values)
+    if stop_time is not None:
+        system.stop_time = float(stop_time)
+    if step is not None:
+        system.step = float(step)
+    if algorithm is not None:
+        system.algorithm = algorithm
+    system.algorithm = normalise_algorithm(system.algorithm)
+    return system, mds
