@@ -1,0 +1,260 @@
+"""Model descriptions and C value-reference headers generated from a part's interface declaration.
+
+One generator for every FMU of a part, Python or C:
+
+* ``interface_sections(interface)``: the UnitDefinitions, TypeDefinitions, DefaultExperiment,
+  ModelVariables and ModelStructure elements (everything a tool relies on, implementation aside);
+* ``model_description_xml(interface, ...)``: a complete modelDescription.xml for a C FMU;
+* ``apply_interface(root, interface)``: puts the sections into the model description pythonfmu wrote
+  (after ``check_registered`` has confirmed the FMU registered the declared variables);
+* ``vr_header(interface, ...)``: vr.h for a C FMU: the value-reference enum, one C enum per Enumeration
+  type (with a name lookup and the item listing used in error messages) and the start values;
+* ``write_c_interface(interface, stage, ...)``: both files of a C FMU in one call.
+
+Build-time only (never bundled into an FMU).
+"""
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Iterable
+
+from .interface import Interface, Variable
+
+# Children of fmiModelDescription in the order the FMI 2.0 schema requires.
+_ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
+          "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure")
+INTERFACE_SECTIONS = ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment", "ModelVariables",
+                      "ModelStructure")
+
+DEFAULT_LOG_CATEGORIES = (
+    ("logEvents", "Life-cycle events and model set-up"),
+    ("logStatusWarning", "Warnings"),
+    ("logStatusError", "Errors (always reported)"),
+)
+
+
+def format_value(value) -> str:
+    """XML text of a start/min/max value: reals as repr (round-trip exact), booleans as true/false."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+# ------------------------------------------------------------------------------------- the sections
+
+def _scalar_variable(v: Variable) -> ET.Element:
+    attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
+             "causality": v.causality, "variability": v.variability}
+    if v.initial is not None:
+        attrs["initial"] = v.initial
+    sv = ET.Element("ScalarVariable", attrs)
+    typed = {}
+    if v.type == "Enumeration":
+        typed["declaredType"] = v.enumeration.name
+    if v.unit:
+        typed["unit"] = v.unit
+    for key in ("min", "max"):
+        if getattr(v, key) is not None:
+            typed[key] = format_value(getattr(v, key))
+    if v.start is not None:
+        typed["start"] = format_value(v.start_code)
+    ET.SubElement(sv, v.type, typed)
+    return sv
+
+
+def interface_sections(interface: Interface) -> dict[str, ET.Element]:
+    """The model-description sections the declaration defines, by element name (absent when empty)."""
+    interface.check(resolve=True)
+    out: dict[str, ET.Element] = {}
+    units = interface.units()
+    if units:
+        ud = out["UnitDefinitions"] = ET.Element("UnitDefinitions")
+        for u in units:
+            unit = ET.SubElement(ud, "Unit", {"name": u.name})
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in u.exponents})
+    enums = interface.enumerations()
+    if enums:
+        td = out["TypeDefinitions"] = ET.Element("TypeDefinitions")
+        for e in enums:
+            st = ET.SubElement(td, "SimpleType", {"name": e.name, "description": e.description})
+            en = ET.SubElement(st, "Enumeration")
+            for item in e.items:
+                ET.SubElement(en, "Item", {"name": item.name, "value": str(item.value),
+                                           "description": item.description})
+    de = interface.default_experiment
+    out["DefaultExperiment"] = ET.Element("DefaultExperiment", {
+        "startTime": format_value(float(de.start_time)), "stopTime": format_value(float(de.stop_time)),
+        "stepSize": format_value(float(de.step_size))})
+    mv = out["ModelVariables"] = ET.Element("ModelVariables")
+    for v in interface.variables:
+        mv.append(_scalar_variable(v))
+    ms = out["ModelStructure"] = ET.Element("ModelStructure")
+    outputs = interface.of("output")
+    for section, deps in (("Outputs", lambda v: v.dependencies),
+                          ("InitialUnknowns", lambda v: v.initial_dependencies)):
+        if outputs:
+            node = ET.SubElement(ms, section)
+            for v in outputs:
+                index = sorted(interface.index(d) for d in deps(v))
+                ET.SubElement(node, "Unknown", {"index": str(interface.index(v.name)),
+                                                "dependencies": " ".join(map(str, index))})
+    return out
+
+
+def apply_interface(root: ET.Element, interface: Interface) -> None:
+    """Replace the interface sections of a model description (an fmiModelDescription element) with the
+    declaration's, keeping the implementation's own (CoSimulation, LogCategories, ...) in schema order."""
+    sections = interface_sections(interface)
+    kept = [child for child in root if child.tag not in INTERFACE_SECTIONS]
+    for child in list(root):
+        root.remove(child)
+    children = kept + list(sections.values())
+    unknown = [c.tag for c in children if c.tag not in _ORDER]
+    if unknown:
+        raise ValueError(f"unexpected model-description elements {unknown}")
+    for child in sorted(children, key=lambda c: _ORDER.index(c.tag)):
+        root.append(child)
+
+
+def check_registered(root: ET.Element, interface: Interface) -> list[str]:
+    """Where the variables an FMU registered (its own model description) differ from the declaration:
+    name, value reference, causality, variability, FMI base type and start value. Empty: they agree."""
+    declared = list(interface.variables)
+    found = list(root.find("ModelVariables"))
+    problems = []
+    if [sv.get("name") for sv in found] != [v.name for v in declared]:
+        return [f"variables {[sv.get('name') for sv in found]} differ from the declared "
+                f"{[v.name for v in declared]} (names or order)"]
+    for sv, v in zip(found, declared):
+        typed = sv[0]
+        got = (int(sv.get("valueReference")), sv.get("causality"), sv.get("variability"), typed.tag)
+        want = (v.value_reference, v.causality, v.variability, v.fmi_type)
+        if got != want:
+            problems.append(f"{v.name}: registered (vr, causality, variability, type) {got}, declared {want}")
+        elif v.start is not None and not _same_start(typed.get("start"), v):
+            problems.append(f"{v.name}: registered start {typed.get('start')!r}, declared {v.start_code!r}")
+    return problems
+
+
+def _same_start(text: str | None, v: Variable) -> bool:
+    if text is None:
+        return False
+    want = v.start_code
+    if v.fmi_type == "Real":
+        return float(text) == float(want)
+    if v.fmi_type == "Integer":
+        return int(text) == int(want)
+    if v.fmi_type == "Boolean":
+        return text.strip().lower() in ("true", "1") if want else text.strip().lower() in ("false", "0")
+    return text == want
+
+
+def to_xml_text(root: ET.Element) -> str:
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def model_description_xml(interface: Interface, *, model_identifier: str, guid: str, description: str,
+                          generation_tool: str, source_files: Iterable[str] = (),
+                          log_categories=DEFAULT_LOG_CATEGORIES, **capabilities: bool) -> str:
+    """A complete FMI 2.0 co-simulation modelDescription.xml for a C FMU of the part.
+
+    ``capabilities`` override CoSimulation flags (canHandleVariableCommunicationStepSize=True, ...)."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": model_identifier, "guid": guid, "description": description,
+        "generationTool": generation_tool, "variableNamingConvention": "flat",
+        "numberOfEventIndicators": "0"})
+    flags = {"needsExecutionTool": False, "canHandleVariableCommunicationStepSize": True,
+             "canInterpolateInputs": False, "canRunAsynchronuously": False,
+             "canBeInstantiatedOnlyOncePerProcess": False, "canNotUseMemoryManagementFunctions": False,
+             "canGetAndSetFMUstate": False, "canSerializeFMUstate": False,
+             "providesDirectionalDerivative": False}
+    flags.update(capabilities)
+    attrs = {"modelIdentifier": model_identifier, "maxOutputDerivativeOrder": "0"}
+    attrs.update({k: format_value(bool(v)) for k, v in flags.items()})
+    cs = ET.SubElement(root, "CoSimulation", attrs)
+    files = list(source_files)
+    if files:
+        sf = ET.SubElement(cs, "SourceFiles")
+        for name in files:
+            ET.SubElement(sf, "File", {"name": name})
+    lc = ET.SubElement(root, "LogCategories")
+    for name, text in log_categories:
+        ET.SubElement(lc, "Category", {"name": name, "description": text})
+    apply_interface(root, interface)
+    return to_xml_text(root)
+
+
+# -------------------------------------------------------------------------------------------- vr.h
+
+def c_identifier(text: str) -> str:
+    ident = re.sub(r"\W", "_", text)
+    return ident if re.match(r"[A-Za-z_]", ident) else "_" + ident
+
+
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _c_start(v: Variable) -> str:
+    if v.fmi_type == "Real":
+        r = repr(float(v.start))
+        return r if any(c in r for c in ".eEn") else r + ".0"
+    if v.fmi_type == "Boolean":
+        return "1" if v.start else "0"
+    if v.fmi_type == "String":
+        return _c_string(v.start)
+    return str(int(v.start_code))
+
+
+def vr_header(interface: Interface, *, guard: str | None = None, prefix: str = "vr_") -> str:
+    """vr.h of a C FMU of the part, generated from the declaration (included by config.h)."""
+    interface.check(resolve=True)
+    guard = guard or f"{interface.part.upper()}_VR_H"
+    lines = [f"/* vr.h -- GENERATED by fmus/model_description.py from fmus/{interface.part}/interface.py; "
+             f"do not edit. */",
+             f"#ifndef {guard}", f"#define {guard}", "",
+             "/* value references (the same in every FMU of the part) */", "typedef enum {"]
+    vs = interface.variables
+    for k, v in enumerate(vs):
+        comma = "," if k < len(vs) - 1 else ""
+        lines.append(f"    {prefix}{c_identifier(v.name)} = {v.value_reference}{comma} "
+                     f"/* {v.causality} {v.type} {v.name} */")
+    lines += ["} ValueReference;", "", f"#define N_VARIABLES {len(vs)}", ""]
+    for e in interface.enumerations():
+        t = c_identifier(e.name)
+        lines.append(f"/* Enumeration {e.name}: {e.description} */")
+        lines.append("typedef enum {")
+        for k, item in enumerate(e.items):
+            comma = "," if k < len(e.items) - 1 else ""
+            lines.append(f"    {t}_{c_identifier(item.name)} = {item.value}{comma}")
+        lines += [f"}} {t};", f"#define {t}_ITEMS {_c_string(e.listing())}",
+                  f"static inline const char *{t}_name(int value)", "{", "    switch (value) {"]
+        lines += [f"    case {item.value}: return {_c_string(item.name)};" for item in e.items]
+        lines += ["    default: return 0;", "    }", "}", ""]
+    lines.append("/* start values */")
+    for v in vs:
+        if v.start is not None:
+            note = f" /* {v.start} */" if v.type == "Enumeration" else ""
+            lines.append(f"#define START_{c_identifier(v.name)} {_c_start(v)}{note}")
+    lines += ["", f"#endif /* {guard} */", ""]
+    return "\n".join(lines)
+
+
+def write_c_interface(interface: Interface, stage: Path, *, model_identifier: str, guid: str,
+                      description: str, generation_tool: str, source_files: Iterable[str] = (),
+                      sources_dir: str = "sources", **capabilities: bool) -> tuple[Path, Path]:
+    """Write <stage>/modelDescription.xml and <stage>/<sources_dir>/vr.h for a C FMU of the part."""
+    stage = Path(stage)
+    header = stage / sources_dir / "vr.h"
+    header.parent.mkdir(parents=True, exist_ok=True)
+    header.write_text(vr_header(interface))
+    md = stage / "modelDescription.xml"
+    md.write_text(model_description_xml(interface, model_identifier=model_identifier, guid=guid,
+                                        description=description, generation_tool=generation_tool,
+                                        source_files=source_files, **capabilities), encoding="utf-8")
+    return md, header
