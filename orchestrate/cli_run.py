@@ -45,9 +45,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
 
 def cmd_run(args) -> int:
     from .run import run
-    from .fmu_store import load_system
-    system = load_system(args.system)
-    result = run(system, args.out, replace=args.replace or None, sets=args.sets,
+    result = run(args.system, args.out, replace=args.replace or None, sets=args.sets,
                  parameters=args.parameters, stop_time=args.stop_time, step=args.step,
                  algorithm=args.algorithm, log=not args.no_log)
     s = result.summary

@@ -7,16 +7,20 @@ from .errors import SmsiError
 
 
 def add_build_parser(sub) -> None:
-    p = sub.add_parser("build", help="build the FMUs into build/fmus (plant, plant_c, controller, shaper, command)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default build/fmus)")
+    p = sub.add_parser("build", help="build the FMUs (plant, plant_c, controller, shaper, command) into the "
+                                    "per-user cache, $SMSI_FMU_DIR or --out")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: $SMSI_FMU_DIR, else the per-user cache the runs use)")
     p.add_argument("--part", action="append", help="build only this FMU (repeatable)")
     p.add_argument("--no-validate", action="store_true", help="skip fmpy validate")
     p.set_defaults(handler=_build)
 
 
 def add_pack_parser(sub) -> None:
-    p = sub.add_parser("pack", help="write a self-contained .ssp archive (SSD + FMUs) of a scenario")
-    p.add_argument("system", help="scenario name, .ssd file or folder")
+    p = sub.add_parser("pack", help="write a self-contained .ssp archive (SSD + FMUs) of a system")
+    p.add_argument("system", help="scenario name, .ssd file, folder or .ssp")
+    p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
+                   help="pack component C with another FMU (same connectors and units); repeatable")
     p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
     p.set_defaults(handler=_pack)
 
@@ -33,25 +37,31 @@ def add_validate_parser(sub) -> None:
 
 
 def _build(args) -> int:
-    from .build import ALL_PARTS, build_all
-    from .fmu_store import fmu_dir
+    from .build import ALL_PARTS
+    from .fmu_store import C_PARTS, NO_GCC_MESSAGE, build_into, c_compiler, fmu_dir
 
     out = args.out or fmu_dir()
     parts = tuple(args.part) if args.part else ALL_PARTS
     for part in parts:
         if part not in ALL_PARTS:
             raise SmsiError(f"--part {part!r}: unknown FMU; known: {', '.join(ALL_PARTS)}")
-    for part, path in build_all(out, parts=parts, validate=not args.no_validate).items():
+    if args.part and c_compiler() is None and set(parts) & set(C_PARTS):
+        raise SmsiError(NO_GCC_MESSAGE.removeprefix("smsi: "))
+    for part, path in build_into(out, parts, validate=not args.no_validate).items():
         print(f"{part:<11} {path}")
     return 0
 
 
 def _pack(args) -> int:
-    from .fmu_store import load_system
+    from .configure import apply_replacements
+    from .fmu_store import open_system
+    from .ssd import SSD_FILE_NAME
     from .ssp_archive import pack
 
-    system = load_system(args.system)
-    out = pack(system.source, {c.name: c.source for c in system.components.values()}, args.out)
+    with open_system(args.system) as system:
+        apply_replacements(system, args.replace)      # checked as `smsi run --replace` checks them
+        ssd = system.archive_root / SSD_FILE_NAME if system.archive_root else system.source
+        out = pack(ssd, {c.name: c.source for c in system.components.values()}, args.out)
     print(out)
     return 0
 
@@ -65,45 +75,43 @@ def _scenarios(args) -> int:
 
 
 def validate_path(path: Path) -> list[str]:
-    """Every problem found in an FMU, or in an SSD/.ssp (schema, references, and each FMU it names)."""
-    import tempfile
+    """Every problem found in an FMU, or in an SSD, a folder or an .ssp: the schema, then what `smsi run`
+    checks before it instantiates anything (the same code: fmu_store.open_system, configure, Plan),
+    and `fmpy validate` of each FMU."""
     from .build import validate_fmu
+    from .fmu_store import open_system
+    from .schema import validate
 
     if not path.exists():
         return [f"{path}: no such file or folder"]
     if path.suffix == ".fmu":
         return [f"{path}: {p}" for p in validate_fmu(path)]
-    if path.suffix == ".ssp":
-        from .ssp_archive import open_ssp
-        with tempfile.TemporaryDirectory(prefix="smsi_validate_") as tmp:
-            try:
-                ssd = open_ssp(path, Path(tmp))
-            except SmsiError as error:
-                return [str(error)]
-            return validate_path(ssd)
-    from fmpy import read_model_description
-    from .fmu_instance import connector_mismatch
-    from .fmu_store import search_dirs
-    from .schema import validate
-    from .ssd import read_ssd
-
-    ssd = path / "SystemStructure.ssd" if path.is_dir() else path
-    problems = validate(ssd)
-    if problems:
-        return problems
+    if path.suffix != ".ssp":
+        problems = validate(path / "SystemStructure.ssd" if path.is_dir() else path)
+        if problems:
+            return problems
     try:
-        system = read_ssd(ssd, search_dirs())
+        with open_system(path) as system:
+            problems = []
+            for component in system.components.values():
+                problems += [f"{system.source}: component '{component.name}' ({component.source.name}): {p}"
+                             for p in validate_fmu(component.source)]
+            if not problems:
+                check_runnable(system)
+            return problems
     except SmsiError as error:
         return [str(error)]
-    for component in system.components.values():
-        fmu_problems = validate_fmu(component.source)
-        problems += [f"{ssd}: component '{component.name}' ({component.source}): {p}" for p in fmu_problems]
-        if not fmu_problems:
-            mismatch = connector_mismatch(component.connectors, read_model_description(str(component.source)),
-                                          component.source.name)
-            if mismatch:
-                problems.append(f"{ssd}: component '{component.name}': {mismatch}")
-    return problems
+
+
+def check_runnable(system) -> None:
+    """Raise the SmsiError `smsi run` would raise before instantiating: replacements and overrides,
+    connectors, types and units against the FMUs (configure), the time grid, and the plan."""
+    from .configure import configure
+    from .plan import Plan
+    from .timegrid import make_schedule
+
+    configured, mds = configure(system)
+    Plan(configured, mds, make_schedule(configured))
 
 
 def _validate(args) -> int:

@@ -19,6 +19,7 @@ from .errors import SmsiError, SystemDescriptionError
 from .fmu_instance import (SETTABLE_CAUSALITIES, check_value, connector_mismatch, parse_value,
                            read_model_description)
 from .system import System
+from .units import connector_unit_problem, convert_connections, parameter_in_fmu_unit
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -66,6 +67,31 @@ def read_parameter_file(path: Path) -> dict[str, Any]:
     return dict(read_ssv(path))
 
 
+def read_parameter_file_units(path: Path) -> list:
+    """The parameters of an .ssv file (names 'component.variable') with their units (ssv.Parameter)."""
+    from .ssv import read_parameters
+
+    path = Path(path)
+    if not path.is_file():
+        raise SmsiError(f"parameter file not found: {path}")
+    return read_parameters(path)
+
+
+def _in_fmu_unit(system: System, mds: dict, comp: str, var: str, value, unit: str, defined: dict,
+                 origin: str):
+    """A Real value given in `unit` converted to the unit the FMU declares (recorded in the system)."""
+    v = next(x for x in mds[comp].modelVariables if x.name == var)
+    if v.type != "Real":
+        raise SmsiError(f"{origin}: parameter '{comp}.{var}' has unit {unit} but is {v.type}")
+    connector = next((c for c in system.components[comp].connectors if c.name == var), None)
+    value, record = parameter_in_fmu_unit(value, unit, (defined, system.units), v, mds[comp],
+                                          connector.unit if connector is not None else None,
+                                          f"{comp}.{var}", Path(system.components[comp].source).name)
+    if record:
+        system.unit_conversions.append(record)
+    return value
+
+
 def normalise_algorithm(name: str) -> str:
     a = str(name).strip().lower().replace("_", "-")
     if a in ("gauss-seidel", "gaussseidel", "gs"):
@@ -95,7 +121,19 @@ def apply_replacements(system: System, replace) -> None:
         problem = connector_mismatch(system.components[name].connectors, md, Path(path).name)
         if problem:
             raise SmsiError(f"--replace {name}={path}: component '{name}': {problem}")
+        check_replacement_units(system, name, path, md)
         system.components[name].source = Path(path)
+
+
+def check_replacement_units(system: System, name: str, path, md) -> None:
+    """A replacement FMU must give every connector in the unit the SSD declares (see units.py: the
+    conversion, if one is wanted, is declared in the SSD, on the connections)."""
+    problem = connector_unit_problem(system.components[name].connectors, md, system.units, Path(path).name)
+    if problem:
+        raise SmsiError(f"--replace {name}={path}: component '{name}': {problem}; declare the conversion in "
+                        f"the SSD: give the connector the FMU's unit (defined in ssd:Units) and its "
+                        f"connections convert, or use ssc:LinearTransformation with "
+                        f"suppressUnitConversion=\"true\"")
 
 
 def model_descriptions(system: System) -> dict:
@@ -103,7 +141,8 @@ def model_descriptions(system: System) -> dict:
     mds = {}
     for name, comp in system.components.items():
         md = read_model_description(comp.source, f"{system.source}: component '{name}'")
-        problem = connector_mismatch(comp.connectors, md, Path(comp.source).name)
+        problem = (connector_mismatch(comp.connectors, md, Path(comp.source).name)
+                   or connector_unit_problem(comp.connectors, md, system.units, Path(comp.source).name))
         if problem:
             raise SystemDescriptionError(f"{system.source}: component '{name}': {problem}")
         mds[name] = md
@@ -121,6 +160,11 @@ def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), para
         for var, value in comp.parameters.items():
             v = _settable(mds, name, var, f"{system.source}: binding")
             comp.parameters[var] = check_value(v, value, f"{name}.{var}")
+            if var in comp.parameter_units:       # converted once, to the FMU's unit
+                unit, definition = comp.parameter_units.pop(var)
+                comp.parameters[var] = _in_fmu_unit(system, mds, name, var, comp.parameters[var], unit,
+                                                    {unit: definition} if definition else {},
+                                                    f"{system.source}: binding")
 
     def override(full: str, origin: str, convert) -> None:
         comp, var = _split_name(full, system, origin)
@@ -131,8 +175,15 @@ def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), para
             raise SmsiError(f"{origin}: {e}") from None
 
     if parameters is not None:
-        for full, value in read_parameter_file(parameters).items():
+        for p in read_parameter_file_units(parameters):
+            full, value = p.name, p.value
             override(full, f"{parameters}", lambda v: check_value(v, value, full))
+            if p.unit:
+                comp, var = _split_name(full, system, f"{parameters}")
+                defined = {p.unit: p.unit_definition} if p.unit_definition else {}
+                system.components[comp].parameters[var] = _in_fmu_unit(
+                    system, mds, comp, var, system.components[comp].parameters[var], p.unit, defined,
+                    f"{parameters}")
     for full, value in (values or {}).items():
         override(full, f"parameter {full}", lambda v: check_value(v, value, full))
     for item in sets:
@@ -148,6 +199,7 @@ def configure(system: System, *, replace=None, sets: Iterable[str] = (), paramet
     apply_replacements(system, replace)
     mds = model_descriptions(system)
     apply_overrides(system, mds, sets=sets, parameters=parameters, values=values)
+    convert_connections(system, mds)
     if stop_time is not None:
         system.stop_time = float(stop_time)
     if step is not None:

@@ -1,23 +1,76 @@
-"""Where the built FMUs live, building them when they are missing or older than their sources, and
-loading a system whose components are the project's FMUs.
+"""Where the project's built FMUs live, building them once per source version, and opening the system a
+user names (a scenario, an .ssd, a folder or an .ssp archive) with the FMUs it runs.
 
-$SMSI_FMU_DIR   where `smsi build` and on-demand builds put the FMUs (default build/fmus here)
-$SMSI_FMU_DIRS  more folders (os.pathsep-separated) searched for FMUs an SSD names, after that one
+The FMUs are built once into a per-user cache, ``<user cache dir>/smsi/fmus/<key>/<part>.fmu``
+(platformdirs: ``~/.cache/smsi`` on Linux, honouring ``$XDG_CACHE_HOME``), never into the working
+folder. ``key`` is a content hash of everything a build reads: the FMU sources (``fmus/**/*.py|c|h``),
+the build code (``orchestrate/build.py``), and the Python, pythonfmu and fmpy versions; a change to any
+of them is a new key, so a source change rebuilds and mtimes never matter. Building takes a lock file
+in the cache and writes each FMU to a temporary file renamed into place, so processes building at
+once (parallel tests, dask workers) wait for each other and never see half an FMU.
+
+Without gcc the C plant (``plant_c``) cannot be built: one line says so on stderr and the Python FMUs
+are built and run as usual; only what names plant_c fails, naming the missing file.
+
+$SMSI_FMU_DIR   use this folder instead of the cache: its FMUs are used as they are (parts missing
+                there are built into it; `smsi build` rebuilds them)
+$SMSI_FMU_DIRS  more folders (os.pathsep-separated) searched after it, for the bundled scenarios
+
+FMUs are looked up on that search path only for the bundled scenarios (``ssp/<name>/``, whose SSDs name
+``resources/<part>.fmu``). A user's .ssd or folder must name FMUs that exist relative to it (or be given
+``fmu_dirs`` explicitly, by a library caller), and an .ssp archive must contain every file its SSD
+names: a missing one is an error naming it.
 """
 from __future__ import annotations
 
+import atexit
+import contextlib
+import hashlib
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
+from typing import Iterator, Sequence
 
-from .build import ALL_PARTS, FMUS, build_all
+from .build import ALL_PARTS, FMUS, ROOT, build_all
+from .errors import SmsiError, SystemDescriptionError
 
-DEFAULT_DIR = Path("build") / "fmus"
+C_PARTS = ("plant_c",)
+NO_GCC_MESSAGE = ("smsi: the C plant (plant_c.fmu) cannot be built: no C compiler (gcc) on PATH; "
+                  "the Python FMUs still run")
+
+
+# ------------------------------------------------------------------------------------------ the cache
+
+
+def source_key() -> str:
+    """Content hash of the FMU sources, the build code and the tool versions (see the module docstring)."""
+    import fmpy
+    import pythonfmu
+
+    h = hashlib.sha256()
+    files = sorted(p for pattern in ("*.py", "*.c", "*.h") for p in FMUS.rglob(pattern)
+                   if "__pycache__" not in p.parts)
+    for p in files + [Path(__file__).resolve().parent / "build.py"]:
+        h.update(p.relative_to(ROOT).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(p.read_bytes()).digest())
+    h.update(f"{sys.version_info[:2]} {sys.platform} pythonfmu {pythonfmu.__version__} "
+             f"fmpy {fmpy.__version__}".encode())
+    return h.hexdigest()[:16]
+
+
+def cache_root() -> Path:
+    """<user cache dir>/smsi/fmus (platformdirs)."""
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("smsi", appauthor=False)) / "fmus"
 
 
 def fmu_dir() -> Path:
-    """build/fmus under the current directory, or $SMSI_FMU_DIR."""
-    return Path(os.environ.get("SMSI_FMU_DIR", DEFAULT_DIR))
+    """$SMSI_FMU_DIR, else this source version's folder in the per-user cache."""
+    override = os.environ.get("SMSI_FMU_DIR")
+    return Path(override) if override else cache_root() / source_key()
 
 
 def search_dirs() -> list[Path]:
@@ -25,46 +78,211 @@ def search_dirs() -> list[Path]:
     return [fmu_dir()] + extra
 
 
-def _newest_source_mtime() -> float:
-    patterns = ("*.py", "*.c", "*.h")
-    return max(p.stat().st_mtime for pattern in patterns for p in FMUS.rglob(pattern))
+def c_compiler() -> str | None:
+    return shutil.which("gcc")
 
 
-def stale_parts(directory: Path) -> list[str]:
-    newest = _newest_source_mtime()
-    return [part for part in ALL_PARTS
-            if not (directory / f"{part}.fmu").exists() or (directory / f"{part}.fmu").stat().st_mtime < newest]
+@contextlib.contextmanager
+def _lock(directory: Path) -> Iterator[None]:
+    """An exclusive lock on directory/.lock (waits for another process's build to finish)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: rely on write-then-rename alone
+        yield
+        return
+    with open(directory / ".lock", "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def missing_parts(directory: Path, parts: Sequence[str] = ALL_PARTS) -> list[str]:
+    return [p for p in parts if not (Path(directory) / f"{p}.fmu").is_file()]
+
+
+def build_into(directory: Path, parts: Sequence[str], validate: bool = True,
+               only_missing: bool = False) -> dict[str, Path]:
+    """Build ``parts`` into ``directory``, each to a temporary file renamed into place, under the lock.
+
+    ``only_missing``: skip the parts another process built while this one waited for the lock. A C part
+    without gcc is skipped with NO_GCC_MESSAGE on stderr (the others are built). Returns the parts
+    built, with their paths.
+    """
+    directory = Path(directory)
+    built = {}
+    with _lock(directory):
+        todo = missing_parts(directory, parts) if only_missing else list(parts)
+        if c_compiler() is None and any(p in C_PARTS for p in todo):
+            _warn_no_gcc(directory)
+            todo = [p for p in todo if p not in C_PARTS]
+        for part in todo:
+            with tempfile.TemporaryDirectory(prefix=f".build-{part}-", dir=directory) as tmp:
+                fmu = build_all(tmp, parts=(part,), validate=validate)[part]
+                os.replace(fmu, directory / f"{part}.fmu")
+            built[part] = directory / f"{part}.fmu"
+    return built
 
 
 def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Path:
-    """Build the FMUs that are missing or out of date; return the directory holding them."""
+    """The folder holding the project's FMUs, building the parts missing there first.
+
+    In the cache a folder's FMUs are current by construction (its name is the source key); in
+    $SMSI_FMU_DIR (or ``directory``) existing FMUs are used as they are. Without gcc, plant_c stays
+    missing (NO_GCC_MESSAGE on stderr, once per folder and process).
+    """
     directory = Path(directory) if directory is not None else fmu_dir()
-    stale = stale_parts(directory)
-    if stale:
+    missing = missing_parts(directory)
+    buildable = [p for p in missing if p not in C_PARTS or c_compiler() is not None]
+    if len(buildable) < len(missing):
+        _warn_no_gcc(directory)
+    if buildable:
         if quiet is None:
             quiet = not sys.stderr.isatty()
         if not quiet:
-            print(f"building FMUs into {directory}: {', '.join(stale)}", file=sys.stderr)
-        build_all(directory, parts=tuple(stale))
+            print(f"building FMUs into {directory}: {', '.join(buildable)}", file=sys.stderr)
+        build_into(directory, buildable, only_missing=True)
     return directory
 
 
-def load_system(name_or_path):
-    """A scenario name or a path (.ssd, folder, .ssp) as a System, building the project FMUs if needed.
+def _warn_no_gcc(directory: Path) -> None:
+    if directory not in _WARNED:
+        print(NO_GCC_MESSAGE, file=sys.stderr)
+        _WARNED.add(directory)
 
-    The bundled scenarios always use the project's FMUs (built or refreshed first); a user's own SSD
-    triggers a build only if one of its FMUs is not found.
+
+_WARNED: set[Path] = set()
+
+
+# ------------------------------------------------------------------------------ opening a system
+
+
+def _is_bundled(ssd: Path) -> bool:
+    from .scenarios import ssp_root
+
+    try:
+        return ssd.resolve().is_relative_to(ssp_root().resolve())
+    except SmsiError:
+        return False
+
+
+@contextlib.contextmanager
+def open_system(what, fmu_dirs: Sequence | None = None):
+    """The System a user means by ``what``, with its FMUs located; a context manager.
+
+    ``what``: a System (used as it is), a bundled scenario name, an .ssd file, a folder holding
+    SystemStructure.ssd, or an .ssp archive. FMU lookup: ``fmu_dirs`` if given (not for archives);
+    else the project's FMUs (built first if needed) for the bundled scenarios; else none, so every FMU
+    must exist where the SSD says. An archive is extracted into a temporary folder that is removed
+    when the block ends, on success or failure; its System has ``source`` = the archive and
+    ``archive_root`` = that folder, and errors name files as ``X.ssp/<entry>``.
     """
-    from .errors import SystemDescriptionError
-    from .scenarios import resolve_system, ssp_root
+    from .system import System
+
+    if isinstance(what, System):
+        yield what
+        return
+    p = Path(os.fspath(what))
+    if p.is_file() and p.suffix.lower() == ".ssp":
+        with tempfile.TemporaryDirectory(prefix="smsi-ssp-") as tmp:
+            yield read_archive(p, Path(tmp))
+        return
+    from .scenarios import resolve_system
     from .ssd import read_ssd
 
-    ssd = resolve_system(name_or_path)
-    if ssd.resolve().is_relative_to(ssp_root().resolve()):
+    ssd = resolve_system(what)
+    if fmu_dirs is not None:
+        yield read_ssd(ssd, list(fmu_dirs))
+    elif _is_bundled(ssd):
         ensure_fmus()
-        return read_ssd(ssd, search_dirs())
+        yield read_ssd(ssd, search_dirs())
+    else:
+        yield read_ssd(ssd)
+
+
+def read_archive(archive: Path, folder: Path):
+    """Extract ``archive`` into ``folder`` and read its system from there, and only from there.
+
+    Every FMU and parameter file the SSD names must be in the archive: a missing one (or a source
+    outside the archive) is a SystemDescriptionError naming the archive and the entry.
+    """
+    from .schema import display_path
+    from .ssd import parse_ssd, resolve_components, source_path
+    from .ssp_archive import open_ssp
+
+    shown = display_path(archive)
+    with _archive_messages(archive, folder):
+        ssd = open_ssp(archive, folder)
+        parsed = parse_ssd(ssd)
+        root = folder.resolve()
+        for name, source in parsed.sources.items():
+            p = source_path(source, folder)
+            inside = p is not None and (p.resolve() == root or root in p.resolve().parents)
+            if not inside:
+                raise SystemDescriptionError(f"{shown}: component '{name}': FMU '{source}' is outside the "
+                                             f"archive (an .ssp must contain every file its SSD names)")
+            if not p.is_file():
+                raise SystemDescriptionError(f"{shown}: component '{name}': FMU '{source}' is not in the archive")
+        system = resolve_components(parsed, ())
+    system.source = archive
+    system.archive_root = folder
+    return system
+
+
+@contextlib.contextmanager
+def _archive_messages(archive: Path, folder: Path):
+    """Errors about files in the extraction folder name them as entries of the archive instead."""
+    from .schema import display_path
+
     try:
-        return read_ssd(ssd, search_dirs())
-    except SystemDescriptionError:
-        ensure_fmus()
-        return read_ssd(ssd, search_dirs())
+        yield
+    except SmsiError as e:
+        text = str(e)
+        for prefix in {str(folder.resolve()), str(folder), display_path(folder)}:
+            text = text.replace(prefix + os.sep, display_path(archive) + "/")
+        if text == str(e):
+            raise
+        raise type(e)(text) from None
+
+
+def load_system(name_or_path):
+    """A scenario name or a path as a System (see ``open_system``), for scripts and benchmarks.
+
+    An archive is extracted into a temporary folder removed when the interpreter exits; use
+    ``open_system`` (or ``run.run``, which uses it) to have it removed as soon as the run ends.
+    """
+    stack = contextlib.ExitStack()
+    system = stack.enter_context(open_system(name_or_path))
+    atexit.register(stack.close)
+    return system
+
+
+# ------------------------------------------------------------------------------- what a run ran
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def component_files(system) -> dict[str, dict]:
+    """component -> the FMU it ran: {"path": ..., "sha256": ...}, or for an FMU inside an .ssp archive
+    {"archive": ..., "entry": "resources/x.fmu", "sha256": ...} (the extraction folder is gone after)."""
+    root = getattr(system, "archive_root", None)
+    out = {}
+    for name, comp in system.components.items():
+        path = Path(comp.source).resolve()
+        record: dict[str, str] = {}
+        if root is not None and Path(root).resolve() in path.parents:
+            record["archive"] = str(Path(system.source).resolve())
+            record["entry"] = path.relative_to(Path(root).resolve()).as_posix()
+        else:
+            record["path"] = str(path)
+        record["sha256"] = sha256_file(path) if path.is_file() else None
+        out[name] = record
+    return out

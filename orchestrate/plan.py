@@ -19,6 +19,7 @@ from .errors import SimulationError, SystemDescriptionError
 from .fmu_instance import FmuInstance, first_non_finite, fmt_time, type_name
 from .system import Connection, System
 from .timegrid import Schedule
+from .units import variable_unit
 
 # Precompute the phases of a whole macro cycle when it is at most this many ticks long.
 MAX_PRECOMPUTED_PHASES = 4096
@@ -147,15 +148,25 @@ class Plan:
 
     @property
     def units(self) -> dict[str, str]:
-        """'component.output' -> unit, for the outputs that declare one."""
+        """'component.output' -> unit, for the outputs that declare one (their own or their type's)."""
         units = {}
         for n in self.declared:
             for v in n.names:
-                var = n.inst.variables[v]
-                unit = var.unit or (var.declaredType.unit if var.declaredType is not None else None)
+                unit = variable_unit(n.inst.variables[v])
                 if unit:
                     units[f"{n.name}.{v}"] = unit
         return units
+
+    @property
+    def descriptions(self) -> dict[str, str]:
+        """'component.output' -> the description its FMU gives, for the outputs that have one."""
+        out = {}
+        for n in self.declared:
+            for v in n.names:
+                text = n.inst.variables[v].description
+                if text:
+                    out[f"{n.name}.{v}"] = text
+        return out
 
     def facts(self) -> dict:
         """The structure of the run, as sinks need it (see sinks/__init__.py)."""
@@ -165,6 +176,7 @@ class Plan:
             "base_step": s.base_step, "macro_step": s.macro_step, "n_steps": s.n_steps,
             "periods": {n.name: s.step_size(n.name) for n in self.declared}, "order": self.order,
             "outputs": self.outputs, "output_types": self.output_types, "units": self.units,
+            "descriptions": self.descriptions, "unit_conversions": list(self.system.unit_conversions),
         }
 
 

@@ -1,7 +1,12 @@
 """One run of a system, and everything it leaves in its output directory.
 
-    result = run("scenarios/smsi.ssd", "runs/smsi", sets=["shaper.type=zvd"])
+    result = run("smsi", "runs/smsi", sets=["shaper.type=zvd"])     # or an .ssd, a folder, an .ssp, a System
     result.summary["metrics"]["tip_residual_peak"]
+
+What to run is resolved as `smsi run` resolves it (fmu_store.open_system): a bundled scenario uses the
+project's FMUs (built into the per-user cache when needed), a user's .ssd or folder the FMUs it names,
+an .ssp archive only the files inside it (extracted to a temporary folder removed when the run ends,
+on success or failure).
 
 DIR/results.mcap   every output of every component (one channel per component; see sinks.mcap_sink)
 DIR/results.csv    time + one column per output COMPONENT.VARIABLE, repr-exact floats
@@ -9,7 +14,9 @@ DIR/summary.json   scenario, stop_time, steps, wall_time_s (all of it: loading, 
                    loop_time_s is the loop alone), realtime_factor (simulated seconds per
                    wall-clock second: > 1 is faster than real time), algorithm, macro_step, metrics{...}
                    (see metrics.py), and start_time, base_step, communication_points, periods,
-                   parameters, units, files; plus "error" if the run failed
+                   parameters, units, files, unit_conversions (each value and connection converted
+                   between units, as configure.py applied it), fmus (component -> the file it ran:
+                   path, or archive and entry, and its sha256); plus "error" if the run failed
 DIR/panels.png     the paper's four panels (plots.plot_run)
 
 With log=False nothing but summary.json is written (no sinks, no metrics, no plots: for benchmarks).
@@ -30,6 +37,7 @@ from .configure import parse_replacements
 from .master import MasterResult, run_master
 from .metrics import compute_metrics
 from .sinks import CsvSink, McapSink, MemorySink
+from .fmu_store import component_files
 from .system import System
 
 
@@ -40,16 +48,6 @@ class RunResult:
     data: dict | None = None                     # {'time': array, 'plant.hub_angle': array, ...}
     files: dict[str, Path] = field(default_factory=dict)
     master: MasterResult | None = None
-
-
-def load_system(system_or_path, fmu_dirs=None) -> System:
-    if isinstance(system_or_path, System):
-        return system_or_path
-    path = Path(system_or_path)
-    if not path.exists():
-        raise SmsiError(f"system description not found: {path}")
-    from .ssd import read_ssd
-    return read_ssd(path, fmu_dirs) if fmu_dirs is not None else read_ssd(path)
 
 
 def _tqdm_progress(n_steps: int, enabled: bool | None):
@@ -83,17 +81,28 @@ def _clean(value):
     return value
 
 
-def run(system_path_or_System, out_dir, *, replace=None, sets=(), parameters=None,
-        stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
-        log: bool = True, progress: bool | None = None, pacer=None, fmu_dirs=None,
-        plots: bool = True) -> RunResult:
-    """Run a system (an SSD/SSP path or a System) into `out_dir`; see the module docstring.
+def run(system, out_dir, *, fmu_dirs=None, **options) -> RunResult:
+    """Run `system` (a scenario name, an .ssd, a folder, an .ssp or a System) into `out_dir`.
+
+    fmu_dirs: folders to look for the FMUs an SSD names (not for .ssp archives); see the module
+    docstring for the default. options: those of run_system.
+    """
+    from .fmu_store import open_system
+
+    with open_system(system, fmu_dirs) as loaded:
+        return run_system(loaded, out_dir, **options)
+
+
+def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=None,
+               stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
+               log: bool = True, progress: bool | None = None, pacer=None,
+               plots: bool = True) -> RunResult:
+    """Run a System into `out_dir`; see the module docstring.
 
     progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    system = load_system(system_path_or_System, fmu_dirs)
     files: dict[str, Path] = {}
     memory = MemorySink()
     sinks = []
@@ -204,6 +213,8 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
             "order": master.order,
             "parameters": master.parameters,
             "units": master.units,
+            "unit_conversions": list(master.system.unit_conversions),
+            "fmus": component_files(master.system),
         })
         if error is not None:
             s["communication_points"] = master.points_logged

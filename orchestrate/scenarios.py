@@ -1,17 +1,17 @@
 """The bundled scenarios: one folder per experiment of the paper under ``ssp/``.
 
 Each ``ssp/<name>/SystemStructure.ssd`` (plus .ssv files) references its FMUs as
-``resources/<part>.fmu``; the built FMUs live elsewhere (``build/fmus/``) and are found through the
-``fmu_dirs`` of ``orchestrate.ssd.read_ssd``.
+``resources/<part>.fmu``; the built FMUs live elsewhere (the per-user cache of ``fmu_store.py``) and
+are found through the ``fmu_dirs`` of ``orchestrate.ssd.read_ssd``, for these folders only.
 
 ``resolve_system(x)`` turns what a user types into an SSD path: a scenario name, a .ssd file, a folder
-holding SystemStructure.ssd, or a .ssp archive (extracted, safely, to a folder).
+holding SystemStructure.ssd, or a .ssp archive (extracted, safely, to a folder the caller gives;
+``fmu_store.open_system`` extracts to a temporary folder it removes after the run).
 """
 from __future__ import annotations
 
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Union
 
@@ -85,8 +85,8 @@ def resolve_system(name_or_path: PathLike, extract_dir: PathLike | None = None) 
 
     Accepts a bundled scenario name (``smsi``), a ``.ssd`` file, a folder containing
     ``SystemStructure.ssd``, or a ``.ssp`` archive, which is extracted (refusing unsafe entries) into
-    ``extract_dir`` or, if None, a new temporary folder that is left for the caller (the FMUs inside
-    must outlive the run). An existing path wins over a scenario of the same name.
+    ``extract_dir`` (required for an archive: the caller owns and removes it). An existing path wins
+    over a scenario of the same name.
     """
     text = os.fspath(name_or_path)
     p = Path(text)
@@ -96,8 +96,9 @@ def resolve_system(name_or_path: PathLike, extract_dir: PathLike | None = None) 
             return p
         if suffix == ".ssp":
             from .ssp_archive import open_ssp
-            dest = Path(extract_dir) if extract_dir is not None else Path(tempfile.mkdtemp(prefix="smsi-ssp-"))
-            return open_ssp(p, dest)
+            if extract_dir is None:
+                raise ValueError(f"{p}: an .ssp archive needs an extract_dir (or use fmu_store.open_system)")
+            return open_ssp(p, Path(extract_dir))
         raise SystemDescriptionError(f"{display_path(p)}: not a system description "
                                      f"(expected a .ssd or .ssp file, a folder with {SSD_FILE_NAME}, "
                                      f"or a scenario name)")

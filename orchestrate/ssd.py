@@ -66,6 +66,7 @@ from .schema import NS_SSC, NS_SSD, NS_SSV, display_path, parse, validate_tree
 from .ssv import Parameter, parameters_from_element, read_parameters, ssv_type
 from .system import Component, Connection, Connector, System, Value
 from .timegrid import multiple_of
+from .units import units_from_element
 
 PathLike = Union[str, os.PathLike]
 
@@ -200,7 +201,8 @@ def bind_parameters(system: System, values: Mapping[str, Value], where: str = "p
         _bind_one(system, full, value, ssv_type(value), where, rep)
 
 
-def _bind_one(system: System, full: str, value: Value, value_type: str, where: str, rep: _Reporter) -> None:
+def _bind_one(system: System, full: str, value: Value, value_type: str, where: str, rep: _Reporter,
+              parameter: Parameter | None = None) -> None:
     split = split_parameter_name(system.components, full)
     if split is None:
         known = ", ".join(system.components) or "none"
@@ -210,6 +212,17 @@ def _bind_one(system: System, full: str, value: Value, value_type: str, where: s
     comp = system.components[comp_name]
     conn = next((c for c in comp.connectors if c.name == var), None)
     comp.parameters[var] = _coerce(value, value_type, conn, where, full, rep)
+    _record_unit(comp, var, parameter, system)
+
+
+def _record_unit(comp: Component, var: str, parameter: Parameter | None, system: System) -> None:
+    """Remember the unit a bound value is given in (and its definition: the binding's file's, else the
+    SSD's), for configure.py to convert; a later binding without a unit drops an earlier one's."""
+    if parameter is not None and parameter.unit:
+        comp.parameter_units[var] = (parameter.unit,
+                                     parameter.unit_definition or system.units.get(parameter.unit))
+    else:
+        comp.parameter_units.pop(var, None)
 
 
 @dataclass
@@ -370,8 +383,22 @@ def _read_connectors(parent: etree._Element, owner: str, rep: _Reporter) -> dict
             raise rep.error(f"{owner}: connector '{name}' has type ssc:{ctype}, which is not supported "
                             f"(only ssc:Real, ssc:Integer, ssc:Boolean, ssc:String)")
         unit = typed[0].get("unit") if ctype == "Real" else None
-        out[name] = _ConnInfo(Connector(name, c.get("kind"), ctype), unit, c.sourceline or 0)
+        out[name] = _ConnInfo(Connector(name, c.get("kind"), ctype, unit), unit, c.sourceline or 0)
     return out
+
+
+def reject_system_connectors(system_connectors: Mapping[str, _ConnInfo], system_name: str | None,
+                             rep: _Reporter) -> None:
+    """System-level connectors (``ssd:System/ssd:Connectors``) are refused, for ``smsi validate`` and
+    ``smsi run`` alike (both read through here): smsi runs a top-level system, where a system input
+    would have no source and a system output no destination."""
+    if not system_connectors:
+        return
+    name, info = next(iter(system_connectors.items()))
+    more = f" (and {len(system_connectors) - 1} more)" if len(system_connectors) > 1 else ""
+    raise rep.error(f"system '{system_name}': system-level connector '{name}' ({info.connector.kind}, line "
+                    f"{info.line}){more} is not supported: smsi runs a top-level system; connect the "
+                    f"components to each other and give values with parameter bindings or --set")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -402,7 +429,9 @@ def parse_ssd(path: PathLike) -> ParsedSSD:
                     description=sys_el.get("description") or root.get("description") or "")
     parsed = ParsedSSD(path, tree, system)
 
+    system.units = units_from_element(root.find(_d("Units")), rep.shown)
     system_connectors = _read_connectors(sys_el, f"system '{sys_el.get('name')}'", rep)
+    reject_system_connectors(system_connectors, sys_el.get("name"), rep)
     connectors: dict[str, dict[str, _ConnInfo]] = {}
     bindings: dict[str, list[_Binding]] = {}
     hints: dict[str, float | None] = {}
@@ -445,13 +474,14 @@ def parse_ssd(path: PathLike) -> ParsedSSD:
                 info = connectors[name].get(var)
                 comp.parameters[var] = _coerce(p.value, p.type, info and info.connector,
                                                f"component '{name}': {b.where}", f"{name}.{var}", rep)
+                _record_unit(comp, var, p, system)
     for pbs in sys_el.findall(_d("ParameterBindings")):
         for bel in pbs.findall(_d("ParameterBinding")):
             b = _read_binding(bel, "system", ssd_dir, rep)
             if b.source:
                 parsed.ssv_sources.append(b.source)
             for p in b.parameters:
-                _bind_one(system, b.prefix + p.name, p.value, p.type, f"system: {b.where}", rep)
+                _bind_one(system, b.prefix + p.name, p.value, p.type, f"system: {b.where}", rep, p)
 
     # ---- experiment
     exp = root.find(_d("DefaultExperiment"))
@@ -550,10 +580,8 @@ def _read_connection(c: etree._Element, system: System, connectors: dict[str, di
         if not (math.isfinite(factor) and math.isfinite(offset)):
             raise rep.error(f"{label}: ssc:LinearTransformation factor and offset must be finite")
     suppress = c.get("suppressUnitConversion", "false") in ("true", "1")
-    if start.unit and end.unit and start.unit != end.unit and not suppress:
-        raise rep.error(f"{label}: units differ ({start.unit} -> {end.unit}) and unit conversion is not "
-                        f"supported; convert with ssc:LinearTransformation and suppressUnitConversion=\"true\"")
-    return Connection(se, sc, ee, ec, factor, offset)
+    # different connector units are converted (or refused) by configure.py, where the FMUs' units are known
+    return Connection(se, sc, ee, ec, factor, offset, suppress)
 
 
 def _article(kind: str) -> str:

@@ -1,8 +1,9 @@
 """SSP parameter sets (.ssv files and inline ssv:ParameterSet elements) as plain data.
 
 ``read_ssv(path) -> {name: value}`` with value a float (ssv:Real), int (ssv:Integer), bool (ssv:Boolean)
-or str (ssv:String; ssv:Enumeration values are returned as their string too). Units are not applied;
-``read_parameters`` returns them alongside each value for callers that want them.
+or str (ssv:String; ssv:Enumeration values are returned as their string too), in the file's units;
+``read_parameters`` returns each value with its unit and that unit's definition from the file's
+``ssv:Units`` (the master converts it to the FMU's unit: see units.py).
 ``write_ssv(path, values)`` writes a valid SSP 1.0 parameter set (Python type -> SSV type), so
 ``read_ssv(write_ssv(p, d)) == d`` for any dict of float/int/bool/str.
 """
@@ -20,6 +21,7 @@ from lxml import etree
 from .errors import SystemDescriptionError
 from .schema import NS_SSV, display_path, parse, validate_tree
 from .system import Value
+from .units import Unit, units_from_element
 
 PathLike = Union[str, os.PathLike]
 
@@ -31,8 +33,9 @@ class Parameter:
     name: str
     type: str                 # 'Real' | 'Integer' | 'Boolean' | 'String' ('Enumeration' is read as String)
     value: Value
-    unit: str | None = None   # ssv:Real unit, kept but never applied
+    unit: str | None = None   # ssv:Real unit (converted to the FMU's unit by the master: units.py)
     line: int | None = None   # where it was read, for messages
+    unit_definition: Unit | None = None   # the unit's ssc:Unit in the set's ssv:Units, if defined there
 
 
 def _q(tag: str) -> str:
@@ -59,6 +62,7 @@ def parameters_from_element(parameter_set: etree._Element, source: PathLike) -> 
     params: list[Parameter] = []
     seen: dict[str, int] = {}
     container = parameter_set.find(_q("Parameters"))
+    defined_units = units_from_element(parameter_set.find(_q("Units")), shown)
     if container is None:
         raise SystemDescriptionError(f"{shown}:{parameter_set.sourceline}: ssv:ParameterSet has no ssv:Parameters")
     for p in container.iterfind(_q("Parameter")):
@@ -102,7 +106,7 @@ def parameters_from_element(parameter_set: etree._Element, source: PathLike) -> 
         except ValueError:
             raise SystemDescriptionError(
                 f"{shown}:{line}: parameter '{name}': {text!r} is not a valid ssv:{kind} value") from None
-        params.append(Parameter(name, kind, value, unit, line))
+        params.append(Parameter(name, kind, value, unit, line, defined_units.get(unit) if unit else None))
     return params
 
 

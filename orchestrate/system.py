@@ -17,6 +17,7 @@ class Connector:
     name: str
     kind: str            # 'input' | 'output' | 'parameter' | 'calculatedParameter' | 'inout'
     type: str            # 'Real' | 'Integer' | 'Boolean' | 'String'
+    unit: str | None = None          # ssc:Real unit in the SSD (None: the FMU variable's unit)
 
 
 @dataclass
@@ -26,6 +27,9 @@ class Component:
     connectors: list[Connector] = field(default_factory=list)
     parameters: dict[str, Value] = field(default_factory=dict)   # bindings: variable name -> value
     period: float | None = None      # communication step of this component (s); None = the system base step
+    # variable -> (unit name, its definition from the binding's file or the SSD, or None): the unit each
+    # bound value is given in; configure.py converts it to the FMU's unit (see units.py)
+    parameter_units: dict[str, tuple] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,7 @@ class Connection:
     end_connector: str
     factor: float = 1.0              # SSP LinearTransformation: end = factor * start + offset
     offset: float = 0.0
+    suppress_unit_conversion: bool = False   # SSP: no automatic conversion between the connectors' units
 
 
 @dataclass
@@ -49,3 +54,6 @@ class System:
     step: float | None = None        # base (master) step; None = smallest component period
     algorithm: str = "gauss-seidel"  # 'gauss-seidel' | 'jacobi'
     description: str = ""
+    units: dict = field(default_factory=dict)            # name -> units.Unit, the SSD's ssd:Units
+    unit_conversions: list[str] = field(default_factory=list)   # what configure converted, for the summary
+    archive_root: Path | None = None   # for an .ssp `source`: the folder it is extracted to while it runs

@@ -33,9 +33,14 @@ def assert_one_line_error(out, *needles):
     return lines[0]
 
 
-def edited_scenario(tmp_path, old=None, new=None, text=None):
+def edited_scenario(tmp_path, fmu_dir, old=None, new=None, text=None):
+    """A copy of the smsi scenario with its FMUs under resources/ (a user's folder is not on the
+    FMU search path: its SSD must name files that exist)."""
     folder = tmp_path / "sys"
     shutil.copytree(SMSI, folder)
+    (folder / "resources").mkdir()
+    for fmu in fmu_dir.glob("*.fmu"):
+        shutil.copy2(fmu, folder / "resources" / fmu.name)
     ssd = folder / "SystemStructure.ssd"
     if text is not None:
         ssd.write_text(text)
@@ -47,28 +52,28 @@ def edited_scenario(tmp_path, old=None, new=None, text=None):
 
 
 def test_malformed_ssd(fmu_dir, tmp_path):
-    ssd = edited_scenario(tmp_path, text="<ssd:SystemStructureDescription")
+    ssd = edited_scenario(tmp_path, fmu_dir, text="<ssd:SystemStructureDescription")
     assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "SystemStructure.ssd")
 
 
 def test_ssd_breaking_the_schema(fmu_dir, tmp_path):
-    ssd = edited_scenario(tmp_path, "<ssd:Elements>", "<ssd:Elements><ssd:Bogus/>")
+    ssd = edited_scenario(tmp_path, fmu_dir, "<ssd:Elements>", "<ssd:Elements><ssd:Bogus/>")
     assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "SystemStructure.ssd", "Bogus")
 
 
 def test_missing_fmu(fmu_dir, tmp_path):
-    ssd = edited_scenario(tmp_path, 'source="resources/plant.fmu"', 'source="resources/no_such_plant.fmu"')
+    ssd = edited_scenario(tmp_path, fmu_dir, 'source="resources/plant.fmu"', 'source="resources/no_such_plant.fmu"')
     assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "plant", "no_such_plant.fmu")
 
 
 def test_connection_to_unknown_connector(fmu_dir, tmp_path):
-    ssd = edited_scenario(tmp_path, 'startConnector="hub_rate" endElement="controller"',
+    ssd = edited_scenario(tmp_path, fmu_dir, 'startConnector="hub_rate" endElement="controller"',
                           'startConnector="hub_speed" endElement="controller"')
     assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "plant", "hub_speed")
 
 
 def test_connection_across_types(fmu_dir, tmp_path):
-    ssd = edited_scenario(tmp_path, CONNECT, CONNECT.replace('endElement="shaper" endConnector="command"',
+    ssd = edited_scenario(tmp_path, fmu_dir, CONNECT, CONNECT.replace('endElement="shaper" endConnector="command"',
                                                              'endElement="shaper" endConnector="n_modes"'))
     out = smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o"))
     assert_one_line_error(out, "n_modes")
@@ -76,7 +81,7 @@ def test_connection_across_types(fmu_dir, tmp_path):
 
 def test_algebraic_loop_with_no_break(fmu_dir, tmp_path):
     """controller.torque -> shaper.command -> shaper.reference -> controller.reference: both feed through."""
-    ssd = edited_scenario(tmp_path, CONNECT, CONNECT.replace('startElement="command" startConnector="command"',
+    ssd = edited_scenario(tmp_path, fmu_dir, CONNECT, CONNECT.replace('startElement="command" startConnector="command"',
                                                              'startElement="controller" startConnector="torque"'))
     line = assert_one_line_error(smsi(fmu_dir, "run", str(ssd), "--out", str(tmp_path / "o")), "loop")
     assert "controller" in line and "shaper" in line
