@@ -2,7 +2,8 @@
 
 Why copied and not imported: two pythonfmu FMUs in one process share sys.modules, so each FMU bundles
 its own copy under its own package name (smsi_<part>_lib) and can never pick up another FMU's version.
-Only pythonfmu is imported here, never numpy or project packages.
+Only pythonfmu is imported here, never numpy or project packages: the part's interface declaration
+(fmus/<part>/interface.py, plain data) is passed in by the FMU class.
 
 Why no exception may leave an FMU callback: pythonfmu 0.7 turns a Python exception into fmi2Fatal, and
 its exception path corrupts the host interpreter's reference counts (we saw the host segfault in a later
@@ -18,7 +19,8 @@ import math
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-_KINDS = {float: Real, int: Integer, bool: Boolean, str: String}
+# FMI type of a declared variable -> pythonfmu class; an Enumeration travels as Integer (its item code)
+_KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String, "Enumeration": Integer}
 
 
 class FmuInputError(ValueError):
@@ -59,28 +61,42 @@ def refuse_if_failed(slave) -> bool:
     return False
 
 
-def register_parameters(slave, spec: dict, tunable: bool = False) -> None:
-    """Register each name -> default as a parameter attribute of its Python type (float, int, bool, str)."""
-    variability = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
-    for name, default in spec.items():
-        setattr(slave, name, default)
-        kind = _KINDS[type(default)]
-        slave.register_variable(kind(name, causality=Fmi2Causality.parameter, variability=variability))
+def register_interface(slave, interface, getters: dict) -> None:
+    """Register every variable of the part's declaration, in value-reference order.
 
-
-def register_inputs(slave, names) -> None:
-    for name in names:
-        setattr(slave, name, 0.0)
-        slave.register_variable(Real(name, causality=Fmi2Causality.input))
-
-
-def register_outputs(slave, getters: dict) -> None:
-    """Outputs computed on demand by their getter (so feedthrough outputs see the inputs just set).
-
-    A getter that fails logs the error and reads 0.0: outputs are never NaN and never raise.
+    pythonfmu numbers variables in registration order, so registering in that order gives each one its
+    declared value reference (checked here: a mismatch fails the build, which instantiates the class).
+    Parameters and inputs become attributes holding their start value (an Enumeration holds its item
+    code: read it with ``choice``); each output is computed on demand by its getter, so feedthrough
+    outputs see the inputs just set. A getter that fails logs the error and reads 0.0: outputs are never
+    NaN and never raise.
     """
-    for name, getter in getters.items():
-        slave.register_variable(Real(name, causality=Fmi2Causality.output, getter=_safe_getter(slave, getter)))
+    slave._smsi_interface = interface
+    outputs = set(interface.names("output"))
+    if set(getters) != outputs:
+        raise RuntimeError(f"{interface.part}: getters for {sorted(getters)}, declared outputs {sorted(outputs)}")
+    for v in interface.variables:
+        options = dict(causality=getattr(Fmi2Causality, v.causality),
+                       variability=getattr(Fmi2Variability, v.variability), description=v.description)
+        if v.causality == "output":
+            options["getter"] = _safe_getter(slave, getters[v.name])
+        else:
+            setattr(slave, v.name, v.start_code)
+        registered = _KINDS[v.type](v.name, **options)
+        slave.register_variable(registered)
+        if registered.value_reference != v.value_reference:
+            raise RuntimeError(f"{interface.part}: '{v.name}' registered with value reference "
+                               f"{registered.value_reference}, declared {v.value_reference}")
+
+
+def choice(slave, name: str) -> str:
+    """The item name an Enumeration parameter holds; an unknown code fails naming the parameter."""
+    enumeration = slave._smsi_interface.variable(name).enumeration
+    code = getattr(slave, name)
+    item = enumeration.name_of(code)
+    if item is None:
+        fail(f"parameter '{name}' must be one of {enumeration.listing()}, got {code!r}")
+    return item
 
 
 def _safe_getter(slave, getter):

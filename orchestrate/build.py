@@ -1,14 +1,21 @@
 """Build the FMUs: the four Python FMUs with pythonfmu, and the C-source plant.
 
-Each Python FMU bundles its pure-math modules under a private package name (smsi_<part>_lib), so the
-FMU runs exactly the code the orchestrator and the design commands import, and two FMUs can never clash
-in one process. pythonfmu's model description lacks InitialUnknowns and output dependencies: we add
-them here (the dependency table below), so `fmpy validate` finds no problem and masters know which
-outputs have direct feedthrough.
+Each Python FMU bundles its part's pure-math modules and interface declaration under a private package
+name (smsi_<part>_lib, laid out as fmus/: fmu_support.py and interface.py beside <part>/), so the FMU
+runs exactly the code the orchestrator and the design commands import, relative imports work the same
+in both places, and two FMUs can never clash in one process.
+
+The model description is the part's declaration (fmus/<part>/interface.py), not what pythonfmu writes:
+after checking that the FMU registered exactly the declared variables (names, value references,
+causality, variability, base type, start values), the build replaces ModelVariables, ModelStructure,
+TypeDefinitions, UnitDefinitions and the DefaultExperiment with the sections generated from the
+declaration (fmus/model_description.py), the same generator the C FMUs use. pythonfmu has no
+Enumeration type: a choice is registered as an Integer and declared an Enumeration here.
 """
 from __future__ import annotations
 
 import contextlib
+import importlib
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -24,55 +31,38 @@ ALL_PARTS = PYTHON_PARTS + ("plant_c",)
 
 # Modules of fmus/<part>/ that are design-time only and stay out of the FMU.
 _NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
+# Modules of fmus/ itself that every Python FMU bundles (stdlib and pythonfmu only).
+_SHARED = ("fmu_support.py", "interface.py")
 
-# Output -> inputs it depends on directly (feedthrough). Outputs not listed depend on no input.
-OUTPUT_DEPENDENCIES = {
-    "plant": {},
-    "command": {},
-    "shaper": {"reference": ["command"]},
-    "controller": {"torque": ["reference", "hub_angle", "hub_rate"],
-                   "sigma": ["reference", "hub_angle", "hub_rate"]},
-}
+
+def interface_of(part: str):
+    """The interface declaration of a part (fmus/<part>/interface.py INTERFACE)."""
+    return importlib.import_module(f"smsi.fmus.{part}.interface").INTERFACE
 
 
 def _bundle(part: str, dest: Path) -> Path:
     lib = dest / f"smsi_{part}_lib"
-    lib.mkdir()
-    (lib / "__init__.py").write_text(f'"""Private copy of fmus/{part} bundled into the {part} FMU."""\n')
-    shutil.copy2(FMUS / "fmu_support.py", lib / "fmu_support.py")
+    sub = lib / part
+    sub.mkdir(parents=True)
+    (lib / "__init__.py").write_text(f'"""Private copy of fmus/ bundled into the {part} FMU."""\n')
+    (sub / "__init__.py").write_text(f'"""Private copy of fmus/{part} bundled into the {part} FMU."""\n')
+    for name in _SHARED:
+        shutil.copy2(FMUS / name, lib / name)
     for module in sorted((FMUS / part).glob("*.py")):
         if module.name not in _NOT_BUNDLED and not module.name.endswith("_fmu.py"):
-            shutil.copy2(module, lib / module.name)
+            shutil.copy2(module, sub / module.name)
     return lib
 
 
-# At initialisation some outputs also depend on parameters (the C plant declares the same).
-INITIAL_DEPENDENCIES = {
-    "plant": {"hub_angle": ["theta0"], "tip_arc": ["length", "theta0"]},
-}
-
-
-def fix_model_structure(fmu: Path, dependencies: dict[str, list[str]],
-                        initial_dependencies: dict[str, list[str]] | None = None) -> None:
-    """Rewrite ModelStructure with Outputs and InitialUnknowns carrying explicit dependencies."""
+def _rewrite_model_description(fmu: Path, edit) -> None:
+    """Apply edit(root) to the modelDescription.xml inside an FMU archive, in place."""
     with zipfile.ZipFile(fmu) as zf:
         entries = [(info, zf.read(info.filename)) for info in zf.infolist()]
     md_index = next(i for i, (info, _) in enumerate(entries) if info.filename == "modelDescription.xml")
     root = ET.fromstring(entries[md_index][1])
-    variables = root.find("ModelVariables")
-    index = {sv.get("name"): i + 1 for i, sv in enumerate(variables)}
-    outputs = [sv.get("name") for sv in variables if sv.get("causality") == "output"]
-    structure = root.find("ModelStructure")
-    for child in list(structure):
-        structure.remove(child)
-    initial = {name: dependencies.get(name, []) + (initial_dependencies or {}).get(name, []) for name in outputs}
-    for section, table in (("Outputs", dependencies), ("InitialUnknowns", initial)):
-        node = ET.SubElement(structure, section)
-        for name in outputs:
-            deps = " ".join(str(i) for i in sorted(index[d] for d in table.get(name, [])))
-            ET.SubElement(node, "Unknown", index=str(index[name]), dependencies=deps)
-    ET.indent(root)
-    xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+    edit(root)
+    from smsi.fmus.model_description import to_xml_text
+    xml = to_xml_text(root).encode("utf-8")
     tmp = fmu.with_suffix(".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         for i, (info, data) in enumerate(entries):
@@ -80,13 +70,29 @@ def fix_model_structure(fmu: Path, dependencies: dict[str, list[str]],
     tmp.replace(fmu)
 
 
+def declare_interface(fmu: Path, interface) -> None:
+    """Check that a pythonfmu FMU registered the declared variables, then write the declaration's
+    model-description sections into it. SmsiError naming the FMU and the variables that differ."""
+    from smsi.fmus.model_description import apply_interface, check_registered
+
+    def edit(root):
+        problems = check_registered(root, interface)
+        if problems:
+            raise SmsiError(f"{fmu.name}: the FMU does not register what fmus/{interface.part}/interface.py "
+                            f"declares: {'; '.join(problems)}")
+        if root.get("modelName") != interface.model_identifier:
+            raise SmsiError(f"{fmu.name}: model {root.get('modelName')!r} is not the declared "
+                            f"{interface.model_identifier!r}")
+        root.set("description", interface.description)
+        apply_interface(root, interface)
+    _rewrite_model_description(fmu, edit)
+
+
 @contextlib.contextmanager
 def _exact_real_start_values():
-    """pythonfmu writes Real start values with '%.16g', which can be 1-3 ulp off; write repr instead.
-
-    Only for the duration of our build, so the model description's start values equal the defaults the
-    FMU uses internally bit for bit (and equal the C plant's).
-    """
+    """pythonfmu writes Real start values with '%.16g', which can be 1-3 ulp off; write repr instead,
+    only for the duration of our build, so declare_interface can compare them with the declared starts
+    exactly (the FMU's internal defaults are the declared starts bit for bit)."""
     from pythonfmu import variables
 
     original = variables.Real.to_xml
@@ -117,7 +123,7 @@ def build_python_fmu(part: str, out: Path) -> Path:
         with _exact_real_start_values():
             built = FmuBuilder.build_FMU(staged, dest=Path(tmp) / "out", project_files=[lib])
         shutil.move(str(built), out)
-    fix_model_structure(out, OUTPUT_DEPENDENCIES[part], INITIAL_DEPENDENCIES.get(part))
+    declare_interface(out, interface_of(part))
     return out
 
 

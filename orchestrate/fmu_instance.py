@@ -70,8 +70,39 @@ def fmt_time(t: float) -> str:
 
 
 def type_name(var) -> str:
-    """SSP connector type of a model variable ('Enumeration' is carried as Integer)."""
-    return "Integer" if var.type == "Enumeration" else var.type
+    """SSP connector type of a model variable: its FMI type, Enumeration included (SSP 1.0 has
+    ssc:Enumeration); the value itself travels as an Integer (fmi2Get/SetInteger)."""
+    return var.type
+
+
+def enumeration_items(var) -> list[tuple[str, int]]:
+    """(name, code) of each item of an Enumeration variable's declared type."""
+    declared = getattr(var, "declaredType", None)
+    return [(item.name, int(item.value)) for item in (declared.items if declared is not None else [])]
+
+
+def _enumeration_item(var, value: Any, label: str) -> str:
+    """The item name `value` (an item name or its integer code) stands for, or SmsiError listing the items."""
+    items = enumeration_items(var)
+    if isinstance(value, str):
+        key = value.strip()
+        found = next((name for name, _ in items if name == key), None)
+    elif isinstance(value, int) and not isinstance(value, bool):
+        found = next((name for name, code in items if code == value), None)
+    else:
+        raise SmsiError(f"'{label}' is an Enumeration, give an item name or its code, got "
+                        f"{type(value).__name__} {value!r}")
+    if found is None:
+        type_ = getattr(getattr(var, "declaredType", None), "name", "")
+        known = ", ".join(f"{name} ({code})" for name, code in items)
+        raise SmsiError(f"'{label}' is an Enumeration{f' ({type_})' if type_ else ''}: unknown item {value!r}; "
+                        f"known: {known}")
+    return found
+
+
+def enumeration_code(var, name: str) -> int:
+    """The integer code of an item name of an Enumeration variable (a name check_value accepted)."""
+    return next(code for item, code in enumeration_items(var) if item == name)
 
 
 def read_model_description(path: Path, what: str):
@@ -90,7 +121,10 @@ def read_model_description(path: Path, what: str):
 
 
 def connector_mismatch(connectors: Iterable[Connector], md, fmu_name: str) -> str | None:
-    """The first connector declared for a component that the FMU does not provide as declared, or None."""
+    """The first connector declared for a component that the FMU does not provide as declared, or None.
+
+    An Enumeration variable may be declared ssc:Enumeration or ssc:Integer (its code): libcosim, for one,
+    refuses ssc:Enumeration."""
     variables = {v.name: v for v in md.modelVariables}
     for c in connectors:
         v = variables.get(c.name)
@@ -98,15 +132,20 @@ def connector_mismatch(connectors: Iterable[Connector], md, fmu_name: str) -> st
             return f"connector '{c.name}' ({c.kind} {c.type}) is not a variable of {fmu_name}"
         if v.causality != c.kind:
             return f"connector '{c.name}' is {c.kind} in the SSD but {v.causality} in {fmu_name}"
-        if type_name(v) != c.type:
+        if type_name(v) != c.type and not (type_name(v) == "Enumeration" and c.type == "Integer"):
             return f"connector '{c.name}' is {c.type} in the SSD but {type_name(v)} in {fmu_name}"
     return None
 
 
 def check_value(var, value: Any, label: str) -> Any:
-    """`value` converted for `var`'s declared type, or SmsiError naming `label` (component.variable)."""
+    """`value` converted for `var`'s declared type, or SmsiError naming `label` (component.variable).
+
+    An Enumeration takes an item name or its integer code and is kept as the item name (what a run
+    summary shows; set_value sends the code)."""
     t = type_name(var)
     ok = False
+    if t == "Enumeration":
+        return _enumeration_item(var, value, label)
     if t == "Real":
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         value = float(value) if ok else value
@@ -122,9 +161,13 @@ def check_value(var, value: Any, label: str) -> Any:
 
 
 def parse_value(var, text: str, label: str) -> Any:
-    """Parse command-line text per `var`'s declared type, or SmsiError naming `label`."""
+    """Parse command-line text per `var`'s declared type, or SmsiError naming `label`.
+
+    An Enumeration takes an item name (shaper.type=zvdd) or its integer code."""
     t = type_name(var)
     s = text.strip()
+    if t == "Enumeration":
+        return _enumeration_item(var, int(s) if s.lstrip("+-").isdigit() else s, label)
     try:
         if t == "Real":
             return float(s)
@@ -296,6 +339,8 @@ class FmuInstance:
         vr = (ctypes.c_uint * 1)(v.valueReference)
         if t == "Real":
             buf = (ctypes.c_double * 1)(float(value))
+        elif t == "Enumeration":
+            buf = (ctypes.c_int * 1)(enumeration_code(v, _enumeration_item(v, value, f"{self.name}.{name}")))
         elif t in ("Integer", "Boolean"):
             buf = (ctypes.c_int * 1)(int(value))
         else:

@@ -8,7 +8,8 @@ parameter sets, ``schema.py`` validates; the master only ever sees the ``System`
 1. validates the file against the SSP 1.0 schema (and inline parameter sets against the SSV schema);
    the first problem, with its line, becomes a ``SystemDescriptionError``;
 2. reads the components (``ssd:Component``, type ``application/x-fmu-sharedlibrary``): their connectors
-   (kind, and type from ``ssc:Real|Integer|Boolean|String``), their FMU (the ``source`` resolved
+   (kind, and type from ``ssc:Real|Integer|Boolean|String|Enumeration``, an ssc:Enumeration naming an
+   enumeration of the SSD's ``ssd:Enumerations``), their FMU (the ``source`` resolved
    relative to the SSD's folder, else looked up by file name in each of ``fmu_dirs`` in order; the FMU
    is never opened), their parameter bindings (inline ``ssd:ParameterValues/ssv:ParameterSet`` or
    ``source="x.ssv"`` relative to the SSD, honouring ``prefix``; system-level bindings name
@@ -80,7 +81,7 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 NS_OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
-TYPES = ("Real", "Integer", "Boolean", "String")
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 _OUT_KINDS = ("output", "inout", "calculatedParameter")   # may start a connection (component side)
 _IN_KINDS = ("input", "inout")                            # may end a connection (component side)
@@ -179,11 +180,18 @@ def split_parameter_name(components: Iterable[str], name: str) -> tuple[str, str
 
 def _coerce(value: Value, value_type: str, connector: Connector | None, where: str,
             full_name: str, rep: _Reporter) -> Value:
-    """Check a bound value against the connector declared for it (if any); Integer -> Real is allowed."""
+    """Check a bound value against the connector declared for it (if any); Integer -> Real is allowed.
+
+    A choice may be bound by item name (ssv:Enumeration, or ssv:String) or by its code (ssv:Integer) to
+    an ssc:Enumeration connector, and by name to an ssc:Integer one (the code representation libcosim
+    needs): which items exist is the FMU's to say, checked when the FMUs are opened (configure.py)."""
     if connector is None or connector.type == value_type:
         return value
     if connector.type == "Real" and value_type == "Integer":
         return float(value)
+    if (connector.type == "Enumeration" and value_type in ("Integer", "String", "Enumeration")
+            or connector.type == "Integer" and value_type == "Enumeration"):
+        return value
     raise rep.error(f"{where}: parameter '{full_name}' is bound as {value_type} "
                     f"but its connector is declared {connector.type}")
 
@@ -377,14 +385,26 @@ def _read_connectors(parent: etree._Element, owner: str, rep: _Reporter) -> dict
         typed = [t for t in _elements(c) if t.tag.startswith(f"{{{NS_SSC}}}")]
         if not typed:
             raise rep.error(f"{owner}: connector '{name}' declares no type "
-                            f"(give one of ssc:Real, ssc:Integer, ssc:Boolean, ssc:String)")
+                            f"(give one of ssc:Real, ssc:Integer, ssc:Boolean, ssc:String, ssc:Enumeration)")
         ctype = _local(typed[0])
         if ctype not in TYPES:
             raise rep.error(f"{owner}: connector '{name}' has type ssc:{ctype}, which is not supported "
-                            f"(only ssc:Real, ssc:Integer, ssc:Boolean, ssc:String)")
+                            f"(only ssc:Real, ssc:Integer, ssc:Boolean, ssc:String, ssc:Enumeration)")
+        if ctype == "Enumeration":
+            _check_enumeration_reference(typed[0], f"{owner}: connector '{name}'", rep)
         unit = typed[0].get("unit") if ctype == "Real" else None
         out[name] = _ConnInfo(Connector(name, c.get("kind"), ctype, unit), unit, c.sourceline or 0)
     return out
+
+
+def _check_enumeration_reference(typed: etree._Element, what: str, rep: _Reporter) -> None:
+    """An ssc:Enumeration connector names an enumeration of the SSD's ssd:Enumerations (SSP 1.0)."""
+    wanted = typed.get("name")
+    root = typed.getroottree().getroot()
+    declared = [e.get("name") for e in root.findall(f"{_d('Enumerations')}/{_c('Enumeration')}")]
+    if wanted not in declared:
+        raise rep.error(f"{what} (line {typed.sourceline}) is ssc:Enumeration '{wanted}', which the SSD's "
+                        f"ssd:Enumerations does not declare (declared: {', '.join(declared) or 'none'})")
 
 
 def reject_system_connectors(system_connectors: Mapping[str, _ConnInfo], system_name: str | None,

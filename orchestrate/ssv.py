@@ -1,7 +1,7 @@
 """SSP parameter sets (.ssv files and inline ssv:ParameterSet elements) as plain data.
 
 ``read_ssv(path) -> {name: value}`` with value a float (ssv:Real), int (ssv:Integer), bool (ssv:Boolean)
-or str (ssv:String; ssv:Enumeration values are returned as their string too), in the file's units;
+or str (ssv:String, and ssv:Enumeration: the item name, typed 'Enumeration'), in the file's units;
 ``read_parameters`` returns each value with its unit and that unit's definition from the file's
 ``ssv:Units`` (the master converts it to the FMU's unit: see units.py).
 ``write_ssv(path, values)`` writes a valid SSP 1.0 parameter set (Python type -> SSV type), so
@@ -31,7 +31,7 @@ SSV_TYPES = ("Real", "Integer", "Boolean", "String")
 @dataclass(frozen=True)
 class Parameter:
     name: str
-    type: str                 # 'Real' | 'Integer' | 'Boolean' | 'String' ('Enumeration' is read as String)
+    type: str                 # 'Real' | 'Integer' | 'Boolean' | 'String' | 'Enumeration' (value: the item name)
     value: Value
     unit: str | None = None   # ssv:Real unit (converted to the FMU's unit by the master: units.py)
     line: int | None = None   # where it was read, for messages
@@ -78,7 +78,7 @@ def parameters_from_element(parameter_set: etree._Element, source: PathLike) -> 
                  and c.tag != _q("Annotations")]
         if len(typed) != 1:
             raise SystemDescriptionError(f"{shown}:{line}: parameter '{name}' must have exactly one "
-                                         f"value element (ssv:Real, ssv:Integer, ssv:Boolean or ssv:String)")
+                                         f"value element (ssv:Real, ssv:Integer, ssv:Boolean, ssv:String or ssv:Enumeration)")
         el = typed[0]
         kind = etree.QName(el).localname
         text = el.get("value")
@@ -98,11 +98,10 @@ def parameters_from_element(parameter_set: etree._Element, source: PathLike) -> 
                 value = b
             elif kind in ("String", "Enumeration"):
                 value = text
-                kind = "String"
             else:
                 raise SystemDescriptionError(
                     f"{shown}:{line}: parameter '{name}': ssv:{kind} values are not supported "
-                    f"(use ssv:Real, ssv:Integer, ssv:Boolean or ssv:String)")
+                    f"(use ssv:Real, ssv:Integer, ssv:Boolean, ssv:String or ssv:Enumeration)")
         except ValueError:
             raise SystemDescriptionError(
                 f"{shown}:{line}: parameter '{name}': {text!r} is not a valid ssv:{kind} value") from None
@@ -183,15 +182,15 @@ def parameter_set_element(values: Mapping[str, Value] | Iterable[Parameter], nam
     if description:
         ps.set("description", description)
     container = etree.SubElement(ps, _q("Parameters"))
-    items: list[tuple[str, Value, str | None]]
+    items: list[tuple[str, Value, str | None, str]]
     if isinstance(values, Mapping):
-        items = [(k, v, (units or {}).get(k)) for k, v in values.items()]
-    else:
-        items = [(p.name, p.value, p.unit) for p in values]
-    for k, v, unit in items:
+        items = [(k, v, (units or {}).get(k), ssv_type(v)) for k, v in values.items()]
+    else:   # Parameters keep their SSV type: an ssv:Enumeration (a str) stays one
+        items = [(p.name, p.value, p.unit, "Enumeration" if p.type == "Enumeration" else ssv_type(p.value))
+                 for p in values]
+    for k, v, unit, kind in items:
         p = etree.SubElement(container, _q("Parameter"))
         p.set("name", k)
-        kind = ssv_type(v)
         el = etree.SubElement(p, _q(kind))
         el.set("value", format_value(v))
         if unit and kind == "Real":

@@ -13,6 +13,11 @@ Every SSD carries two equivalent descriptions of the master's time grid:
     .ssp also runs in libcosim (which steps Jacobi-style; ours is Gauss-Seidel).
 libcosim applies only a component's first ParameterBinding and ignores system-level bindings and the
 ``prefix`` attribute, so each component here has at most one binding, at component level, no prefix.
+
+The connectors are written from each part's interface declaration (fmus/<part>/interface.py): its inputs
+and outputs, then the parameters the scenario binds, with their types and units (declared in
+ssd:Units). How a choice (an FMI Enumeration: controller.mode, shaper.type, ...) is written is decided
+in one place, CHOICES_AS below.
 """
 from __future__ import annotations
 
@@ -24,7 +29,25 @@ from pathlib import Path
 
 from lxml import etree
 
+from smsi.fmus.command.interface import INTERFACE as COMMAND_INTERFACE
+from smsi.fmus.controller.interface import INTERFACE as CONTROLLER_INTERFACE
+from smsi.fmus.interface import UNITS
+from smsi.fmus.plant.interface import INTERFACE as PLANT_INTERFACE
+from smsi.fmus.shaper.interface import INTERFACE as SHAPER_INTERFACE
+
 HERE = Path(__file__).resolve().parent
+INTERFACES = {i.part: i for i in (COMMAND_INTERFACE, SHAPER_INTERFACE, CONTROLLER_INTERFACE, PLANT_INTERFACE)}
+
+# How an SSD writes a choice (a parameter the FMUs declare as an FMI Enumeration); both are SSP 1.0:
+#   "integer":     ssc:Integer connector (its description lists the codes) and ssv:Integer code (the
+#                  ssv:Parameter's description names the item). libcosim (libcosimpy 0.0.6) loads this;
+#                  it aborts the process on ssc:Enumeration and on ssv:Enumeration, and it ignores FMI 2
+#                  Enumeration variables altogether (a warning "No such variable"), so in libcosim the
+#                  FMUs keep their start values for the choices whatever the SSD binds.
+#   "enumeration": ssc:Enumeration connector naming an ssd:Enumerations entry (the FMU's items) and
+#                  ssv:Enumeration value="<item name>": the standard's own way.
+# smsi reads both (orchestrate/ssd.py, ssv.py) and checks names and codes against the FMU's items.
+CHOICES_AS = "integer"
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -70,8 +93,6 @@ WN_SM = undamped(31.072, ZETA_SM)                               # 31.0720044 rad
 BASE_STEP = 0.001
 PERIODS = {"command": 0.001, "shaper": 0.001, "controller": SAMPLE, "plant": 0.001}
 
-PLANT_OUTPUTS = ["hub_angle", "hub_rate", "tip_deflection", "tip_arc"] + [f"q{i}" for i in range(1, 9)]
-
 SMC = {  # sliding-mode controller of section 4, eqs. (13), (20)-(23)
     "mode": "smc", "law": "discrete", "sample_time": SAMPLE, "lambda1": LAMBDA1, "eps1": EPS1,
     "inertia": INERTIA, "damping": DAMPING, "stiffness": 0.0, "coulomb_friction": 0.0,
@@ -79,7 +100,7 @@ SMC = {  # sliding-mode controller of section 4, eqs. (13), (20)-(23)
 }
 PD = {"mode": "pd", "sample_time": SAMPLE, "kp": KP, "kd": KD, "torque_limit": 0.0}
 COMMAND = {"profile": "step", "amplitude": SLEW, "start_time": STEP_TIME}
-PLANT = {"model": "physical", "n_modes": 2}
+PLANT = {"formulation": "physical", "n_modes": 2}
 
 
 def zvd(*modes: tuple[float, float], digitise: float = 0.0) -> dict:
@@ -154,16 +175,6 @@ def q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
 
 
-def ssv_type(value) -> str:
-    if isinstance(value, bool):
-        return "Boolean"
-    if isinstance(value, int):
-        return "Integer"
-    if isinstance(value, float):
-        return "Real"
-    return "String"
-
-
 def text(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -172,37 +183,95 @@ def text(value) -> str:
     return str(value)
 
 
-def parameter_set(name: str, params: dict, nsmap: dict | None = None) -> etree._Element:
+def _choice_as_code() -> bool:
+    if CHOICES_AS not in ("integer", "enumeration"):
+        raise ValueError(f"CHOICES_AS must be 'integer' or 'enumeration', got {CHOICES_AS!r}")
+    return CHOICES_AS == "integer"
+
+
+def _connector_type(v) -> tuple[str, dict]:
+    """(ssc element, its attributes) of a declared variable's connector."""
+    if v.type == "Enumeration":
+        return ("Integer", {}) if _choice_as_code() else ("Enumeration", {"name": v.enumeration.name})
+    return v.type, ({"unit": v.unit} if v.unit else {})
+
+
+def _value(v, value) -> tuple[str, str, str | None]:
+    """(ssv element, value text, parameter description) of a bound value of a declared variable."""
+    if v.type == "Enumeration":
+        code = v.enumeration.value_of(value)
+        if code is None:
+            raise ValueError(f"{v.name}: {value!r} is not one of {v.enumeration.listing()}")
+        if _choice_as_code():
+            return "Integer", str(code), f"{v.enumeration.name} item '{value}'"
+        return "Enumeration", value, None
+    if v.type == "Real":
+        return "Real", repr(float(value)), None
+    return v.type, text(value), None
+
+
+def parameter_set(name: str, interface, params: dict, nsmap: dict | None = None) -> etree._Element:
     ps = etree.Element(q("ssv", "ParameterSet"), nsmap=nsmap)
     ps.set("version", "1.0")
     ps.set("name", name)
     pe = etree.SubElement(ps, q("ssv", "Parameters"))
-    for k, v in params.items():
+    for k, value in params.items():
+        kind, value_text, description = _value(interface.variable(k), value)
         p = etree.SubElement(pe, q("ssv", "Parameter"), name=k)
-        etree.SubElement(p, q("ssv", ssv_type(v)), value=text(v))
+        if description:
+            p.set("description", description)
+        etree.SubElement(p, q("ssv", kind), value=value_text)
     return ps
 
 
-def component(elements: etree._Element, name: str, connectors: list[tuple[str, str, str]],
-              params: dict, folder: Path, files: dict, via_ssv: bool) -> None:
+def component(elements: etree._Element, name: str, params: dict, files: dict, via_ssv: bool) -> None:
+    interface = INTERFACES[name]
+    unknown = set(params) - set(interface.names("parameter"))
+    if unknown:
+        raise ValueError(f"{name}: {sorted(unknown)} are not parameters of fmus/{name}/interface.py")
+    params = {v.name: params[v.name] for v in interface.of("parameter") if v.name in params}   # declared order
     c = etree.SubElement(elements, q("ssd", "Component"), name=name, type="application/x-fmu-sharedlibrary",
                          source=f"resources/{name}.fmu")
     cs = etree.SubElement(c, q("ssd", "Connectors"))
-    for cname, kind, ctype in connectors + [(k, "parameter", ssv_type(v)) for k, v in params.items()]:
-        ce = etree.SubElement(cs, q("ssd", "Connector"), name=cname, kind=kind)
-        etree.SubElement(ce, q("ssc", ctype))
+    declared = interface.of("input") + interface.of("output") + tuple(interface.variable(k) for k in params)
+    for v in declared:
+        ce = etree.SubElement(cs, q("ssd", "Connector"), name=v.name, kind=v.causality)
+        ctype, attrs = _connector_type(v)
+        if v.type == "Enumeration" and _choice_as_code():
+            ce.set("description", f"{v.enumeration.name}, as its code: {v.enumeration.listing()}")
+        etree.SubElement(ce, q("ssc", ctype), **attrs)
     if params:
         pbs = etree.SubElement(c, q("ssd", "ParameterBindings"))
         if via_ssv:
             etree.SubElement(pbs, q("ssd", "ParameterBinding"), source=f"{name}.ssv")
-            files[f"{name}.ssv"] = parameter_set(name, params, nsmap={"ssv": NS["ssv"]})
+            files[f"{name}.ssv"] = parameter_set(name, interface, params, nsmap={"ssv": NS["ssv"]})
         else:
             pb = etree.SubElement(pbs, q("ssd", "ParameterBinding"))
             pv = etree.SubElement(pb, q("ssd", "ParameterValues"))
-            pv.append(parameter_set(name, params))
+            pv.append(parameter_set(name, interface, params))
     anns = etree.SubElement(c, q("ssd", "Annotations"))
     ann = etree.SubElement(anns, q("ssc", "Annotation"), type="com.opensimulationplatform")
     etree.SubElement(ann, q("osp", "StepSizeHint"), value=text(PERIODS[name]))
+    return declared
+
+
+def enumerations_and_units(root: etree._Element, declared) -> None:
+    """ssd:Enumerations (the items of every ssc:Enumeration connector) and ssd:Units (every unit used)."""
+    enums = {} if _choice_as_code() else {v.enumeration.name: v.enumeration for v in declared
+                                          if v.type == "Enumeration"}
+    if enums:
+        el = etree.SubElement(root, q("ssd", "Enumerations"))
+        for e in enums.values():
+            ee = etree.SubElement(el, q("ssc", "Enumeration"), name=e.name, description=e.description)
+            for item in e.items:
+                etree.SubElement(ee, q("ssc", "Item"), name=item.name, value=str(item.value))
+    used = {v.unit for v in declared if v.unit}
+    if used:
+        el = etree.SubElement(root, q("ssd", "Units"))
+        for u in UNITS.values():
+            if u.name in used:
+                ue = etree.SubElement(el, q("ssc", "Unit"), name=u.name, description=u.description)
+                etree.SubElement(ue, q("ssc", "BaseUnit"), **{k: str(e) for k, e in u.exponents})
 
 
 def build(s: Scenario) -> dict[str, bytes]:
@@ -214,16 +283,10 @@ def build(s: Scenario) -> dict[str, bytes]:
     wrapped = textwrap.fill(s.comment, width=100, initial_indent="", subsequent_indent=" " * 11)
     elements.append(etree.Comment(f" {wrapped}\n      "))
     parts = ["command"] + (["shaper"] if s.shaper is not None else []) + ["controller", "plant"]
-    connectors = {
-        "command": [("command", "output", "Real")],
-        "shaper": [("command", "input", "Real"), ("reference", "output", "Real")],
-        "controller": [("reference", "input", "Real"), ("hub_angle", "input", "Real"),
-                       ("hub_rate", "input", "Real"), ("torque", "output", "Real"), ("sigma", "output", "Real")],
-        "plant": [("torque", "input", "Real")] + [(o, "output", "Real") for o in PLANT_OUTPUTS],
-    }
     params = {"command": COMMAND, "shaper": s.shaper or {}, "controller": s.controller, "plant": PLANT}
+    declared = []
     for part in parts:
-        component(elements, part, connectors[part], params[part], HERE / s.name, files, part in s.ssv)
+        declared += component(elements, part, params[part], files, part in s.ssv)
     conns = etree.SubElement(system, q("ssd", "Connections"))
     wiring = ([("command", "command", "shaper", "command"), ("shaper", "reference", "controller", "reference")]
               if s.shaper is not None else [("command", "command", "controller", "reference")])
@@ -232,6 +295,7 @@ def build(s: Scenario) -> dict[str, bytes]:
     for se, sc, ee, ec in wiring:
         etree.SubElement(conns, q("ssd", "Connection"), startElement=se, startConnector=sc,
                          endElement=ee, endConnector=ec)
+    enumerations_and_units(root, declared)
     exp = etree.SubElement(root, q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=text(s.stop_time))
     anns = etree.SubElement(exp, q("ssd", "Annotations"))
     ours = etree.SubElement(anns, q("ssc", "Annotation"), type="org.smsi.master")

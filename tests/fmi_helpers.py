@@ -20,17 +20,28 @@ class Driven:
         return [self.vars[name].valueReference]
 
     def set(self, **values):
+        """Set by name; an Enumeration takes an item name or its integer code."""
         for name, value in values.items():
             kind = self.vars[name].type
-            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+            if kind == "Enumeration" and isinstance(value, str):
+                value = enumeration_code(self.vars[name], value)
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
                       "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[kind]
             setter(self._vr(name), [value])
 
     def get(self, name):
         kind = self.vars[name].type
-        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Enumeration": self.fmu.getInteger,
                   "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[kind]
         return getter(self._vr(name))[0]
+
+
+def enumeration_code(variable, name: str) -> int:
+    """The code of an item of an Enumeration variable (fmpy model variable), by item name."""
+    for item in variable.declaredType.items:
+        if item.name == name:
+            return int(item.value)
+    raise KeyError(f"{variable.name}: no item {name!r} in {[i.name for i in variable.declaredType.items]}")
 
 
 @contextlib.contextmanager

@@ -27,19 +27,19 @@ def test_python_fmus_have_distinct_module_names(fmu_dir):
 
 # ------------------------------------------------------------------------------------------ plant
 
-@pytest.mark.parametrize("model", ["physical", "rigid-eq20", "printed-eq24"])
-def test_plant_fmu_steps_by_exact_zoh(fmu_dir, model):
+@pytest.mark.parametrize("formulation", ["physical", "rigid-eq20", "printed-eq24"])
+def test_plant_fmu_steps_by_exact_zoh(fmu_dir, formulation):
     """Against the model's own matrices discretised independently (scipy.signal.cont2discrete)."""
     from scipy.signal import cont2discrete
     from smsi.fmus.plant.models import OUTPUT_NAMES, build_model
 
-    plant = build_model(model)
+    plant = build_model(formulation)
     h = 0.001
     Phi, Gamma, *_ = cont2discrete((plant.A, plant.B, plant.C, np.zeros((plant.C.shape[0], 1))), h, method="zoh")
     x = np.zeros(plant.A.shape[0])
     rng = np.random.default_rng(7)
-    torques = rng.uniform(-50, 50, 300) * (1e-3 if model == "printed-eq24" else 1.0)
-    with driven_fmu(fmu_dir / "plant.fmu", model=model) as fmu:
+    torques = rng.uniform(-50, 50, 300) * (1e-3 if formulation == "printed-eq24" else 1.0)
+    with driven_fmu(fmu_dir / "plant.fmu", formulation=formulation) as fmu:
         for k, u in enumerate(torques):
             fmu.set(torque=float(u))
             fmu.fmu.doStep(k * h, h)
@@ -57,7 +57,8 @@ def test_plant_fmu_initial_hub_angle(fmu_dir):
 
 
 @pytest.mark.parametrize("parameter, value", [
-    ("length", -0.5), ("zeta1", 1.0), ("n_modes", 0), ("model", "nonsense"), ("density", math.nan)])
+    ("length", -0.5), ("zeta1", 1.0), ("n_modes", 0), ("formulation", 4), ("formulation", 0),
+    ("density", math.nan)])
 def test_plant_fmu_bad_parameter_is_an_error_naming_it(fmu_dir, parameter, value):
     with driven_fmu(fmu_dir / "plant.fmu", initialize=False, **{parameter: value}) as fmu:
         assert_refused(fmu, f"'{parameter}'", outputs=["hub_angle", "tip_deflection"])
@@ -122,7 +123,7 @@ def test_controller_fmu_torque_limit(fmu_dir):
 
 
 @pytest.mark.parametrize("parameter, value", [
-    ("sample_time", 0.0), ("mode", "fuzzy"), ("eps1", -1.0), ("lambda1", -7.0), ("law", "magic")])
+    ("sample_time", 0.0), ("mode", 3), ("eps1", -1.0), ("lambda1", -7.0), ("law", 0)])
 def test_controller_fmu_bad_parameter_is_an_error_naming_it(fmu_dir, parameter, value):
     with driven_fmu(fmu_dir / "controller.fmu", initialize=False, **{parameter: value}) as fmu:
         names = {"eps1": "eps", "lambda1": "pole"}
@@ -179,9 +180,9 @@ def test_shaper_fmu_digitised_zvd_lands_on_the_controller_grid(fmu_dir):
 
 
 def test_shaper_fmu_unknown_type_lists_known_ones(fmu_dir):
-    with driven_fmu(fmu_dir / "shaper.fmu", initialize=False, type="bogus") as fmu:
-        assert_refused(fmu, "zvd", outputs=["reference"])
-        assert any("bogus" in m and "zvd" in m for m in fmu.messages), fmu.messages
+    with driven_fmu(fmu_dir / "shaper.fmu", initialize=False, type=99) as fmu:
+        assert_refused(fmu, "'type'", outputs=["reference"])
+        assert any("99" in m and "4 (zvd)" in m and "1 (none)" in m for m in fmu.messages), fmu.messages
 
 
 def test_shaper_fmu_bad_zeta_names_it(fmu_dir):

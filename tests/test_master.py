@@ -327,4 +327,4 @@ def test_value_helpers():
         fmu_instance.check_value(V("Real"), True, "a.b")
     assert fmu_instance.parse_value(V("Boolean"), "TRUE", "a.b") is True
     assert fmu_instance.parse_value(V("Integer"), " 7 ", "a.b") == 7
-    assert fmu_instance.parse_value(V("Enumeration"), "2", "a.b") == 2
+    # Enumerations (item names and codes): tests/test_interfaces.py

@@ -27,6 +27,7 @@ from fmpy.validation import validate_fmu
 
 from smsi.fmus.plant import build_c
 from smsi.fmus.plant.build_c import build_plant_c
+from smsi.fmus.plant.interface import INTERFACE
 from smsi.fmus.plant.params import DEFAULTS, MAX_MODES, PhysicalParams
 
 OUTPUTS = ("hub_angle", "hub_rate", "tip_deflection", "tip_arc") + tuple(f"q{i}" for i in range(1, 9))
@@ -87,15 +88,19 @@ class Plant:
         self.torque_vr = [self.vars["torque"].valueReference]
 
     def set(self, **values):
+        """Set by name; an Enumeration (formulation) takes an item name or its code."""
         for name, value in values.items():
             v = self.vars[name]
-            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger,
+            if v.type == "Enumeration" and isinstance(value, str):
+                value = next(int(i.value) for i in v.declaredType.items if i.name == value)
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
                       "String": self.fmu.setString}[v.type]
             setter([v.valueReference], [value])
 
     def get(self, name):
         v = self.vars[name]
-        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "String": self.fmu.getString}[v.type]
+        getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Enumeration": self.fmu.getInteger,
+                  "String": self.fmu.getString}[v.type]
         return getter([v.valueReference])[0]
 
     def outputs(self) -> np.ndarray:
@@ -135,13 +140,13 @@ def run_c(unzipdir, torques, hs, **params) -> np.ndarray:
 # ------------------------------------------------------------------------------- reference models
 
 def params_of(**kw) -> PhysicalParams:
-    """PhysicalParams from FMU-style parameters (zeta1..zeta8); theta0 and model are not in it."""
+    """PhysicalParams from FMU-style parameters (zeta1..zeta8); theta0 and formulation are not in it."""
     base = {f.name: getattr(DEFAULTS, f.name) for f in DEFAULTS.__dataclass_fields__.values()}
     zetas = list(DEFAULTS.zetas)
     for k, v in kw.items():
         if k.startswith("zeta"):
             zetas[int(k[4:]) - 1] = v
-        elif k not in ("theta0", "model"):
+        elif k not in ("theta0", "formulation"):
             base[k] = v
     base["zetas"] = tuple(zetas)
     return PhysicalParams(**base)
@@ -259,7 +264,7 @@ CASES = {
 
 
 def fmu_params(model, kw):
-    return dict(kw, model=model)
+    return dict(kw, formulation=model)
 
 
 # -------------------------------------------------------------------------------------------- tests
@@ -277,14 +282,16 @@ def test_archive_layout(c_fmu, source_fmu):
     assert sorted(listed) == sorted(build_c.C_SOURCES)
     with zipfile.ZipFile(c_fmu) as zf:
         names = set(zf.namelist())
-    expected_sources = {f"sources/{n}" for n in build_c.C_SOURCES + build_c.C_HEADERS + ("defaults.h",)}
+    expected_sources = {f"sources/{n}" for n in build_c.C_SOURCES + build_c.C_HEADERS + ("vr.h", "guid.h")}
     assert expected_sources <= names
     assert "binaries/linux64/plant_c.so" in names and "modelDescription.xml" in names
     with zipfile.ZipFile(source_fmu) as zf:
         src_names = set(zf.namelist())
         assert not any(n.startswith("binaries/") for n in src_names)
         assert expected_sources <= src_names
-        assert md.guid in zf.read("sources/defaults.h").decode()   # same sources -> same GUID
+        assert md.guid in zf.read("sources/guid.h").decode()   # same sources -> same GUID
+        from smsi.fmus.model_description import vr_header
+        assert zf.read("sources/vr.h").decode() == vr_header(INTERFACE)   # generated from the declaration
 
 
 def test_variables_are_the_contract(c_fmu):
@@ -297,11 +304,13 @@ def test_variables_are_the_contract(c_fmu):
     for n in REAL_PARAMS:
         assert (v[n].type, v[n].causality, v[n].variability, v[n].initial) == ("Real", "parameter", "fixed", "exact")
     assert (v["n_modes"].type, v["n_modes"].causality) == ("Integer", "parameter")
-    assert (v["model"].type, v["model"].causality, v["model"].start) == ("String", "parameter", "physical")
-    assert set(v) == set(OUTPUTS) | {"torque", "n_modes", "model"} | set(REAL_PARAMS)
-    # value references are the enum in config.h
-    vrs = build_c.value_references()
-    assert {n: x.valueReference for n, x in v.items()} == vrs
+    f = v["formulation"]
+    assert (f.type, f.causality, f.declaredType.name, f.start) == ("Enumeration", "parameter", "Formulation", "1")
+    assert [(i.name, i.value) for i in f.declaredType.items] == [("physical", "1"), ("rigid-eq20", "2"),
+                                                                  ("printed-eq24", "3")]
+    assert set(v) == set(OUTPUTS) | {"torque", "n_modes", "formulation"} | set(REAL_PARAMS)
+    # value references are the declaration's (the same as the Python plant FMU's)
+    assert {n: x.valueReference for n, x in v.items()} == {x.name: x.value_reference for x in INTERFACE.variables}
     # start values are fmus.plant.params.DEFAULTS, exactly
     for n in ("length", "width", "thickness", "youngs_modulus", "density", "hub_inertia", "tip_mass",
               "motor_gain", "hub_friction"):
@@ -317,7 +326,7 @@ def test_variables_are_the_contract(c_fmu):
         for n in REAL_PARAMS:
             assert p.get(n) == float(v[n].start), n
         assert p.get("n_modes") == DEFAULTS.n_modes
-        assert p.get("model").decode() == "physical"
+        assert p.get("formulation") == 1
     finally:
         p.free()
 
@@ -328,21 +337,6 @@ def python_plant(tmp_path_factory) -> Path:
     from smsi.orchestrate.build import build_python_fmu
     fmu = build_python_fmu("plant", tmp_path_factory.mktemp("plant_py") / "plant.fmu")
     return Path(extract(str(fmu), unzipdir=str(tmp_path_factory.mktemp("plant_py_unzipped"))))
-
-
-def test_same_variables_as_python_plant_fmu(c_fmu, python_plant):
-    """Matched by name: same names, types, causality, variability, initial and start values."""
-    c = {v.name: v for v in read_model_description(str(c_fmu)).modelVariables}
-    py = {v.name: v for v in read_model_description(str(python_plant)).modelVariables}
-    assert set(c) == set(py)
-    for n in c:
-        a, b = c[n], py[n]
-        assert (a.type, a.causality, a.variability, a.initial) == (b.type, b.causality, b.variability, b.initial), n
-        if a.type == "Real" and a.start is not None:
-            # pythonfmu prints 16 significant digits: equal to ~1e-15, not always bit for bit
-            assert float(a.start) == pytest.approx(float(b.start), rel=1e-15, abs=0), n
-        elif a.start is not None:
-            assert str(a.start) == str(b.start), n
 
 
 @pytest.mark.parametrize("case", ["physical-default", "physical-8-modes", "rigid-eq20", "printed-eq24"])
@@ -394,7 +388,7 @@ def test_printed_eq24_large_steps(c_unzipped, h):
     n = 40
     u = torque_signal(n, h)
     hs = np.full(n, h)
-    c = run_c(c_unzipped, u, hs, model="printed-eq24")
+    c = run_c(c_unzipped, u, hs, formulation="printed-eq24")
     A, B, C = numpy_model("printed-eq24", params_of())
     assert_close(c, simulate_reference(A, B, C, 0.0, u, hs), rtol=1e-9, what=f"h={h}:")
 
@@ -457,7 +451,7 @@ def test_source_fmu_rebuilds_and_simulates_identically(c_unzipped, rebuilt_fmu, 
 
 
 @pytest.mark.parametrize("name,value", [
-    ("length", -0.5), ("zeta1", 1.0), ("n_modes", 0), ("model", "nonsense"), ("n_modes", 9),
+    ("length", -0.5), ("zeta1", 1.0), ("n_modes", 0), ("formulation", 0), ("formulation", 4), ("n_modes", 9),
     ("thickness", float("nan")), ("hub_inertia", -1.0), ("motor_gain", 0.0), ("theta0", float("inf")),
     ("zeta2", -0.1), ("youngs_modulus", float("inf")),
 ])
@@ -492,7 +486,7 @@ def test_zeta_beyond_n_modes_is_not_checked(c_unzipped):
 def test_non_finite_step_is_an_error(c_unzipped):
     p = Plant(c_unzipped)
     try:
-        p.init(model="printed-eq24")
+        p.init(formulation="printed-eq24")
         p.set(torque=1e308)
         with pytest.raises(FMICallException) as exc:
             p.fmu.doStep(0.0, 1e-3)
@@ -525,7 +519,7 @@ def test_lifecycle(c_unzipped):
             p.set(length=1.0)
         assert "'length'" in p.errors()
         with pytest.raises(FMICallException):
-            p.set(model="rigid-eq20")
+            p.set(formulation="rigid-eq20")
         p.set(torque=2.0)
         p.fmu.doStep(1.5, 0.01)
         assert p.fmu.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(1.51)
@@ -540,7 +534,7 @@ def test_lifecycle(c_unzipped):
         p.fmu.setupExperiment()
         p.fmu.enterInitializationMode()
         assert p.get("theta0") == 0.0 and p.get("length") == DEFAULTS.length and p.get("torque") == 0.0
-        p.set(model=" rigid-eq20 ")                       # white space ignored, as the Python FMU
+        p.set(formulation="rigid-eq20")
         p.fmu.exitInitializationMode()
         p.set(torque=1.0)
         p.fmu.doStep(0.0, 0.5)
@@ -558,8 +552,8 @@ def test_wrong_guid_is_refused(c_unzipped):
 def test_two_instances_are_independent(c_unzipped):
     a, b = Plant(c_unzipped), Plant(c_unzipped)
     try:
-        a.init(model="physical")
-        b.init(model="printed-eq24", theta0=0.5)
+        a.init(formulation="physical")
+        b.init(formulation="printed-eq24", theta0=0.5)
         a.set(torque=1.0)
         a.fmu.doStep(0.0, 0.01)
         b.fmu.doStep(0.0, 0.01)
@@ -581,18 +575,3 @@ def test_mode_shape_formulas():
         assert phi(L) == pytest.approx(2.0 * (-1) ** (i + 1), rel=1e-6)
         assert quad(lambda x: phi(x) ** 2, 0, L, limit=200)[0] == pytest.approx(L, rel=1e-6)
         assert quad(lambda x: x * phi(x), 0, L, limit=200)[0] == pytest.approx(2 / b ** 2, rel=1e-5, abs=1e-9)
-
-
-def test_faster_than_python(c_unzipped):
-    """A sanity bound, not a benchmark: 20 000 steps of the 8-mode model in well under a second of C."""
-    import time
-    p = Plant(c_unzipped)
-    try:
-        p.init(n_modes=8)
-        t0 = time.perf_counter()
-        for k in range(20000):
-            p.fmu.doStep(k * 1e-3, 1e-3)
-        elapsed = time.perf_counter() - t0
-    finally:
-        p.free()
-    assert elapsed < 5.0

@@ -11,7 +11,7 @@ from scipy.signal import cont2discrete
 
 from smsi.fmus.plant.params import DEFAULTS, MAX_MODES, ParameterError
 from smsi.fmus.plant.models import (
-    MODEL_NAMES, OUTPUT_NAMES, beam_root, beam_roots, build_model, modal_summary, mode_shape,
+    FORMULATIONS, OUTPUT_NAMES, beam_root, beam_roots, build_model, modal_summary, mode_shape,
     mode_shape_coefficient, mode_shape_curvature_root, mode_shape_first_moment, mode_shape_tip,
     physical, printed_eq24, rigid_eq20, section_properties,
 )
@@ -254,7 +254,7 @@ def test_rigid_eq20_model():
 def test_build_model_defaults_to_physical():
     assert build_model().name == "physical"
     assert np.array_equal(build_model("physical", DEFAULTS).A, physical(DEFAULTS).A)
-    assert set(MODEL_NAMES) == {"physical", "rigid-eq20", "printed-eq24"}
+    assert set(FORMULATIONS) == {"physical", "rigid-eq20", "printed-eq24"}
 
 
 def test_modal_summary_sorted_pairs():
@@ -288,10 +288,10 @@ def test_bad_parameters_raise_parameter_error_naming_it(change, name):
             call()
 
 
-def test_unknown_model_raises_parameter_error_listing_known_ones():
-    with pytest.raises(ParameterError, match="'model'") as e:
+def test_unknown_formulation_raises_parameter_error_listing_known_ones():
+    with pytest.raises(ParameterError, match="'formulation'") as e:
         build_model("eq24", DEFAULTS)
-    assert all(m in str(e.value) for m in MODEL_NAMES)
+    assert all(m in str(e.value) for m in FORMULATIONS)
     with pytest.raises(ParameterError, match="'length'"):
         rigid_eq20(-1.0)
     assert issubclass(ParameterError, ValueError)
@@ -299,7 +299,7 @@ def test_unknown_model_raises_parameter_error_listing_known_ones():
 
 # -------------------------------------------------------------------------------------- stepping
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", FORMULATIONS)
 @pytest.mark.parametrize("h", [1e-4, 1e-3, 5e-3])
 def test_zoh_matches_cont2discrete(name, h):
     pl = build_model(name, DEFAULTS)

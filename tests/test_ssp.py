@@ -25,6 +25,12 @@ SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
 PLANT_OUTPUTS = {"hub_angle", "hub_rate", "tip_deflection", "tip_arc", *(f"q{i}" for i in range(1, 9))}
 
 
+def code(part: str, name: str, item: str) -> int:
+    """The integer code the bundled SSDs bind a choice with (make_scenarios.CHOICES_AS = "integer")."""
+    from smsi.orchestrate.build import interface_of
+    return interface_of(part).variable(name).enumeration.value_of(item)
+
+
 @pytest.fixture
 def placeholders(tmp_path: Path) -> Path:
     """Placeholder FMUs (distinct bytes, not real FMUs): read_ssd must only locate them."""
@@ -120,25 +126,26 @@ def test_read_bundled_scenario(name, placeholders):
     outputs = {c.name for c in plant.connectors if c.kind == "output"}
     assert outputs == PLANT_OUTPUTS
     assert all(c.type == "Real" for c in plant.connectors if c.kind in ("input", "output"))
-    assert plant.parameters == {"model": "physical", "n_modes": 2}
+    assert plant.parameters == {"formulation": code("plant", "formulation", "physical"), "n_modes": 2}
 
     cmd = s.components["command"].parameters
-    assert cmd == {"profile": "step", "amplitude": math.pi / 2, "start_time": 0.0}
+    assert cmd == {"profile": code("command", "profile", "step"), "amplitude": math.pi / 2, "start_time": 0.0}
 
     ctl = s.components["controller"].parameters
     assert ctl["sample_time"] == 0.005
     if name.startswith("pd"):
-        assert ctl["mode"] == "pd"
+        assert ctl["mode"] == code("controller", "mode", "pd")
         wn, zeta, J, b = _wn(math.pi / 0.6545, 0.01492), 0.01492, 1 / 0.0528, 0.0599 / 0.0528
         assert ctl["kp"] == pytest.approx(J * wn * wn) and ctl["kd"] == pytest.approx(2 * zeta * wn * J - b)
     else:
-        assert ctl["mode"] == "smc" and ctl["law"] == "discrete"
+        assert ctl["mode"] == code("controller", "mode", "smc") and ctl["law"] == code("controller", "law", "discrete")
         assert ctl["lambda1"] == 7.2919 and ctl["eps1"] == 5.7825 and ctl["phi"] == 0.01
         assert ctl["inertia"] == pytest.approx(18.9394, abs=1e-4)
         assert ctl["damping"] == pytest.approx(1.13447, abs=1e-5)
         assert ctl["stiffness"] == ctl["coulomb_friction"] == ctl["eta"] == ctl["torque_limit"] == 0.0
     if shaped:
-        _approx_dict(s.components["shaper"].parameters, EXPECTED_SHAPER[name])
+        _approx_dict(s.components["shaper"].parameters,
+                     dict(EXPECTED_SHAPER[name], type=code("shaper", "type", EXPECTED_SHAPER[name]["type"])))
     # every bound parameter is declared as a parameter connector of the right type
     for c in s.components.values():
         declared = {k.name: k for k in c.connectors}

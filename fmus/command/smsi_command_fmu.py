@@ -1,28 +1,18 @@
 """FMI 2.0 co-simulation wrapper of the command profiles: output `command` = profile(t)."""
 from pythonfmu import Fmi2Slave
 
-from smsi_command_lib.fmu_support import fail, guarded, refuse_if_failed, register_outputs, register_parameters
-from smsi_command_lib.profiles import Profile, ProfileError, parse_table
-
-PARAMETERS = {
-    "profile": "step",        # step | ramp | smooth | table
-    "amplitude": 1.5708,      # rad: the paper's 90 degree slew
-    "start_time": 0.0,        # s
-    "duration": 1.0,          # s (ramp, smooth)
-    "offset": 0.0,            # rad, added to every profile
-    "table": "",              # 't:v; t:v; ...' for profile 'table'
-    "interpolation": "hold",  # hold | linear (table)
-}
+from smsi_command_lib.fmu_support import choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_command_lib.command.interface import INTERFACE
+from smsi_command_lib.command.profiles import Profile, ProfileError, parse_table
 
 
 class command(Fmi2Slave):
     author = "smsi"
-    description = "Reference generator for the paper's slews: step, ramp, smooth point-to-point, table"
+    description = INTERFACE.description
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        register_parameters(self, PARAMETERS)
-        register_outputs(self, {"command": self._command})
+        register_interface(self, INTERFACE, {"command": self._command})
         self._time = 0.0
         self._profile = None     # built when initialisation ends; parameters may change before that
 
@@ -30,10 +20,11 @@ class command(Fmi2Slave):
         self._time = start_time
 
     def _build_profile(self) -> Profile:
+        kind, interpolation = choice(self, "profile"), choice(self, "interpolation")
         try:
-            times, values = parse_table(self.table) if self.profile == "table" else ((), ())
-            return Profile(self.profile, self.amplitude, self.start_time, self.duration, self.offset,
-                           times, values, self.interpolation).validated()
+            times, values = parse_table(self.table) if kind == "table" else ((), ())
+            return Profile(kind, self.amplitude, self.start_time, self.duration, self.offset,
+                           times, values, interpolation).validated()
         except ProfileError as error:
             fail(str(error))
 

@@ -11,42 +11,18 @@ import math
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from smsi_controller_lib.fmu_support import check_finite, fail, guarded, refuse_if_failed, register_inputs, register_outputs, register_parameters
-from smsi_controller_lib import design, laws
-
-# Default PD gains: the rigid model's (eq. 20) closed loop gets the mode that Table 2's ZVD is designed
-# for (damped frequency pi/0.6545 rad/s, zeta 0.01492): an underdamped slew as in the paper's Fig. 3.
-_ZETA_PD = 0.01492
-_WN_PD = (math.pi / 0.6545) / math.sqrt(1.0 - _ZETA_PD ** 2)
-
-PARAMETERS = {
-    "mode": "smc",              # smc | pd
-    "law": "discrete",          # discrete (Kd by pole placement on the ZOH model, eq. 23) | continuous (eq. 13, sampled)
-    "sample_time": 0.005,       # s: the paper's controller runs at 200 Hz
-    "lambda1": 7.2919,          # sliding surface S = [lambda1, 1] (eq. 21): sliding pole at -lambda1
-    "eps1": 5.7825,             # reaching gain (eq. 13)
-    "inertia": 1.0 / 0.0528,    # design model in the form (2): inertia*x'' + damping*x' + stiffness*x = u
-    "damping": 0.0599 / 0.0528,  #   (these three give eq. 20)
-    "stiffness": 0.0,
-    "coulomb_friction": 0.0,    # > 0 makes the design model nonlinear: the continuous law is then always used
-    "eta": 0.0,                 # switching gain of eta*sat(sigma/phi), beyond the paper (robustness)
-    "phi": 0.01,                # boundary-layer width of the switching term
-    "torque_limit": 0.0,        # |torque| <= torque_limit; 0 means no limit
-    "kp": _WN_PD ** 2 / 0.0528,                       # PD gains (mode 'pd')
-    "kd": (2.0 * _ZETA_PD * _WN_PD - 0.0599) / 0.0528,
-}
-INPUTS = ("reference", "hub_angle", "hub_rate")
+from smsi_controller_lib.fmu_support import check_finite, choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_controller_lib.controller import design, laws
+from smsi_controller_lib.controller.interface import INTERFACE
 
 
 class controller(Fmi2Slave):
     author = "smsi"
-    description = "Sampled sliding-mode (eq. 13/22/23) or PD controller of the hub, zero-order hold output"
+    description = INTERFACE.description
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        register_parameters(self, PARAMETERS)
-        register_inputs(self, INPUTS)
-        register_outputs(self, {"torque": lambda: self._output()[0], "sigma": lambda: self._output()[1]})
+        register_interface(self, INTERFACE, {"torque": lambda: self._output()[0], "sigma": lambda: self._output()[1]})
         self._t0 = 0.0
         self._time = 0.0
         self._law = None
@@ -62,18 +38,15 @@ class controller(Fmi2Slave):
         u_max = self.torque_limit if self.torque_limit > 0 else math.inf
         if self.torque_limit < 0:
             fail(f"parameter 'torque_limit' must be >= 0 (0 = no limit), got {self.torque_limit}")
+        mode, law = choice(self, "mode"), choice(self, "law")
         try:
-            if self.mode == "pd":
+            if mode == "pd":
                 return laws.PDLaw(self.kp, self.kd, u_max=u_max)
-            if self.mode != "smc":
-                fail(f"parameter 'mode' must be 'smc' or 'pd', got {self.mode!r}")
-            if self.law not in ("discrete", "continuous"):
-                fail(f"parameter 'law' must be 'discrete' or 'continuous', got {self.law!r}")
             if not (math.isfinite(self.inertia) and self.inertia > 0):
                 fail(f"parameter 'inertia' must be positive and finite, got {self.inertia}")
             M, C, K = [[self.inertia]], [[self.damping]], [[self.stiffness]]
             nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
-            if self.law == "continuous" or nonlinear:
+            if law == "continuous" or nonlinear:
                 return laws.sliding_mode_from_mck(M, C, K, surface=[-self.lambda1], eps=self.eps1,
                                                   coulomb=self.coulomb_friction, eta=self.eta, phi=self.phi,
                                                   u_max=u_max)

@@ -56,7 +56,7 @@ import numpy as np
 from .params import MAX_MODES, DEFAULTS, ParameterError, PhysicalParams
 
 __all__ = [
-    "OUTPUT_NAMES", "INPUT_NAME", "MODEL_NAMES", "LinearPlant",
+    "OUTPUT_NAMES", "INPUT_NAME", "FORMULATIONS", "LinearPlant",
     "beam_root", "beam_roots", "mode_shape_coefficient", "mode_shape", "mode_shape_tip",
     "mode_shape_curvature_root", "mode_shape_first_moment", "section_properties",
     "rigid_eq20", "printed_eq24", "physical", "build_model", "modal_summary",
@@ -298,11 +298,12 @@ def physical(params: PhysicalParams = DEFAULTS) -> LinearPlant:
                        description="assumed-modes Euler-Bernoulli link on a rigid hub")
 
 
-MODEL_NAMES: tuple[str, ...] = ("physical", "rigid-eq20", "printed-eq24")
+#: The plant FMUs' parameter ``formulation`` (an Enumeration, fmus/plant/interface.py) has these items.
+FORMULATIONS: tuple[str, ...] = ("physical", "rigid-eq20", "printed-eq24")
 
 
 def build_model(name: str = "physical", params: PhysicalParams = DEFAULTS) -> LinearPlant:
-    """Dispatch on the String parameter ``model``: 'physical' (default), 'rigid-eq20', 'printed-eq24'.
+    """Dispatch on the plant's parameter ``formulation``: 'physical' (default), 'rigid-eq20', 'printed-eq24'.
 
     The parameters are validated for every model (the paper's models use only ``length``).
     """
@@ -314,7 +315,7 @@ def build_model(name: str = "physical", params: PhysicalParams = DEFAULTS) -> Li
         return rigid_eq20(p.length)
     if key == "printed-eq24":
         return printed_eq24(p.length)
-    raise ParameterError(f"parameter 'model' must be one of {', '.join(repr(m) for m in MODEL_NAMES)}; "
+    raise ParameterError(f"parameter 'formulation' must be one of {', '.join(repr(m) for m in FORMULATIONS)}; "
                          f"got {name!r}")
 
 

@@ -6,37 +6,21 @@ doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct fe
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from smsi_plant_lib.fmu_support import fail, guarded, refuse_if_failed, register_inputs, register_outputs, register_parameters
-from smsi_plant_lib.models import OUTPUT_NAMES, build_model
-from smsi_plant_lib.params import DEFAULTS, MAX_MODES, ParameterError, PhysicalParams
-from smsi_plant_lib.zoh import ZohStepper
-
-PARAMETERS = {
-    "model": "physical",   # physical | rigid-eq20 | printed-eq24
-    "length": DEFAULTS.length,
-    "width": DEFAULTS.width,
-    "thickness": DEFAULTS.thickness,
-    "youngs_modulus": DEFAULTS.youngs_modulus,
-    "density": DEFAULTS.density,
-    "hub_inertia": DEFAULTS.hub_inertia,
-    "tip_mass": DEFAULTS.tip_mass,
-    "motor_gain": DEFAULTS.motor_gain,
-    "hub_friction": DEFAULTS.hub_friction,
-    "n_modes": int(DEFAULTS.n_modes),
-    **{f"zeta{i}": float(DEFAULTS.zetas[i - 1]) for i in range(1, MAX_MODES + 1)},
-    "theta0": 0.0,         # rad, initial hub angle
-}
+from smsi_plant_lib.fmu_support import choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_plant_lib.plant.interface import INTERFACE
+from smsi_plant_lib.plant.models import OUTPUT_NAMES, build_model
+from smsi_plant_lib.plant.params import MAX_MODES, ParameterError, PhysicalParams
+from smsi_plant_lib.plant.zoh import ZohStepper
 
 
 class plant(Fmi2Slave):
     author = "smsi"
-    description = "Single flexible link on a motor hub: assumed-modes Euler-Bernoulli beam (or eq. 20 / eq. 24), exact ZOH stepping"
+    description = INTERFACE.description
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        register_parameters(self, PARAMETERS)
-        register_inputs(self, ["torque"])
-        register_outputs(self, {name: (lambda i=i: float(self._outputs()[i])) for i, name in enumerate(OUTPUT_NAMES)})
+        register_interface(self, INTERFACE,
+                           {name: (lambda i=i: float(self._outputs()[i])) for i, name in enumerate(OUTPUT_NAMES)})
         self._model = None
         self._x = None
         self._y = np.zeros(len(OUTPUT_NAMES))
@@ -49,7 +33,7 @@ class plant(Fmi2Slave):
                 tip_mass=self.tip_mass, motor_gain=self.motor_gain, hub_friction=self.hub_friction,
                 n_modes=self.n_modes, zetas=tuple(getattr(self, f"zeta{i}") for i in range(1, MAX_MODES + 1)),
             ).validated()
-            model = build_model(self.model, params)
+            model = build_model(choice(self, "formulation"), params)
         except ParameterError as error:
             fail(str(error))
         x = np.zeros(model.A.shape[0])
@@ -57,7 +41,7 @@ class plant(Fmi2Slave):
         return model, x
 
     def _outputs(self):
-        if self._model is None:   # initialisation: parameters (theta0, model) may still change
+        if self._model is None:   # initialisation: parameters (theta0, formulation) may still change
             model, x = self._build()
             return model.C @ x
         return self._y

@@ -5,33 +5,19 @@ controller's sample grid. `reference` has direct feedthrough from `command` (the
 """
 from pythonfmu import Fmi2Slave
 
-from smsi_shaper_lib.fmu_support import check_finite, fail, guarded, refuse_if_failed, register_inputs, register_outputs, register_parameters
-from smsi_shaper_lib.online import OnlineShaper
-from smsi_shaper_lib import shapers, digitise
-
-MAX_MODES = 4
-PARAMETERS = {
-    "type": "zvd",             # a registered shaper type, 'none' (pass-through) or 'impulses'
-    "n_modes": 1,
-    "impulses": "",            # 't:a, t:a, ...' for type 'impulses'
-    "digitise_period": 0.0,    # s; > 0 moves the impulses onto this sample grid (Murphy-Watanabe)
-    "vtol": 0.05,              # vibration limit of the EI shapers
-    "initial_command": 0.0,    # the command before the start time (the system starts at rest there)
-}
-for _i in range(1, MAX_MODES + 1):
-    PARAMETERS[f"wn{_i}"] = 31.072 if _i == 1 else 0.0     # rad/s, undamped natural frequency
-    PARAMETERS[f"zeta{_i}"] = 5.3e-4 if _i == 1 else 0.0
+from smsi_shaper_lib.fmu_support import check_finite, choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_shaper_lib.shaper import digitise, shapers
+from smsi_shaper_lib.shaper.interface import INTERFACE, MAX_MODES
+from smsi_shaper_lib.shaper.online import OnlineShaper
 
 
 class shaper(Fmi2Slave):
     author = "smsi"
-    description = "Input shaper (ZV, ZVD, ZVDD, EI, 2-hump EI, multi-mode, explicit, digitised): reference = shaper * command"
+    description = INTERFACE.description
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        register_parameters(self, PARAMETERS)
-        register_inputs(self, ["command"])
-        register_outputs(self, {"reference": self._reference})
+        register_interface(self, INTERFACE, {"reference": self._reference})
         self._t0 = self._time = 0.0
         self._online = None
 
@@ -39,20 +25,21 @@ class shaper(Fmi2Slave):
         self._t0 = self._time = start_time
 
     def _design(self) -> OnlineShaper:
+        kind = choice(self, "type")
         try:
-            if self.type == "none":
+            if kind == "none":
                 return OnlineShaper([0.0], [1.0], self._t0, self.initial_command)
-            if self.type == "impulses":
+            if kind == "impulses":
                 design = shapers.from_impulses(*shapers.parse_impulses(self.impulses))
             else:
                 if not 1 <= self.n_modes <= MAX_MODES:
                     fail(f"parameter 'n_modes' must be in 1..{MAX_MODES}, got {self.n_modes}")
                 modes = [(getattr(self, f"wn{i}"), getattr(self, f"zeta{i}")) for i in range(1, self.n_modes + 1)]
-                options = {"vtol": self.vtol} if "vtol" in shapers.shaper_def(self.type).options else {}
+                options = {"vtol": self.vtol} if "vtol" in shapers.shaper_def(kind).options else {}
                 if self.digitise_period > 0:
-                    design = digitise.digitise_design(self.type, modes, self.digitise_period, **options)
+                    design = digitise.digitise_design(kind, modes, self.digitise_period, **options)
                 else:
-                    design = shapers.design(self.type, modes, **options)
+                    design = shapers.design(kind, modes, **options)
             if self.digitise_period < 0:
                 fail(f"parameter 'digitise_period' must be >= 0, got {self.digitise_period}")
             return OnlineShaper(design.times, design.amplitudes, self._t0, self.initial_command)

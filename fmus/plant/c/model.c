@@ -2,7 +2,7 @@
  * model.c -- the single flexible-link plant: start values, model construction from the parameters,
  * exact zero-order-hold stepping, and get/set by value reference.
  *
- * Models (parameter `model`):
+ * Formulations (parameter `formulation`, an Enumeration; the Formulation_* constants of vr.h):
  *   "physical"     assumed modes with clamped-free beam shapes, generalised coordinates [theta, q1..qN]:
  *                  M00 = J_hub + rhoA L^3/3 + m_tip L^2,  M0i = rhoA 2/beta_i^2 + m_tip L phi_i(L),
  *                  Mij = rhoA L delta_ij + m_tip phi_i(L) phi_j(L),  Kij = EI beta_i^4 L delta_ij,
@@ -26,8 +26,6 @@
 
 #define PI 3.14159265358979323846
 
-static const char *const MODEL_NAMES[3] = {"physical", "rigid-eq20", "printed-eq24"};
-
 /* ------------------------------------------------------------------------------------------------ */
 /* start values                                                                                     */
 /* ------------------------------------------------------------------------------------------------ */
@@ -35,23 +33,24 @@ static const char *const MODEL_NAMES[3] = {"physical", "rigid-eq20", "printed-eq
 void model_set_start_values(ModelInstance *comp)
 {
     ModelData *m = &comp->data;
-    static const double zeta_defaults[MAX_MODES] = PLANT_DEFAULT_ZETAS;
+    static const double zeta_starts[MAX_MODES] = {START_zeta1, START_zeta2, START_zeta3, START_zeta4,
+                                                  START_zeta5, START_zeta6, START_zeta7, START_zeta8};
 
     memset(m, 0, sizeof *m);
-    m->length = PLANT_DEFAULT_LENGTH;
-    m->width = PLANT_DEFAULT_WIDTH;
-    m->thickness = PLANT_DEFAULT_THICKNESS;
-    m->youngs_modulus = PLANT_DEFAULT_YOUNGS_MODULUS;
-    m->density = PLANT_DEFAULT_DENSITY;
-    m->hub_inertia = PLANT_DEFAULT_HUB_INERTIA;
-    m->tip_mass = PLANT_DEFAULT_TIP_MASS;
-    m->motor_gain = PLANT_DEFAULT_MOTOR_GAIN;
-    m->hub_friction = PLANT_DEFAULT_HUB_FRICTION;
-    m->theta0 = PLANT_DEFAULT_THETA0;
-    memcpy(m->zeta, zeta_defaults, sizeof m->zeta);
-    m->n_modes = PLANT_DEFAULT_N_MODES;
-    snprintf(m->model, sizeof m->model, "%s", PLANT_DEFAULT_MODEL);
-    m->torque = 0.0;
+    m->length = START_length;
+    m->width = START_width;
+    m->thickness = START_thickness;
+    m->youngs_modulus = START_youngs_modulus;
+    m->density = START_density;
+    m->hub_inertia = START_hub_inertia;
+    m->tip_mass = START_tip_mass;
+    m->motor_gain = START_motor_gain;
+    m->hub_friction = START_hub_friction;
+    m->theta0 = START_theta0;
+    memcpy(m->zeta, zeta_starts, sizeof m->zeta);
+    m->n_modes = START_n_modes;
+    m->formulation = START_formulation;
+    m->torque = START_torque;
     m->built = 0;
     m->have_zoh = 0;
 }
@@ -78,29 +77,10 @@ static int check_non_negative(ModelInstance *comp, const char *name, double v)
     return 0;
 }
 
-/* s equals name apart from leading and trailing white space (as Python's str.strip()) */
-static int name_matches(const char *s, const char *name)
-{
-    size_t len = strlen(name);
-
-    while (*s == ' ' || *s == '\t' || *s == '\n' || *s == '\r' || *s == '\v' || *s == '\f') {
-        s++;
-    }
-    if (strncmp(s, name, len) != 0) {
-        return 0;
-    }
-    for (s += len; *s != '\0'; s++) {
-        if (!(*s == ' ' || *s == '\t' || *s == '\n' || *s == '\r' || *s == '\v' || *s == '\f')) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 static int check_parameters(ModelInstance *comp)
 {
     ModelData *m = &comp->data;
-    int ok = 1, i, k;
+    int ok = 1, i;
 
     ok &= check_positive(comp, "length", m->length);
     ok &= check_positive(comp, "width", m->width);
@@ -132,16 +112,9 @@ static int check_parameters(ModelInstance *comp)
             }
         }
     }
-    m->kind = PLANT_PHYSICAL;
-    for (k = 0; k < 3; k++) {
-        if (name_matches(m->model, MODEL_NAMES[k])) {
-            m->kind = (PlantKind)k;
-            break;
-        }
-    }
-    if (k == 3) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-                "parameter 'model' must be one of 'physical', 'rigid-eq20', 'printed-eq24', got '%s'", m->model);
+    if (Formulation_name(m->formulation) == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'formulation' must be one of %s, got %d",
+                Formulation_ITEMS, m->formulation);
         ok = 0;
     }
     return ok;
@@ -282,35 +255,40 @@ fmi2Status model_exit_initialization(ModelInstance *comp)
     if (!check_parameters(comp)) {
         return fmi2Error;
     }
-    switch (m->kind) {
-    case PLANT_PHYSICAL:
+    switch (m->formulation) {
+    case Formulation_physical:
         if (!build_physical(comp)) {
             return fmi2Error;
         }
         break;
-    case PLANT_RIGID_EQ20:
+    case Formulation_rigid_eq20:
         build_rigid_eq20(m);
         break;
-    case PLANT_PRINTED_EQ24:
+    case Formulation_printed_eq24:
         build_printed_eq24(m);
         break;
+    default: /* refused by check_parameters */
+        return fmi2Error;
     }
     for (i = 0; i < m->nx * m->nx; i++) {
         if (!isfinite(m->A[i])) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "model '%s': the system matrix is not finite", m->model);
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "formulation '%s': the system matrix is not finite",
+                    Formulation_name(m->formulation));
             return fmi2Error;
         }
     }
     for (i = 0; i < m->nx; i++) {
         if (!isfinite(m->B[i])) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "model '%s': the input matrix is not finite", m->model);
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "formulation '%s': the input matrix is not finite",
+                    Formulation_name(m->formulation));
             return fmi2Error;
         }
     }
     memset(m->x, 0, sizeof m->x);
     m->x[0] = m->theta0;
     m->built = 1;
-    fmu_log(comp, fmi2OK, LOG_EVENTS, "model '%s' built: %d modal coordinates, %d states", m->model, m->nq, m->nx);
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "formulation '%s' built: %d modal coordinates, %d states",
+            Formulation_name(m->formulation), m->nq, m->nx);
     return fmi2OK;
 }
 
@@ -520,24 +498,30 @@ fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real v
     return fmi2OK;
 }
 
+/* Integer and Enumeration variables (FMI 2.0 carries an Enumeration through fmi2Get/SetInteger) */
 fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
 {
-    if (vr == vr_n_modes) {
-        *value = comp->data.n_modes;
-        return fmi2OK;
+    switch (vr) {
+    case vr_n_modes: *value = comp->data.n_modes; return fmi2OK;
+    case vr_formulation: *value = comp->data.formulation; return fmi2OK;
+    default: return unknown_vr(comp, "Integer", vr);
     }
-    return unknown_vr(comp, "Integer", vr);
 }
 
 fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
 {
-    if (vr != vr_n_modes) {
-        return unknown_vr(comp, "Integer", vr);
+    int *target;
+    const char *name;
+
+    switch (vr) {
+    case vr_n_modes: target = &comp->data.n_modes; name = "n_modes"; break;
+    case vr_formulation: target = &comp->data.formulation; name = "formulation"; break;
+    default: return unknown_vr(comp, "Integer", vr);
     }
     if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, "n_modes");
+        return parameter_locked(comp, name);
     }
-    comp->data.n_modes = value; /* checked in fmi2ExitInitializationMode */
+    *target = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
 }
 
@@ -555,34 +539,12 @@ fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boo
 
 fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
 {
-    if (vr == vr_model) {
-        *value = comp->data.model;
-        return fmi2OK;
-    }
+    (void)value;
     return unknown_vr(comp, "String", vr);
 }
 
 fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
 {
-    size_t len;
-
-    if (vr != vr_model) {
-        return unknown_vr(comp, "String", vr);
-    }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, "model");
-    }
-    if (value == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'model' must not be NULL");
-        return fmi2Error;
-    }
-    len = strlen(value);
-    if (len >= MODEL_NAME_MAX) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-                "parameter 'model' must be one of 'physical', 'rigid-eq20', 'printed-eq24' (got a %lu-character string)",
-                (unsigned long)len);
-        return fmi2Error;
-    }
-    memcpy(comp->data.model, value, len + 1); /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
+    (void)value;
+    return unknown_vr(comp, "String", vr);
 }
