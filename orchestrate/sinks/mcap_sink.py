@@ -1,18 +1,26 @@
 """results.mcap: one JSON channel per component (topic = component name), schema listing its outputs.
 
+Each channel's JSON schema gives every output its type, and the "unit" and "description" its FMU's
+model description declares (for the outputs that declare them).
+
 Each communication point is one message per component, {"output": value, ...}, with
 log_time = publish_time = simulation time in integer nanoseconds (round(t * 1e9)), so two identical runs
 give identical files. The system description is attached ("application/xml"); the parameter values
 (SSD bindings and every override, as set) are the metadata record "parameters", and the run settings
-(algorithm, steps, periods, the overrides given) the record "run". The writer is finished in close(), which the master calls also after a failure, so
-a failed run leaves a complete, readable file with the points up to the failure.
+(algorithm, steps, periods, the overrides given, the unit conversions applied) the record "run".
+MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a number
+as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or mapping
+as JSON. The writer is finished in close(), which the master calls also after a failure, so a failed
+run leaves a complete, readable file with the points up to the failure.
 """
 from __future__ import annotations
 
 import json
 import math
+import numbers
 from pathlib import Path
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
 
 _JSON_TYPE = {"Real": "number", "Integer": "integer", "Boolean": "integer"}
@@ -20,6 +28,30 @@ _JSON_TYPE = {"Real": "number", "Integer": "integer", "Boolean": "integer"}
 
 def sim_time_ns(t: float) -> int:
     return int(round(t * 1e9))
+
+
+def metadata_text(value) -> str:
+    """A value as MCAP metadata text: see the module docstring (None is "null", as in JSON)."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        v = float(value)
+        return repr(v) if math.isfinite(v) else ("NaN" if v != v else ("inf" if v > 0 else "-inf"))
+    return json.dumps(value, default=str)
+
+
+def _property(type_name: str, unit: str | None, description: str | None) -> dict:
+    """The JSON-schema property of one output: its type, and its unit and description if declared."""
+    prop = {"type": _JSON_TYPE.get(type_name, "number")}
+    if unit:
+        prop["unit"] = unit
+    if description:
+        prop["description"] = description
+    return prop
 
 
 class McapSink:
@@ -43,9 +75,8 @@ class McapSink:
             types = meta.get("output_types", {}).get(comp, ["Real"] * len(names))
             schema = {
                 "title": comp, "type": "object",
-                "properties": {n: {"type": _JSON_TYPE.get(ty, "number"),
-                                   **({"unit": meta["units"][f"{comp}.{n}"]}
-                                      if f"{comp}.{n}" in meta.get("units", {}) else {})}
+                "properties": {n: _property(ty, meta.get("units", {}).get(f"{comp}.{n}"),
+                                            meta.get("descriptions", {}).get(f"{comp}.{n}"))
                                for n, ty in zip(names, types)},
                 "required": list(names),
             }
@@ -56,12 +87,13 @@ class McapSink:
         if meta.get("ssd_text"):
             self._w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
                                    media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
-        self._w.add_metadata("parameters", {k: repr(v) for k, v in meta.get("parameters", {}).items()})
+        self._w.add_metadata("parameters", {k: metadata_text(v) for k, v in meta.get("parameters", {}).items()})
         run = {k: meta[k] for k in ("scenario", "source", "algorithm", "start_time", "stop_time",
                                     "base_step", "macro_step", "n_steps") if k in meta}
         run["periods"] = meta.get("periods", {})
         run["overrides"] = meta.get("overrides", {})
-        self._w.add_metadata("run", {k: v if isinstance(v, str) else json.dumps(v) for k, v in run.items()})
+        run["unit_conversions"] = meta.get("unit_conversions", [])
+        self._w.add_metadata("run", {k: metadata_text(v) for k, v in run.items()})
 
     @staticmethod
     def _template(names, types):
