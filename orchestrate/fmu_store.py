@@ -33,7 +33,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator, Sequence
 
-from .build import ALL_PARTS, FMUS, ROOT, build_all
+from .build import ALL_PARTS, FMUS, build_all
 from .errors import SmsiError, SystemDescriptionError
 
 C_PARTS = ("plant_c",)
@@ -50,10 +50,11 @@ def source_key() -> str:
     import pythonfmu
 
     h = hashlib.sha256()
-    files = sorted(p for pattern in ("*.py", "*.c", "*.h") for p in FMUS.rglob(pattern)
-                   if "__pycache__" not in p.parts)
-    for p in files + [Path(__file__).resolve().parent / "build.py"]:
-        h.update(p.relative_to(ROOT).as_posix().encode() + b"\0")
+    files = sorted((f"fmus/{p.relative_to(FMUS).as_posix()}", p)
+                   for pattern in ("*.py", "*.c", "*.h") for p in FMUS.rglob(pattern) if "__pycache__" not in p.parts)
+    files.append(("orchestrate/build.py", Path(__file__).resolve().parent / "build.py"))
+    for name, p in files:
+        h.update(name.encode() + b"\0")
         h.update(hashlib.sha256(p.read_bytes()).digest())
     h.update(f"{sys.version_info[:2]} {sys.platform} pythonfmu {pythonfmu.__version__} "
              f"fmpy {fmpy.__version__}".encode())

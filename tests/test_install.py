@@ -1,0 +1,161 @@
+"""The install: FMUs are built once into the per-user cache (keyed by the sources' content), reused from
+any folder, rebuilt when a source changes, built safely by processes at once; without gcc one line says
+the C plant cannot be built and the Python FMUs still run. A user's working folder gets nothing."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from smsi.orchestrate import fmu_store
+from smsi.orchestrate.build import ALL_PARTS, PYTHON_PARTS, validate_fmu
+
+
+def env_with(cache: Path, path: str | None = None) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("SMSI_FMU_DIR", "SMSI_FMU_DIRS")}
+    env["XDG_CACHE_HOME"] = str(cache)
+    if path is not None:
+        env["PATH"] = path
+    return env
+
+
+def path_without_gcc(tmp_path: Path) -> str:
+    """A PATH holding only this Python (so `smsi` runs, and no C compiler is found)."""
+    bin_dir = tmp_path / "bin-no-gcc"
+    bin_dir.mkdir()
+    (bin_dir / "python3").symlink_to(sys.executable)
+    assert shutil.which("gcc", path=str(bin_dir)) is None
+    return str(bin_dir)
+
+
+def smsi(args, cwd: Path, env: dict):
+    return subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True)
+
+
+def cached_dir(cache: Path) -> Path:
+    dirs = [d for d in (cache / "smsi" / "fmus").iterdir() if d.is_dir()]
+    assert len(dirs) == 1, dirs
+    return dirs[0]
+
+
+def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_path):
+    cache = tmp_path / "cache"
+    first, second, third = (tmp_path / n for n in ("first", "second", "third"))
+    for d in (first, second, third):
+        d.mkdir()
+    run = ["run", "pd", "--stop-time", "0.01", "--out", "out"]
+
+    # 1. no gcc: one clear line, the Python FMUs are built and the run works
+    out = smsi(run, first, env_with(cache, path_without_gcc(tmp_path)))
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.splitlines() == [fmu_store.NO_GCC_MESSAGE]
+    where = cached_dir(cache)
+    assert where.name == fmu_store.source_key()
+    assert sorted(p.stem for p in where.glob("*.fmu")) == sorted(PYTHON_PARTS)
+    assert not (first / "build").exists() and sorted(p.name for p in first.iterdir()) == ["out"]
+
+    # 2. with gcc, from another folder: only the C plant is built, the others are reused
+    stamps = {p.name: p.stat().st_mtime_ns for p in where.glob("*.fmu")}
+    out = smsi(run, second, env_with(cache))
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert sorted(p.stem for p in where.glob("*.fmu")) == sorted(ALL_PARTS)
+    assert all(where.joinpath(n).stat().st_mtime_ns == t for n, t in stamps.items())
+    assert validate_fmu(where / "plant_c.fmu") == []
+
+    # 3. again from a third folder: nothing is built; and the C plant replaces the Python one
+    stamps = {p.name: p.stat().st_mtime_ns for p in where.glob("*.fmu")}
+    out = smsi(run + ["--replace", f"plant={where / 'plant_c.fmu'}"], third, env_with(cache))
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in where.glob("*.fmu")} == stamps
+    assert sorted(p.name for p in where.iterdir() if not p.name.startswith(".lock")) == sorted(
+        f"{p}.fmu" for p in ALL_PARTS), "a temporary build file was left in the cache"
+    assert not (second / "build").exists() and not (third / "build").exists()
+
+
+def test_smsi_fmu_dir_still_overrides(tmp_path, fmu_dir):
+    env = env_with(tmp_path / "cache")
+    env["SMSI_FMU_DIR"] = str(fmu_dir)
+    out = smsi(["run", "pd", "--stop-time", "0.01", "--out", "o"], tmp_path, env)
+    assert out.returncode == 0, out.stderr
+    assert not (tmp_path / "cache" / "smsi").exists()   # nothing built: the folder's FMUs are used as they are
+
+
+def test_the_cache_key_is_the_content_of_the_sources(tmp_path, monkeypatch):
+    """A content change gives a new key (a rebuild); touching a file without changing it does not."""
+    copy = tmp_path / "root"
+    shutil.copytree(fmu_store.FMUS, copy / "fmus", ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(fmu_store, "FMUS", copy / "fmus")
+    key = fmu_store.source_key()
+    shaper = copy / "fmus" / "shaper" / "shapers.py"
+    os.utime(shaper, (1, 1))
+    assert fmu_store.source_key() == key
+    shaper.write_text(shaper.read_text() + "\n# changed\n")
+    assert fmu_store.source_key() != key
+    c_file = copy / "fmus" / "plant" / "c" / "model.c"
+    shaper.write_text(shaper.read_text().replace("\n# changed\n", ""))
+    assert fmu_store.source_key() == key
+    c_file.write_text(c_file.read_text() + "\n/* changed */\n")
+    assert fmu_store.source_key() != key
+
+
+def test_two_processes_building_at_once(tmp_path):
+    """Both wait for the one lock, neither sees half an FMU, both end with every FMU valid."""
+    code = ("from smsi.orchestrate.fmu_store import ensure_fmus; from smsi.orchestrate.build import validate_fmu; "
+            "d = ensure_fmus(quiet=True); import sys; "
+            "sys.exit(sum(len(validate_fmu(p)) for p in sorted(d.glob('*.fmu'))) or len(list(d.glob('*.fmu'))) != 5)")
+    env = env_with(tmp_path / "cache")
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    try:
+        results = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    assert [r for r, _ in results] == [0, 0], results
+    where = cached_dir(tmp_path / "cache")
+    assert not [p for p in where.iterdir() if p.name.startswith(".build-")]
+
+
+def test_build_without_gcc(tmp_path):
+    env = env_with(tmp_path / "cache", path_without_gcc(tmp_path))
+    out = smsi(["build", "--out", str(tmp_path / "b")], tmp_path, env)
+    assert out.returncode == 0 and out.stderr.splitlines() == [fmu_store.NO_GCC_MESSAGE], out.stderr
+    assert sorted(p.stem for p in (tmp_path / "b").glob("*.fmu")) == sorted(PYTHON_PARTS)
+    out = smsi(["build", "--part", "plant_c", "--out", str(tmp_path / "c")], tmp_path, env)
+    assert out.returncode == 2 and out.stderr.startswith("smsi: error: the C plant (plant_c.fmu) cannot be built")
+
+
+@pytest.mark.parametrize("name", ["smsi"])
+def test_non_editable_install_runs_a_scenario(tmp_path, name):
+    """A wheel install (not editable) into a fresh virtual environment runs a bundled scenario from
+    another folder: the installed smsi.fmus / smsi.orchestrate packages, the scenarios under
+    share/smsi/ssp and the FMU build all work from site-packages."""
+    repo = Path(__file__).resolve().parent.parent
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    wheel_dir = tmp_path / "wheel"
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
+                            "-w", str(wheel_dir), str(repo)], capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr
+    wheel = next(wheel_dir.glob("smsi-*.whl"))
+    inst = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "-q", "--force-reinstall", str(wheel)],
+                          capture_output=True, text=True)
+    assert inst.returncode == 0, inst.stderr
+    work = tmp_path / "work"
+    work.mkdir()
+    env = env_with(tmp_path / "cache")
+    env.pop("PYTHONPATH", None)
+    where = subprocess.run([str(py), "-c", "import smsi.orchestrate as o; print(o.__file__)"], cwd=work, env=env,
+                           capture_output=True, text=True)
+    assert str(venv) in where.stdout, where.stdout + where.stderr
+    out = subprocess.run([str(venv / "bin" / "smsi"), "run", name, "--stop-time", "0.02", "--out", "o"],
+                         cwd=work, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert sorted(p.name for p in work.iterdir()) == ["o"]
