@@ -84,9 +84,12 @@ def _in_fmu_unit(system: System, mds: dict, comp: str, var: str, value, unit: st
     if v.type != "Real":
         raise SmsiError(f"{origin}: parameter '{comp}.{var}' has unit {unit} but is {v.type}")
     connector = next((c for c in system.components[comp].connectors if c.name == var), None)
-    value, record = parameter_in_fmu_unit(value, unit, (defined, system.units), v, mds[comp],
-                                          connector.unit if connector is not None else None,
-                                          f"{comp}.{var}", Path(system.components[comp].source).name)
+    try:
+        value, record = parameter_in_fmu_unit(value, unit, (defined, system.units), v, mds[comp],
+                                              connector.unit if connector is not None else None,
+                                              f"{comp}.{var}", Path(system.components[comp].source).name)
+    except SmsiError as e:
+        raise type(e)(f"{origin}: {e}") from None
     if record:
         system.unit_conversions.append(record)
     return value

@@ -302,7 +302,8 @@ def test_replace_with_other_units_is_an_error_unless_the_ssd_declares_the_conver
         configure(read_ssd(path), replace={"gain": fmus["gain_mm"]})
     msg = str(e.value)
     assert msg.startswith(f"--replace gain={fmus['gain_mm']}: component 'gain': connector 'u' is in m in the "
-                          f"SSD but in mm in gain_mm.fmu; declare the conversion in the SSD"), msg
+                          f"SSD but in mm in gain_mm.fmu"), msg
+    assert "declare the conversion in the SSD" in msg and "\n" not in msg
     declared = ssd(tmp_path / "b", fmus["source"], fmus["gain_m"], u_unit="mm")
     system, _ = configure(read_ssd(declared, fmu_paths={"gain": fmus["gain_mm"]}))
     assert system.connections[0].factor == 1000.0
@@ -316,3 +317,41 @@ def test_summary_lists_the_conversions(fmus, tmp_path):
     result = run(path, tmp_path / "out", step=0.1, plots=False, progress=False)
     assert result.summary["unit_conversions"] == ["src.gain: 500.0 mm/s -> 0.5 m/s",
                                                   "connection src.y -> gain.u: m -> mm (x 1000)"]
+
+
+# ------------------------------------------------------------------------------- the issue's own case
+
+
+def _length_ssv(path: Path, definitions: str) -> Path:
+    path.write_text(f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet {NS} version="1.0" name="length">
+  <ssv:Parameters><ssv:Parameter name="plant.length"><ssv:Real value="500" unit="mm"/></ssv:Parameter></ssv:Parameters>
+  {definitions}
+</ssv:ParameterSet>
+""")
+    return path
+
+
+def test_plant_length_in_mm_runs_a_half_metre_link_or_fails_naming_both_units(fmu_dir, tmp_path):
+    """`plant.length` = 500 mm used to run a 500 m link: now it is 0.5 m, or, with 'mm' undefined, one
+    line naming the parameter and both units and exit 2."""
+    import json
+    import os
+    import subprocess
+
+    def smsi(*args):
+        return subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], capture_output=True,
+                              text=True, env=dict(os.environ, SMSI_FMU_DIR=str(fmu_dir)))
+
+    mm = '<ssv:Units><ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssv:Units>'
+    out = smsi("run", "smsi", "--parameters", str(_length_ssv(tmp_path / "mm.ssv", mm)), "--stop-time", "0.01",
+               "--no-log", "--out", str(tmp_path / "o"))
+    assert out.returncode == 0, out.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["parameters"]["plant.length"] == 0.5
+    assert summary["unit_conversions"] == ["plant.length: 500.0 mm -> 0.5 m"]
+    out = smsi("run", "smsi", "--parameters", str(_length_ssv(tmp_path / "undefined.ssv", "")), "--stop-time",
+               "0.01", "--no-log", "--out", str(tmp_path / "p"))
+    assert out.returncode == 2, out.stderr
+    line, = out.stderr.splitlines()
+    assert line.startswith("smsi: error: ") and "plant.length" in line and "'mm'" in line and " m " in line, line
