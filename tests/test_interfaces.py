@@ -1,0 +1,520 @@
+"""One interface declaration per part (fmus/<part>/interface.py) and what is generated from it.
+
+* Every FMU's model description is its part's declaration: variables, units, enumerations, default
+  experiment, ModelStructure; the Python FMU and its C twin agree variable by variable (TWINS).
+* The declared value references and start values are what the FMUs use at run time, and the declared
+  ModelStructure is true: no output depends on a variable it does not list (probed through FMI).
+* Choices are Enumerations: names or codes from the CLI, SSDs (ssc:Enumeration / ssc:Integer) and SSVs
+  (ssv:Enumeration / ssv:String / ssv:Integer); a run summary records the item name.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from smsi.fmus.interface import UNITS
+from smsi.fmus.model_description import vr_header, write_c_interface
+from smsi.orchestrate.build import PYTHON_PARTS, interface_of
+
+REPO = Path(__file__).resolve().parent.parent
+
+#: (Python FMU, its C twin): today the plant; the native controller, shaper and command join here.
+TWINS = [("plant", "plant_c")]
+#: FMU -> the part whose declaration it implements.
+PART_OF = {**{p: p for p in PYTHON_PARTS}, **{c: p for p, c in TWINS}}
+#: Real variables declared without a unit, and why.
+UNITLESS = {("controller", "sigma"): "rad/s in mode smc, rad in mode pd: no single unit"}
+
+
+# ------------------------------------------------------------------------------ model descriptions
+
+def interface_view(path: Path) -> dict:
+    """Everything a tool relies on in a model description, implementation details (GUID, generation
+    tool, modelIdentifier, CoSimulation flags, SourceFiles, LogCategories) left out."""
+    md = read_model_description(str(path))
+    units = {u.name: u.baseUnit for u in md.unitDefinitions}
+
+    def base(unit):
+        b = units.get(unit)
+        return None if b is None else tuple(getattr(b, k) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad",
+                                                                    "factor", "offset"))
+
+    def items(v):
+        t = v.declaredType
+        return None if t is None else (t.name, t.type, tuple((i.name, i.value, i.description) for i in t.items))
+
+    variables = [dict(name=v.name, vr=v.valueReference, causality=v.causality, variability=v.variability,
+                      initial=v.initial, type=v.type, declared_type=items(v), unit=v.unit, unit_base=base(v.unit),
+                      start=v.start, min=v.min, max=v.max, description=v.description) for v in md.modelVariables]
+    structure = {section: [(u.variable.name, sorted(d.name for d in u.dependencies)) for u in unknowns]
+                 for section, unknowns in (("outputs", md.outputs), ("initial_unknowns", md.initialUnknowns))}
+    de = md.defaultExperiment
+    return dict(variables=variables, structure=structure, units=sorted(units),
+                experiment=(de.startTime, de.stopTime, de.stepSize))
+
+
+@pytest.mark.parametrize("python, native", TWINS)
+def test_python_and_c_twins_have_the_same_model_description(fmu_dir, python, native):
+    a, b = interface_view(fmu_dir / f"{python}.fmu"), interface_view(fmu_dir / f"{native}.fmu")
+    assert [v["name"] for v in a["variables"]] == [v["name"] for v in b["variables"]]
+    for va, vb in zip(a["variables"], b["variables"]):
+        assert va == vb, va["name"]
+    assert a["structure"] == b["structure"]
+    assert (a["units"], a["experiment"]) == (b["units"], b["experiment"])
+
+
+@pytest.mark.parametrize("fmu", sorted(PART_OF))
+def test_model_description_is_the_declaration(fmu_dir, fmu):
+    interface = interface_of(PART_OF[fmu])
+    view = interface_view(fmu_dir / f"{fmu}.fmu")
+    assert [v["name"] for v in view["variables"]] == [v.name for v in interface.variables]
+    for got, v in zip(view["variables"], interface.variables):
+        assert (got["vr"], got["causality"], got["variability"], got["type"], got["unit"], got["description"]) == \
+            (v.value_reference, v.causality, v.variability, v.type, v.unit, v.description), v.name
+        assert got["description"], v.name
+        if v.unit:
+            want = UNITS[v.unit].base_units()
+            assert got["unit_base"] == tuple(want.get(k, 0) for k in ("kg", "m", "s", "A", "K", "mol", "cd",
+                                                                      "rad")) + (1.0, 0.0), v.name
+        elif v.type == "Real":
+            assert (PART_OF[fmu], v.name) in UNITLESS, f"{v.name} has no unit"
+        if v.type == "Enumeration":
+            assert got["declared_type"][0] == v.enumeration.name
+            assert [(n, int(c)) for n, c, _ in got["declared_type"][2]] == [(i.name, i.value) for i in v.enumeration.items]
+            assert int(got["start"]) == v.enumeration.value_of(v.start)
+        elif v.start is not None:
+            assert type(v.start)(got["start"] if v.type != "Boolean" else got["start"] == "true") == v.start, v.name
+    index = {v.name: v for v in interface.variables}
+    assert view["structure"]["outputs"] == [(o, sorted(index[o].dependencies)) for o in interface.names("output")]
+    assert view["structure"]["initial_unknowns"] == [(o, sorted(index[o].initial_dependencies))
+                                                     for o in interface.names("output")]
+    de = interface.default_experiment
+    assert tuple(map(float, view["experiment"])) == (de.start_time, de.stop_time, de.step_size) and de.stop_time == 5.0
+
+
+def test_choices_are_enumerations_and_no_free_choice_is_a_string():
+    strings = {(i.part, v.name) for i in map(interface_of, PYTHON_PARTS) for v in i.variables if v.type == "String"}
+    assert strings == {("shaper", "impulses"), ("command", "table")}     # free-form data, not choices
+    enums = {(i.part, v.name) for i in map(interface_of, PYTHON_PARTS) for v in i.variables if v.type == "Enumeration"}
+    assert enums == {("plant", "formulation"), ("controller", "mode"), ("controller", "law"), ("shaper", "type"),
+                     ("command", "profile"), ("command", "interpolation")}
+    assert "model" not in interface_of("plant").names()
+
+
+def test_enumeration_items_come_from_the_math_that_implements_them():
+    from smsi.fmus.command.profiles import KNOWN_PROFILES, Profile
+    from smsi.fmus.plant.models import FORMULATIONS, build_model
+    from smsi.fmus.shaper.shapers import known_types
+    assert interface_of("shaper").variable("type").enumeration.names() == ("none", "impulses", *known_types())
+    assert interface_of("plant").variable("formulation").enumeration.names() == FORMULATIONS
+    for name in FORMULATIONS:
+        assert build_model(name).name == name
+    assert interface_of("command").variable("profile").enumeration.names() == KNOWN_PROFILES
+    for item in interface_of("command").variable("interpolation").enumeration.names():
+        Profile("table", table_times=(0.0, 1.0), table_values=(0.0, 1.0), interpolation=item).validated()
+
+
+def test_sampled_controller_outputs_are_discrete_and_units_consistent():
+    ctl, plant = interface_of("controller"), interface_of("plant")
+    assert ctl.variable("torque").variability == ctl.variable("sigma").variability == "discrete"
+    assert ctl.variable("torque").unit == plant.variable("torque").unit == "1"     # a motor command
+    assert plant.variable("motor_gain").unit == "N.m"                            # hub torque per unit command
+    for name in ("hub_angle", "hub_rate"):
+        assert ctl.variable(name).unit == plant.variable(name).unit
+    assert interface_of("shaper").variable("reference").unit == ctl.variable("reference").unit == "rad"
+    assert interface_of("command").variable("command").unit == interface_of("shaper").variable("command").unit
+
+
+def test_declarations_are_importable_inside_the_fmus_without_numpy(fmu_dir, tmp_path):
+    """The bundled copies (smsi_<part>_lib/interface.py, <part>/interface.py) import with relative imports
+    only and pull in no numpy; the shaper's registry items are read lazily, when first needed."""
+    for part in PYTHON_PARTS:
+        resources = Path(extract(str(fmu_dir / f"{part}.fmu"), unzipdir=str(tmp_path / part))) / "resources"
+        code = (f"import sys; from smsi_{part}_lib.{part}.interface import INTERFACE; "
+                f"assert 'numpy' not in sys.modules, 'numpy'; assert 'smsi' not in sys.modules; "
+                f"print(len(INTERFACE.variables))")
+        out = subprocess.run([sys.executable, "-c", code], cwd=resources, capture_output=True, text=True,
+                             env=dict(os.environ, PYTHONPATH=str(resources)))
+        assert out.returncode == 0, (part, out.stderr)
+        assert int(out.stdout) == len(interface_of(part).variables)
+
+
+# ------------------------------------------------------------------------- the generator, any part
+
+@pytest.mark.parametrize("part", PYTHON_PARTS)
+def test_any_part_gets_a_c_model_description_and_vr_h_in_one_call(part, tmp_path):
+    """What a native twin of the part will be built from: fmpy validates the description, and vr.h
+    compiles with strict warnings and says the declared value references, items and start values."""
+    from fmpy.validation import validate_fmu
+    interface = interface_of(part)
+    stage = tmp_path / "fmu"
+    md, header = write_c_interface(interface, stage, model_identifier=f"{part}_c", guid="{0}",
+                                   description=interface.description, generation_tool="test")
+    archive = tmp_path / f"{part}_c.fmu"
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.write(md, "modelDescription.xml")
+    assert validate_fmu(str(archive)) == []
+    assert [(v["name"], v["vr"], v["type"]) for v in interface_view(archive)["variables"]] == \
+        [(v.name, v.value_reference, v.type) for v in interface.variables]
+    checks = [f'_Static_assert(vr_{v.name} == {v.value_reference}, "{v.name}");' for v in interface.variables]
+    for e in interface.enumerations():
+        for item in e.items:
+            ident = "".join(c if c.isalnum() else "_" for c in item.name)
+            checks.append(f'_Static_assert({e.name}_{ident} == {item.value}, "{item.name}");')
+    probe = tmp_path / "probe.c"
+    probe.write_text(textwrap.dedent(f"""
+        #include <string.h>
+        #include "vr.h"
+        {' '.join(checks)}
+        int main(void)
+        {{
+            double reals[] = {{{', '.join(f'START_{v.name}' for v in interface.variables if v.type == 'Real' and v.start is not None)}}};
+            return (int)(sizeof reals / sizeof reals[0]) == {sum(1 for v in interface.variables if v.type == 'Real' and v.start is not None)} ? 0 : 1;
+        }}
+        """))
+    exe = tmp_path / "probe"
+    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-I", str(header.parent), str(probe),
+                          "-o", str(exe)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert subprocess.run([str(exe)]).returncode == 0
+    assert header.read_text() == vr_header(interface)
+    starts = dict(line.split()[1:3] for line in header.read_text().splitlines() if line.startswith("#define START_"))
+    for v in interface.variables:
+        if v.start is None:
+            continue
+        text = starts.pop(f"START_{v.name}")
+        if v.type == "Real":
+            assert float(text) == v.start, v.name                  # exactly: repr round-trips
+        elif v.type == "String":
+            assert text == '"' + v.start + '"', v.name
+        else:
+            assert int(text) == v.start_code, v.name
+    assert not starts
+
+# --------------------------------------------------------------------- what the FMUs do at run time
+
+_UNZIPPED: dict[Path, str] = {}
+
+
+class Probe:
+    """One FMU instance driven by the declared value references only (not the FMU's own description)."""
+
+    def __init__(self, fmu_dir: Path, fmu: str):
+        path = fmu_dir / f"{fmu}.fmu"
+        md = read_model_description(str(path))
+        self.interface = interface_of(PART_OF[fmu])
+        if path not in _UNZIPPED:
+            _UNZIPPED[path] = extract(str(path))
+        self.fmu = FMU2Slave(guid=md.guid,
+                             unzipDirectory=_UNZIPPED[path],
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"probe_{fmu}")
+        self.fmu.instantiate(loggingOn=False)
+
+    def get(self, name):
+        v = self.interface.variable(name)
+        return {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Boolean": self.fmu.getBoolean,
+                "String": self.fmu.getString}[v.fmi_type]([v.value_reference])[0]
+
+    def set(self, name, value):
+        v = self.interface.variable(name)
+        {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
+         "String": self.fmu.setString}[v.fmi_type]([v.value_reference], [value])
+
+    def outputs(self):
+        return {name: self.get(name) for name in self.interface.names("output")}
+
+    def free(self):
+        self.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("fmu", sorted(PART_OF))
+def test_declared_value_references_and_starts_are_what_the_fmu_holds(fmu_dir, fmu):
+    p = Probe(fmu_dir, fmu)
+    try:
+        p.fmu.setupExperiment(startTime=0.0)
+        p.fmu.enterInitializationMode()
+        for name, start in p.interface.starts().items():
+            got = p.get(name)
+            assert (got.decode() if isinstance(got, bytes) else got) == start, name
+    finally:
+        p.free()
+
+
+#: Where the probe works, beyond the start values: a dependency through a product with a zero start
+#: (tip_arc = length * theta0) shows only away from zero.
+OPERATING_POINT = {"plant": {"theta0": 0.3}}
+
+
+def _perturbed(v, at=None):
+    """A different valid value of a parameter or input (an Enumeration: another item)."""
+    if at is not None:
+        return at * 1.1 + 0.01
+    if v.type == "Enumeration":
+        codes = [i.value for i in v.enumeration.items]
+        return codes[(codes.index(v.start_code) + 1) % len(codes)]
+    if v.type == "Integer":
+        return v.start_code + 1
+    if v.causality == "input":
+        return 0.5
+    return v.start * 1.1 + 0.01
+
+
+def _initial_outputs(fmu_dir, fmu, change=None):
+    """The outputs in initialization mode, the inputs at 0.7, 0.8, ... (not zero: a controller's output
+    at zero error is zero whatever its gains), and one variable changed."""
+    p = Probe(fmu_dir, fmu)
+    try:
+        p.fmu.setupExperiment(startTime=0.0)
+        p.fmu.enterInitializationMode()
+        for k, name in enumerate(p.interface.names("input")):
+            p.set(name, 0.7 + 0.1 * k)
+        for name, value in OPERATING_POINT.get(p.interface.part, {}).items():
+            p.set(name, value)
+        if change is not None:
+            p.set(*change)
+        return p.outputs()
+    finally:
+        p.free()
+
+
+@pytest.mark.parametrize("fmu", sorted(PART_OF))
+def test_initial_unknowns_list_every_dependency(fmu_dir, fmu):
+    """In initialization mode, changing a parameter or input changes only the outputs that declare it."""
+    interface = interface_of(PART_OF[fmu])
+    outputs = interface.of("output")
+    base = _initial_outputs(fmu_dir, fmu)
+    probed = [v for v in interface.variables if v.causality != "output" and v.type != "String"
+              and not all(v.name in o.initial_dependencies for o in outputs)]
+    observed = {o.name: set() for o in outputs}
+    for v in probed:
+        at = OPERATING_POINT.get(interface.part, {}).get(v.name)
+        changed = _initial_outputs(fmu_dir, fmu, (v.name, _perturbed(v, at)))
+        for o in outputs:
+            assert math.isfinite(changed[o.name])
+            if changed[o.name] != base[o.name]:
+                observed[o.name].add(v.name)
+    for o in outputs:
+        assert observed[o.name] <= set(o.initial_dependencies), (o.name, observed[o.name])
+    if PART_OF[fmu] == "plant":     # and the plant's declaration is tight
+        assert observed["hub_angle"] == {"theta0"} and observed["tip_arc"] == {"length", "theta0"}
+        assert all(not observed[o] for o in observed if o not in ("hub_angle", "tip_arc"))
+
+
+def test_plant_outputs_have_no_direct_feedthrough(fmu_dir):
+    for fmu in ("plant", "plant_c"):
+        p = Probe(fmu_dir, fmu)
+        try:
+            p.fmu.setupExperiment(startTime=0.0)
+            p.fmu.enterInitializationMode()
+            p.set("theta0", 0.3)
+            p.fmu.exitInitializationMode()
+            before = p.outputs()
+            p.set("torque", 50.0)
+            assert p.outputs() == before, fmu
+            p.fmu.doStep(0.0, 0.01)
+            assert p.outputs()["hub_rate"] > 0, fmu
+        finally:
+            p.free()
+
+
+def test_a_tool_connecting_by_value_reference_can_swap_python_and_c_plant(fmu_dir):
+    """The same raw fmi2 calls, by the declared value references, on plant.fmu and plant_c.fmu."""
+    runs = {}
+    for fmu in ("plant", "plant_c"):
+        p = Probe(fmu_dir, fmu)
+        try:
+            p.fmu.setupExperiment(startTime=0.0)
+            p.fmu.enterInitializationMode()
+            p.set("formulation", interface_of("plant").variable("formulation").enumeration.value_of("physical"))
+            p.set("n_modes", 3)
+            p.set("theta0", 0.1)
+            p.fmu.exitInitializationMode()
+            rows = []
+            for k in range(200):
+                p.set("torque", 30.0 * math.sin(0.05 * k))
+                p.fmu.doStep(k * 1e-3, 1e-3)
+                rows.append(p.outputs())
+            runs[fmu] = rows
+        finally:
+            p.free()
+    for a, b in zip(runs["plant"], runs["plant_c"]):
+        for name in a:
+            assert b[name] == pytest.approx(a[name], rel=1e-9, abs=1e-12 * max(1.0, abs(a["hub_angle"]))), name
+
+
+# ---------------------------------------------------------------------------------- enumerations
+
+def _md_variable(fmu_dir, fmu, name):
+    return next(v for v in read_model_description(str(fmu_dir / f"{fmu}.fmu")).modelVariables if v.name == name)
+
+
+def test_check_and_parse_take_item_names_or_codes(fmu_dir):
+    from smsi.orchestrate.errors import SmsiError
+    from smsi.orchestrate.fmu_instance import check_value, enumeration_code, parse_value, type_name
+    v = _md_variable(fmu_dir, "shaper", "type")
+    assert type_name(v) == "Enumeration"
+    zvdd = interface_of("shaper").variable("type").enumeration.value_of("zvdd")
+    assert check_value(v, "zvdd", "shaper.type") == "zvdd"
+    assert check_value(v, " zvdd ", "shaper.type") == "zvdd"
+    assert check_value(v, zvdd, "shaper.type") == "zvdd"
+    assert parse_value(v, "zvdd", "shaper.type") == parse_value(v, str(zvdd), "shaper.type") == "zvdd"
+    assert enumeration_code(v, "zvdd") == zvdd
+    with pytest.raises(SmsiError) as e:
+        parse_value(v, "zvdx", "shaper.type")
+    assert "'shaper.type'" in str(e.value) and "zvdx" in str(e.value)
+    assert all(f"{name} (" in str(e.value) for name in ("none", "impulses", "zv", "zvd", "zvdd", "ei", "ei2"))
+    for bad in (99, 2.0, True):
+        with pytest.raises(SmsiError, match="shaper.type"):
+            check_value(v, bad, "shaper.type")
+
+
+def _smsi(fmu_dir, *args):
+    env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
+    return subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *args], capture_output=True, text=True,
+                          env=env)
+
+
+def _run(fmu_dir, out: Path, *args) -> dict:
+    res = _smsi(fmu_dir, "run", *args, "--stop-time", "0.4", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_cli_sets_choices_by_name_and_the_summary_records_names(fmu_dir, tmp_path):
+    s = _run(fmu_dir, tmp_path / "a", "smsi", "--set", "shaper.type=zvdd", "--set", "plant.formulation=rigid-eq20",
+             "--set", "controller.law=continuous")
+    p = s["parameters"]
+    assert (p["shaper.type"], p["plant.formulation"], p["controller.law"], p["controller.mode"]) == \
+        ("zvdd", "rigid-eq20", "continuous", "smc")
+    code = interface_of("shaper").variable("type").enumeration.value_of("zvdd")
+    t = _run(fmu_dir, tmp_path / "b", "smsi", "--set", f"shaper.type={code}", "--set", "plant.formulation=rigid-eq20",
+             "--set", "controller.law=continuous")
+    assert t["parameters"]["shaper.type"] == "zvdd"
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+    res = _smsi(fmu_dir, "run", "smsi", "--set", "shaper.type=zvdx", "--out", str(tmp_path / "c"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    line = res.stderr.strip()
+    assert line.startswith("smsi: error: ") and "\n" not in line and "shaper.type" in line and "zvdd (" in line
+
+
+@pytest.mark.parametrize("element", ["Enumeration", "String"])
+def test_ssv_gives_a_choice_by_name(fmu_dir, tmp_path, element):
+    ssv = tmp_path / "p.ssv"
+    ssv.write_text(f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="p">
+  <ssv:Parameters>
+    <ssv:Parameter name="shaper.type"><ssv:{element} value="zvdd"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+""")
+    from smsi.orchestrate import schema
+    assert schema.validate(ssv) == []
+    a = _run(fmu_dir, tmp_path / "a", "smsi", "--parameters", str(ssv))
+    b = _run(fmu_dir, tmp_path / "b", "smsi", "--set", "shaper.type=zvdd")
+    assert a["parameters"]["shaper.type"] == b["parameters"]["shaper.type"] == "zvdd"
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+
+
+def _make_scenarios(choices_as: str):
+    spec = importlib.util.spec_from_file_location(f"make_scenarios_{choices_as}", REPO / "ssp" / "make_scenarios.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod          # dataclasses look their module up
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.modules.pop(spec.name, None)
+    mod.CHOICES_AS = choices_as
+    return mod
+
+
+def test_ssd_choices_as_enumerations_run_as_the_bundled_integer_codes(fmu_dir, tmp_path):
+    """make_scenarios' other representation (ssc:Enumeration + ssd:Enumerations + ssv:Enumeration by
+    name): schema-valid, read, and the same run as the bundled SSD with Integer codes."""
+    from smsi.orchestrate import schema
+    from smsi.orchestrate.ssd import read_ssd
+    mod = _make_scenarios("enumeration")
+    for path, data in mod.generate(tmp_path / "ssp").items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    text = (tmp_path / "ssp" / "pd" / "SystemStructure.ssd").read_text()
+    assert '<ssc:Enumeration name="ControllerMode"/>' in text and '<ssv:Enumeration value="pd"/>' in text
+    assert "<ssd:Enumerations>" in text and "ssc:String" not in text
+    for path in (tmp_path / "ssp").glob("*/*.ss?"):
+        assert schema.validate(path) == [], path
+    system = read_ssd(tmp_path / "ssp" / "pd" / "SystemStructure.ssd", [fmu_dir])
+    assert system.components["controller"].parameters["mode"] == "pd"
+    assert {c.name: c.type for c in system.components["controller"].connectors}["mode"] == "Enumeration"
+    (tmp_path / "ssp" / "pd" / "resources").mkdir()
+    for fmu in fmu_dir.glob("*.fmu"):               # a user's folder names FMUs that exist beside it
+        (tmp_path / "ssp" / "pd" / "resources" / fmu.name).write_bytes(fmu.read_bytes())
+    a = _run(fmu_dir, tmp_path / "a", str(tmp_path / "ssp" / "pd"))
+    b = _run(fmu_dir, tmp_path / "b", "pd")
+    assert a["parameters"] == b["parameters"] and a["parameters"]["controller.mode"] == "pd"
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+
+
+def test_bundled_ssds_write_choices_as_make_scenarios_says(tmp_path):
+    text = (REPO / "ssp" / "pd" / "SystemStructure.ssd").read_text()
+    assert _make_scenarios("integer").CHOICES_AS == "integer"
+    assert "ssc:Enumeration" not in text and "ssc:String" not in text
+    assert 'description="ControllerMode item \'pd\'"' in text
+
+
+def test_ssd_enumeration_connector_must_name_a_declared_enumeration(tmp_path):
+    from smsi.orchestrate.errors import SystemDescriptionError
+    from smsi.orchestrate.ssd import read_ssd
+    mod = _make_scenarios("enumeration")
+    files = mod.generate(tmp_path / "ssp")
+    ssd = tmp_path / "ssp" / "pd" / "SystemStructure.ssd"
+    for path, data in files.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    ssd.write_text(ssd.read_text().replace('<ssc:Enumeration name="ControllerMode"/>',
+                                           '<ssc:Enumeration name="ControlerMode"/>'))
+    with pytest.raises(SystemDescriptionError) as e:
+        read_ssd(ssd)
+    msg = str(e.value)
+    assert "\n" not in msg and "connector 'mode'" in msg and "ControlerMode" in msg and "ControllerMode" in msg
+
+
+# --------------------------------------------------------------------------------------- libcosim
+
+def test_libcosim_sees_no_enumeration_variable(fmu_dir, tmp_path):
+    """Why make_scenarios writes choices as Integer codes, and what that costs: libcosim (libcosimpy
+    0.0.6) loads them, but ignores FMI 2 Enumeration variables, so the choices keep their start values
+    there. If this fails, libcosim has learnt Enumerations: revisit make_scenarios.CHOICES_AS."""
+    import libcosimpy.CosimExecution as libcosim
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from smsi.orchestrate.ssp_archive import pack
+    log_output_level(CosimLogLevel.ERROR)
+    archive = pack(REPO / "ssp" / "smsi" / "SystemStructure.ssd", None, tmp_path / "smsi.ssp", fmu_dirs=[fmu_dir])
+    execution = libcosim.CosimExecution.from_ssp_file(str(archive))
+    index = {info.name.decode(): info.index for info in execution.slave_infos()}
+    seen = {v.name.decode() for v in execution.slave_variables(index["controller"])}
+    assert {"torque", "sigma", "sample_time", "kp"} <= seen
+    assert not {"mode", "law"} & seen
+
+
+def test_libcosim_aborts_on_ssc_enumeration(fmu_dir, tmp_path):
+    """The other representation kills a libcosim process (std::terminate in its SSP parser)."""
+    from smsi.orchestrate.ssp_archive import pack
+    mod = _make_scenarios("enumeration")
+    for path, data in mod.generate(tmp_path / "ssp").items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    archive = pack(tmp_path / "ssp" / "sm" / "SystemStructure.ssd", None, tmp_path / "sm.ssp", fmu_dirs=[fmu_dir])
+    code = ("import libcosimpy.CosimExecution as c; c.CosimExecution.from_ssp_file(%r); print('loaded')" % str(archive))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode != 0 and "loaded" not in res.stdout
+    assert "Enumeration" in res.stderr
