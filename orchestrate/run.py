@@ -10,8 +10,9 @@ on success or failure).
 
 DIR/results.mcap   every output of every component (one channel per component; see sinks.mcap_sink)
 DIR/results.csv    time + one column per output COMPONENT.VARIABLE, repr-exact floats
-DIR/summary.json   scenario, stop_time, steps, wall_time_s (all of it: loading, initialisation, loop;
-                   loop_time_s is the loop alone), realtime_factor (simulated seconds per
+DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the last sink closed: model
+                   descriptions, instantiation, initialisation, the loop and the clean-up, finalising
+                   the MCAP and CSV included; loop_time_s is the loop alone), realtime_factor (simulated seconds per
                    wall-clock second: > 1 is faster than real time), algorithm, macro_step, metrics{...}
                    (see metrics.py), and start_time, base_step, communication_points, periods,
                    parameters, units, files, unit_conversions (each value and connection converted
