@@ -105,9 +105,14 @@ def test_the_cache_key_is_the_content_of_the_sources(tmp_path, monkeypatch):
 
 def test_two_processes_building_at_once(tmp_path):
     """Both wait for the one lock, neither sees half an FMU, both end with every FMU valid."""
-    code = ("from smsi.orchestrate.fmu_store import ensure_fmus; from smsi.orchestrate.build import validate_fmu; "
-            "d = ensure_fmus(quiet=True); import sys; "
-            "sys.exit(sum(len(validate_fmu(p)) for p in sorted(d.glob('*.fmu'))) or len(list(d.glob('*.fmu'))) != 5)")
+    code = ("import sys\n"
+            "from smsi.orchestrate.fmu_store import ensure_fmus\n"
+            "from smsi.orchestrate.build import ALL_PARTS, validate_fmu\n"
+            "d = ensure_fmus(quiet=True)\n"
+            "problems = [(p, validate_fmu(d / f'{p}.fmu')) for p in ALL_PARTS]\n"
+            "bad = [x for x in problems if x[1]]\n"
+            "print(bad, file=sys.stderr)\n"
+            "sys.exit(1 if bad else 0)\n")
     env = env_with(tmp_path / "cache")
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True)
              for _ in range(2)]
