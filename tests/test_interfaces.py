@@ -29,6 +29,8 @@ from smsi.orchestrate.build import PYTHON_PARTS, interface_of
 
 REPO = Path(__file__).resolve().parent.parent
 
+#: The parts of the control loop (the paper's): their choices are the Enumerations below.
+LOOP_PARTS = ("plant", "controller", "shaper", "command")
 #: (Python FMU, its C twin): today the plant; the native controller, shaper and command join here.
 TWINS = [("plant", "plant_c")]
 #: FMU -> the part whose declaration it implements.
@@ -104,9 +106,9 @@ def test_model_description_is_the_declaration(fmu_dir, fmu):
 
 
 def test_choices_are_enumerations_and_no_free_choice_is_a_string():
-    strings = {(i.part, v.name) for i in map(interface_of, PYTHON_PARTS) for v in i.variables if v.type == "String"}
+    strings = {(i.part, v.name) for i in map(interface_of, LOOP_PARTS) for v in i.variables if v.type == "String"}
     assert strings == {("shaper", "impulses"), ("command", "table")}     # free-form data, not choices
-    enums = {(i.part, v.name) for i in map(interface_of, PYTHON_PARTS) for v in i.variables if v.type == "Enumeration"}
+    enums = {(i.part, v.name) for i in map(interface_of, LOOP_PARTS) for v in i.variables if v.type == "Enumeration"}
     assert enums == {("plant", "formulation"), ("controller", "mode"), ("controller", "law"), ("shaper", "type"),
                      ("command", "profile"), ("command", "interpolation")}
     assert "model" not in interface_of("plant").names()
@@ -265,6 +267,8 @@ def _perturbed(v, at=None):
         return codes[(codes.index(v.start_code) + 1) % len(codes)]
     if v.type == "Integer":
         return v.start_code + 1
+    if v.type == "Boolean":
+        return not v.start
     if v.causality == "input":
         return 0.5
     return v.start * 1.1 + 0.01
