@@ -1,7 +1,8 @@
 """Physical parameters of one flexible link on a motor hub (SI units), with validation.
 
-Single source of truth for the default parameter set: the Python plant FMU, the C plant FMU (its
-defaults.h is generated from here at build time) and the orchestrator all read it.
+Single source of truth for the default parameter set: the plant's interface declaration
+(fmus/plant/interface.py) takes its start values from here, so the Python plant FMU, the C plant FMU (its
+vr.h is generated from the declaration at build time) and the orchestrator all read it.
 
 The defaults are link 2 of the paper's rig (50 x 2.54 x 0.1587 cm aluminium, geared E350 motor),
 calibrated by ``python -m smsi.fmus.plant.calibrate`` (design time; values pasted here at full precision so no
