@@ -218,7 +218,7 @@ def test_scenario_errors_and_resolution(tmp_path, placeholders):
 
 def test_ssv_round_trip(tmp_path):
     values = {"length": 0.5, "tiny": 5.3e-4, "third": 1 / 3, "pi": math.pi, "n_modes": 2, "neg": -7,
-              "enabled": True, "off": False, "model": "rigid-eq20", "impulses": "0:0.25, 0.5:0.5, 1:0.25",
+              "enabled": True, "off": False, "formulation": "rigid-eq20", "impulses": "0:0.25, 0.5:0.5, 1:0.25",
               "empty": "", "quote": 'a "b" <c> & d'}
     path = write_ssv(tmp_path / "p.ssv", values, units={"length": "m"})
     assert schema.validate(path) == []
@@ -567,7 +567,7 @@ def test_parameter_bindings_prefix_and_precedence(tmp_path, placeholders):
     folder.mkdir()
     _ssv(folder / "controller.ssv", mode="smc", kp=1.0)
     _ssv(folder / "bare.ssv", length=0.7, n_modes=3)                  # bare names, bound with a prefix
-    _ssv(folder / "system.ssv", **{"controller.kp": 3.0, "plant.model": "rigid-eq20"})
+    _ssv(folder / "system.ssv", **{"controller.kp": 3.0, "plant.formulation": "rigid-eq20"})
     inline = """<ssd:ParameterBinding><ssd:ParameterValues>
           <ssv:ParameterSet version="1.0" name="later"><ssv:Parameters>
             <ssv:Parameter name="kp"><ssv:Real value="2.0"/></ssv:Parameter>
@@ -593,7 +593,7 @@ def test_parameter_bindings_prefix_and_precedence(tmp_path, placeholders):
     # component level: later binding beats earlier; system level beats component level
     assert s.components["controller"].parameters == {"mode": "smc", "kp": 3.0, "kd": 4}
     assert s.components["plant"].parameters == {"hub_friction": 0.06, "length": 0.7, "n_modes": 3,
-                                                "model": "rigid-eq20", "tip_mass": 0.1}
+                                                "formulation": "rigid-eq20", "tip_mass": 0.1}
     # overrides by hierarchical name (e.g. from a --parameters .ssv)
     bind_parameters(s, read_ssv(_ssv(tmp_path / "o.ssv", **{"controller.kp": 9.5})), "o.ssv")
     assert s.components["controller"].parameters["kp"] == 9.5
