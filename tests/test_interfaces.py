@@ -522,3 +522,20 @@ def test_libcosim_aborts_on_ssc_enumeration(fmu_dir, tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode != 0 and "loaded" not in res.stdout
     assert "Enumeration" in res.stderr
+
+
+def test_ssv_enumeration_values_read_as_names_and_write_back_as_enumerations(tmp_path):
+    from smsi.orchestrate.ssv import read_parameters, write_ssv
+    src = tmp_path / "p.ssv"
+    src.write_text("""<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="p">
+  <ssv:Parameters>
+    <ssv:Parameter name="type"><ssv:Enumeration value="zvd"/></ssv:Parameter>
+    <ssv:Parameter name="impulses"><ssv:String value="0:1"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+""")
+    params = read_parameters(src)
+    assert [(p.name, p.type, p.value) for p in params] == [("type", "Enumeration", "zvd"), ("impulses", "String", "0:1")]
+    again = read_parameters(write_ssv(tmp_path / "q.ssv", params))
+    assert [(p.name, p.type, p.value) for p in again] == [(p.name, p.type, p.value) for p in params]
