@@ -11,7 +11,7 @@ from .errors import SmsiError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import cli_design, cli_run, cli_tools
+    from . import cli_design, cli_run, cli_sweep, cli_tools
 
     parser = argparse.ArgumentParser(
         prog="smsi",
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_tools.add_pack_parser(sub)
     cli_tools.add_scenarios_parser(sub)
     cli_tools.add_validate_parser(sub)
+    cli_sweep.add_sweep_parser(sub)
     return parser
 
 

@@ -1,0 +1,153 @@
+"""`smsi sweep`: argument parsing over orchestrate.studies.
+
+    smsi sweep shapers [--types zv,zvd,zvdd,ei] [--freq-ratio 0.5:1.5] [--zeta Z] [--wn W] [--points N]
+                       --out DIR [--json]
+    smsi sweep montecarlo [SCENARIO] --samples N --vary C.V=SPEC [--vary ...] [--seed S]
+                       [--compare-shapers zv,zvd,ei] --out DIR [--json]
+                       [--scheduler tcp://HOST:PORT | --workers N] [--batch-size B]
+                       [--replace C=F.fmu] [--set C.V=X] [--parameters F.ssv] [--stop-time S] [--step H]
+                       [--algorithm gauss-seidel|jacobi]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import SmsiError
+
+
+def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("sweep", help="robustness studies: shaper sensitivity, Monte Carlo co-simulation",
+                              description="Robustness studies; see `smsi sweep shapers -h`, `smsi sweep montecarlo -h`.")
+    sub = p.add_subparsers(dest="study", required=True, metavar="STUDY")
+
+    s = sub.add_parser("shapers", help="residual vibration against frequency error, per shaper type",
+                       description="Sensitivity curves from the shaper registry's math: DIR/sensitivity.csv, "
+                                   "sensitivity.png, summary.json.")
+    s.add_argument("--types", default="zv,zvd,zvdd,ei", metavar="T,T,...",
+                   help="shaper types (default: zv,zvd,zvdd,ei)")
+    s.add_argument("--freq-ratio", default="0.5:1.5", metavar="LO:HI",
+                   help="actual / design frequency range (default: 0.5:1.5)")
+    s.add_argument("--zeta", type=float, default=0.0, metavar="Z",
+                   help="damping ratio of the mode, designed and actual (default: 0)")
+    s.add_argument("--wn", type=float, default=None, metavar="W",
+                   help="design frequency in rad/s, for the durations (default: 31.072, the paper's link mode)")
+    s.add_argument("--points", type=int, default=201, metavar="N", help="grid points (default: 201)")
+    s.add_argument("--out", type=Path, required=True, metavar="DIR")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.set_defaults(handler=cmd_shapers)
+
+    m = sub.add_parser("montecarlo", help="full co-simulations with perturbed parameters, on dask",
+                       description="Monte Carlo co-simulation: DIR/samples.csv (every run), summary.json "
+                                   "(percentiles per shaper, failures), distributions.png.")
+    m.add_argument("system", nargs="?", default="smsi",
+                   help="bundled scenario name (default: smsi), .ssd file, folder or .ssp")
+    m.add_argument("--samples", type=int, required=True, metavar="N")
+    m.add_argument("--vary", action="append", default=[], metavar="C.V=SPEC",
+                   help="a varied Real parameter: C.V=+-P%% (uniform about the configured value), "
+                        "C.V=LO:HI (uniform), C.V~MEAN,STD or C.V~P%% (normal); repeatable")
+    m.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the samples (default: 0); the same seed gives the same samples")
+    m.add_argument("--compare-shapers", metavar="T,T,...",
+                   help="run every sample once per shaper type (sets shaper.type); 'none' = unshaped")
+    m.add_argument("--out", type=Path, required=True, metavar="DIR")
+    m.add_argument("--json", action="store_true", help="print the summary as JSON")
+    m.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a running dask scheduler")
+    m.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes of the local cluster (default: one per core)")
+    m.add_argument("--batch-size", type=int, metavar="B", help="samples per dask task (default: automatic)")
+    m.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                   help="seconds to wait for --scheduler (default: 30)")
+    m.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
+                   help="run component C with another FMU (same connectors); repeatable")
+    m.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
+                   help="a fixed override for every run; repeatable")
+    m.add_argument("--parameters", type=Path, metavar="F.ssv")
+    m.add_argument("--stop-time", type=float, metavar="S")
+    m.add_argument("--step", type=float, metavar="H")
+    m.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
+    m.set_defaults(handler=cmd_montecarlo)
+    return p
+
+
+def cmd_shapers(args) -> int:
+    from .studies import shaper_sweep as sw
+    from .studies.results import to_json
+
+    types = sw.parse_types(args.types)
+    ratios = sw.parse_ratio_range(args.freq_ratio)
+    sweep = sw.sweep_shapers(types, ratios, args.points, zeta=args.zeta,
+                             wn=sw.DEFAULT_WN if args.wn is None else args.wn)
+    data = sw.write_outputs(sweep, args.out)
+    if args.json:
+        print(to_json(data))
+        return 0
+    print(f"shaper sensitivity at zeta={sweep.zeta:g} (durations at wn={sweep.wn:.6g} rad/s):")
+    print(f"  {'type':<6} {'5% insensitivity':>17} {'band (ratio)':>18} {'duration (s)':>13} {'impulses':>9}")
+    for t in types:
+        lo, hi = sweep.band[t]
+        print(f"  {t:<6} {sweep.insensitivity[t]:>17.4f} {f'{lo:.4f}-{hi:.4f}':>18} "
+              f"{sweep.duration[t]:>13.5g} {sweep.impulses[t]:>9}")
+    print(f"  results in {args.out}")
+    return 0
+
+
+def _split_types(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise SmsiError("--compare-shapers: give shaper types, e.g. zv,zvd,ei")
+    return names
+
+
+def cmd_montecarlo(args) -> int:
+    from .fmu_store import load_system
+    from .studies.dask_driver import dask_client
+    from .studies.montecarlo import prepare_montecarlo, run_montecarlo
+    from .studies.results import to_json, write_outputs
+
+    if args.scheduler and args.workers is not None:
+        raise SmsiError("--workers sizes the local cluster; a running scheduler (--scheduler) has its own")
+    system = load_system(args.system)
+    study = prepare_montecarlo(system, samples=args.samples, vary=args.vary, seed=args.seed,
+                               compare_shapers=_split_types(args.compare_shapers),
+                               replace=args.replace or None, sets=args.sets, parameters=args.parameters,
+                               stop_time=args.stop_time, step=args.step, algorithm=args.algorithm)
+    with dask_client(args.scheduler, args.workers, connect_timeout=args.connect_timeout) as client:
+        result = run_montecarlo(study, client, batch_size=args.batch_size)
+    data = write_outputs(result, args.out)
+    failures = result.failures
+    if failures:
+        print(f"smsi: {len(failures)} of {len(result.records)} runs failed (listed in {args.out / 'summary.json'})",
+              file=sys.stderr)
+    if len(failures) == len(result.records):
+        first = failures[0]
+        raise SmsiError(f"every run failed; the first, sample {first['index']} ({first['variant']}): "
+                        f"{first['error']}")
+    if args.json:
+        print(to_json(data))
+        return 0
+    _print_summary(data, args.out)
+    return 0
+
+
+def _fmt(x, scale: float = 1.0) -> str:
+    return "-" if x is None else f"{x * scale:.4g}"
+
+
+def _print_summary(data: dict, out: Path) -> None:
+    print(f"{data['scenario']}: {data['samples']} samples x {len(data['shapers'])} shaper(s), seed {data['seed']}, "
+          f"{data['workers']} workers, {data['wall_time_s']:.3g} s")
+    print(f"  {'shaper':<8} {'runs':>5} {'failed':>6}  tip residual peak mm p5/p50/p95   settling s p50/p95   "
+          f"torque max p95")
+    for label, r in data["results"].items():
+        m = r["metrics"]
+        tip = m.get("tip_residual_peak", {})
+        st = m.get("settling_time", {})
+        tq = m.get("torque_max", {})
+        print(f"  {label:<8} {r['runs']:>5} {r['failed']:>6}  "
+              f"{_fmt(tip.get('p5'), 1e3):>9} {_fmt(tip.get('p50'), 1e3):>9} {_fmt(tip.get('p95'), 1e3):>9}   "
+              f"{_fmt(st.get('p50')):>7} {_fmt(st.get('p95')):>7}   {_fmt(tq.get('p95')):>10}")
+    print(f"  results in {out}")

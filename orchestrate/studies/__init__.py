@@ -1,0 +1,11 @@
+"""Robustness studies: shaper sensitivity sweeps (pure math) and Monte Carlo co-simulation on dask.
+
+    vary.py          --vary specifications and reproducible samples (seed, sample index)
+    shaper_sweep.py  residual vibration against frequency error, from the shaper registry's math
+    montecarlo.py    a checked study (configure, variations, shaper variants) and its run
+    runner.py        the worker side: batches of samples on one cached instance set per process
+    fmu_files.py     FMU files as content-addressed bytes, written into each worker's own folder
+    dask_driver.py   the dask client (local cluster or a scheduler) and the batch submission
+    results.py       samples.csv and summary.json (percentiles per shaper, failures)
+    plots.py         the figures
+"""

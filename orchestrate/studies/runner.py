@@ -1,0 +1,319 @@
+"""The worker side of a study: run batches of samples on one instance set per process.
+
+A `StudyTask` is the plain data every batch of a study shares: the configured system (its components'
+sources replaced by the content hashes of their FMU files), the parameters of each variant (one per
+compared shaper type) and the names of the varied parameters. `run_batch(task, fmu_bytes, samples)` is
+the dask task: it writes the FMU files into this process's own folder, builds the Plan and instantiates
+it once per process (`SampleRunner`, cached under the task's key: FMU hashes + structure), then runs
+every (sample, variant) pair through `Simulation.run`, which resets the instances with fmi2Reset
+between runs. It returns plain numbers only.
+
+A run that fails (SmsiError: an FMU error, a non-finite output, a value the FMU refuses) is recorded
+with its message and the batch goes on; the instances it used are dropped and the next run gets
+fresh ones, so no state of a failed run can leak into another (a reset after fmi2Error is allowed by
+FMI 2 but is not what `smsi run` does, and results must equal `smsi run`'s). Anything else (a bug, a
+missing package on the worker) fails the task, and the driver reports it.
+
+Metrics are `metrics.compute_metrics` of the run's logged arrays, exactly as `smsi run` puts them in
+summary.json; only the columns it reads are kept (`MetricsSink`), which costs a few per cent of a run
+instead of the full MemorySink's ~10 % (bench/montecarlo_scaling.py measures both).
+
+Threads. Every FMU call of a process (instantiate, run, free) is made on one thread of its own
+(`FmuThread`), whichever dask thread runs the task, and batches queue for it: freeing pythonfmu
+instances on another thread than the one that made them corrupts the heap (seen here: "free():
+corrupted unsorted chunks" at a worker's exit), and FMU instance names are process-wide (the log
+routing of fmu_instance.py), so a process holds one instance set. Extra worker threads
+(`dask worker --nthreads 4`) only wait; run one single-threaded worker process per core instead.
+"""
+from __future__ import annotations
+
+import atexit
+import concurrent.futures
+import copy
+import hashlib
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..configure import model_descriptions
+from ..errors import SmsiError
+from ..fmu_instance import check_value
+from ..loop import Simulation
+from ..metrics import COMMAND, HUB, TIP, TORQUE, compute_metrics, find_column
+from ..plan import Plan
+from ..sinks import columns
+from ..system import System
+from ..timegrid import make_schedule
+from .fmu_files import local_path
+
+Parameters = Mapping[str, Mapping[str, Any]]      # component -> variable -> value
+
+
+@dataclass(frozen=True)
+class StudyTask:
+    """What every batch of one study shares; see the module docstring."""
+    key: str
+    system: System
+    fmus: dict[str, str]                     # component -> FMU content hash
+    variants: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    names: tuple[str, ...] = ()              # varied parameters, 'component.variable', sample order
+
+
+def make_task(system: System, fmus: Mapping[str, str], variants: Mapping[str, System],
+              names: Sequence[str]) -> StudyTask:
+    """A StudyTask for configured `variants` (label -> System) of `system`, whose FMUs hash to `fmus`.
+
+    The key covers what the cached instances depend on (the FMUs and the system's structure, not
+    parameter values), so batches of the same study on one worker share one instance set.
+    """
+    structure = copy.deepcopy(system)
+    for name, comp in structure.components.items():
+        comp.source = fmus[name]             # a content hash, not a path of this machine
+        comp.parameters = {}
+    key = hashlib.sha256(repr((structure, sorted(fmus.items()))).encode()).hexdigest()
+    params = {label: {c: dict(comp.parameters) for c, comp in v.components.items()}
+              for label, v in variants.items()}
+    return StudyTask(key, structure, dict(fmus), params, tuple(names))
+
+
+def metric_columns(outputs: Mapping[str, Sequence[str]]) -> dict[str, str | None]:
+    """role -> the column compute_metrics reads for it among all logged outputs (None: absent)."""
+    every = dict.fromkeys(columns({"outputs": outputs}))
+    return {"hub": find_column(every, HUB), "tip": find_column(every, TIP),
+            "torque": find_column(every, TORQUE), "command": find_column(every, COMMAND)}
+
+
+class MetricsSink:
+    """Keeps the time and the columns compute_metrics reads, nothing else (a light MemorySink)."""
+
+    def __init__(self, wanted: Sequence[str]):
+        self.wanted = [w for w in dict.fromkeys(wanted) if w]
+        self.times: list[float] = []
+        self.cols: dict[str, list[float]] = {}
+        self._pick: list[tuple[str, list[tuple[int, Any]]]] = []
+
+    def open(self, system, meta) -> None:
+        self.times = []
+        self.cols = {}
+        self._pick = []
+        for comp, names in meta["outputs"].items():
+            picks = []
+            for i, n in enumerate(names):
+                full = f"{comp}.{n}"
+                if full in self.wanted:
+                    self.cols[full] = []
+                    picks.append((i, self.cols[full].append))
+            if picks:
+                self._pick.append((comp, picks))
+
+    def write(self, t, values_by_component) -> None:
+        self.times.append(t)
+        for comp, picks in self._pick:
+            values = values_by_component[comp]
+            for i, append in picks:
+                append(values[i])
+
+    def close(self) -> None:
+        pass
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {"time": np.array(self.times, dtype=float)}
+        out.update({name: np.array(v, dtype=float) for name, v in self.cols.items()})
+        return out
+
+
+class SampleRunner:
+    """One instantiated instance set of a task's system, run once per (sample, variant)."""
+
+    def __init__(self, task: StudyTask, fmu_bytes: Mapping[str, bytes]):
+        t0 = time.perf_counter()
+        system = copy.deepcopy(task.system)
+        for name, comp in system.components.items():
+            comp.source = local_path(task.fmus[name], fmu_bytes[task.fmus[name]])
+        self.mds = model_descriptions(system)
+        self.system = system
+        self.plan = Plan(system, self.mds, make_schedule(system))
+        self.facts = self.plan.facts()
+        self.roles = metric_columns(self.plan.outputs)
+        self.variables = {c: {v.name: v for v in md.modelVariables} for c, md in self.mds.items()}
+        self.simulation = Simulation(self.plan)
+        try:
+            self.simulation.instantiate()
+        except BaseException:
+            self.simulation.close()
+            raise
+        self.setup_s = time.perf_counter() - t0
+
+    def parameters(self, variant: Parameters, values: Mapping[str, float]) -> dict[str, dict[str, Any]]:
+        """The variant's parameters with the sample's values over them, checked as --set checks them."""
+        params = {c: dict(p) for c, p in variant.items()}
+        for full, value in values.items():
+            comp, var = full.split(".", 1)
+            params.setdefault(comp, {})[var] = check_value(self.variables[comp][var], float(value), full)
+        return params
+
+    def run(self, variant: Parameters, values: Mapping[str, float]) -> dict:
+        """compute_metrics of one run (raises SmsiError when the run fails)."""
+        sink = MetricsSink(list(self.roles.values()))
+        sink.open(self.system, self.facts)
+        self.simulation.run(self.parameters(variant, values), sinks=[sink])
+        return compute_metrics(sink.arrays(), **self.roles)
+
+    def close(self) -> None:
+        release_pythonfmu_state(self.plan)
+        self.simulation.close()
+
+
+def release_pythonfmu_state(plan: Plan) -> None:
+    """Drop the interpreter state each pythonfmu FMU library keeps in a static, while it is loaded.
+
+    pythonfmu 0.7's export library holds a shared_ptr<PyState> in a function-local static; at process
+    exit the static's destructor frees it and then the library's destructor function resets the
+    destroyed shared_ptr again: a double free into whichever malloc arena made it. When the instances
+    were made on a thread other than the main one (our FMU thread), it corrupts that arena and the
+    process aborts at exit ("free(): corrupted unsorted chunks", seen here under valgrind:
+    finalizePythonInterpreter reading a block freed by the exit handlers). Calling the library's own
+    exported finalizePythonInterpreter before freeing the instances empties the static (the live
+    instances keep the state until fmi2FreeInstance), so the exit path has nothing to free twice.
+    FMUs without that symbol (the C plant) are left alone.
+    """
+    for node in plan.nodes:
+        dll = getattr(node.inst.fmu, "dll", None)
+        release = getattr(dll, "finalizePythonInterpreter", None) if dll is not None else None
+        if release is not None:
+            release.restype = None
+            release.argtypes = []
+            release()
+
+
+class FmuThread:
+    """The thread that makes every FMU call of this process (see the module docstring); a daemon, so it
+    never holds the process up, started on first use."""
+
+    def __init__(self, name: str = "smsi-fmu"):
+        self.name = name
+        self._queue: queue.Queue = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._start_lock = threading.Lock()
+
+    def call(self, fn, *args, timeout: float | None = None):
+        """fn(*args) on the FMU thread; its result, or its exception raised here."""
+        if self._thread is not None and threading.current_thread() is self._thread:
+            return fn(*args)
+        with self._start_lock:
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._serve, name=self.name, daemon=True)
+                self._thread.start()
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        self._queue.put((fn, args, future))
+        return future.result(timeout)
+
+    @property
+    def started(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def _serve(self) -> None:
+        while True:
+            fn, args, future = self._queue.get()
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(fn(*args))
+            except BaseException as e:  # noqa: BLE001  (handed to the caller, raised there)
+                future.set_exception(e)
+
+
+FMU_THREAD = FmuThread()
+_cached: dict[str, SampleRunner] = {}
+
+
+def close_cached() -> None:
+    """Free this process's cached instance set (the driver calls it after an in-process study)."""
+    if FMU_THREAD.started:
+        FMU_THREAD.call(_drop)
+
+
+def _close_at_exit() -> None:
+    if FMU_THREAD.started:
+        try:
+            FMU_THREAD.call(_drop, timeout=60.0)
+        except Exception:  # noqa: BLE001  (exiting anyway)
+            pass
+
+
+def _drop() -> None:
+    for runner in _cached.values():
+        try:
+            runner.close()
+        except Exception:  # noqa: BLE001  (closing never raises by design; stay safe at exit)
+            pass
+    _cached.clear()
+
+
+atexit.register(_close_at_exit)
+
+
+def _runner(task: StudyTask, fmu_bytes) -> tuple[SampleRunner, float]:
+    """The cached runner for `task` (built if missing) and the seconds spent building it now."""
+    runner = _cached.get(task.key)
+    if runner is not None:
+        return runner, 0.0
+    _drop()                                    # one instance set per process
+    runner = SampleRunner(task, fmu_bytes)
+    _cached[task.key] = runner
+    return runner, runner.setup_s
+
+
+def worker_name() -> str:
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"pid {os.getpid()}"
+
+
+def run_batch(task: StudyTask, fmu_bytes: Mapping[str, bytes],
+              samples: Sequence[tuple[int, Mapping[str, float]]]) -> dict:
+    """Run every sample of the batch once per variant; plain records and the time spent.
+
+    records: {'index', 'variant', 'metrics'} or {'index', 'variant', 'error'}, in sample then variant
+    order. timing: setup_s (writing the FMUs, reading them, planning, instantiating), run_s (every run:
+    reset, initialisation, loop, metrics), loop_s (the loops alone), runs, setups.
+    """
+    out = FMU_THREAD.call(_run_batch, task, fmu_bytes, samples)
+    out["worker"] = worker_name()          # here: dask knows its worker on the task's thread only
+    return out
+
+
+def _run_batch(task: StudyTask, fmu_bytes, samples) -> dict:
+    records: list[dict] = []
+    setup_s = run_s = loop_s = 0.0
+    setups = 0
+    for index, values in samples:
+        for label, variant in task.variants.items():
+            record = {"index": int(index), "variant": label}
+            try:
+                runner, spent = _runner(task, fmu_bytes)
+            except SmsiError as e:
+                record["error"] = f"cannot set up the instances: {e}"
+                records.append(record)
+                continue
+            setups += spent > 0
+            setup_s += spent
+            t0 = time.perf_counter()
+            try:
+                record["metrics"] = runner.run(variant, values)
+            except SmsiError as e:
+                record["error"] = str(e)
+                _drop()                      # fresh instances for the next run
+            finally:
+                run_s += time.perf_counter() - t0
+                loop_s += runner.simulation.loop_time_s
+            records.append(record)
+    timing = {"setup_s": setup_s, "run_s": run_s, "loop_s": loop_s, "runs": len(records), "setups": setups}
+    return {"records": records, "timing": timing, "pid": os.getpid()}
