@@ -1,0 +1,281 @@
+"""The adapter's end of the link: one UDP socket, the handshake, one exchange per doStep, the BYE.
+
+    client = RigClient("127.0.0.1", 50001, b"secret", timeout=0.005, max_missed=3)
+    client.connect()                                # HELLO -> WELCOME; LinkError if refused
+    fresh = client.exchange(torque, t, h)           # COMMAND -> REPORT; False: missed, holding
+    client.measurement, client.age_s(), client.rtt_s
+    client.close()                                  # BYE -> final REPORT (the rig's counters)
+
+An exchange sends the torque and waits up to `timeout` for the REPORT that acknowledges that very
+command (its ack_seq). Anything else that arrives meanwhile is screened and counted (window.py): a
+REPORT answering an earlier command arrived after that exchange had given up, so it is `late` and
+never applied. A missed exchange holds the last measurement; more than `max_missed` in a row is a
+LinkError, as is a fault the rig reports (from any authentic REPORT of the session: a latched fault
+stays true however late the news).
+
+Latency, measured on the adapter's clock only: rtt = receipt - the command's send time (echoed by the
+rig); the sample's age when doStep returns = the rig's sample_age at sending + the one-way transit
+(rtt - the rig's dwell) / 2 + the time since receipt. Symmetric paths are the only assumption.
+
+Standard library only: the hil FMU runs this in the host's interpreter.
+"""
+from __future__ import annotations
+
+import secrets
+import socket
+import time
+
+from . import protocol as p
+from .window import Counters, SequenceWindow
+
+AHEAD_LIMIT_S = 0.1          # the simulation may run this far ahead of the wall clock before it is an error
+
+
+class LinkError(Exception):
+    """A fatal link condition, in one line (it ends the run)."""
+
+
+class RigClient:
+    """See the module docstring."""
+
+    def __init__(self, host: str, port: int, key: bytes, *, timeout: float, max_missed: int,
+                 reset_fault: bool = False, clock=time.monotonic_ns):
+        self.host, self.port = str(host), int(port)
+        self.where = f"rig at {self.host}:{self.port}"
+        self.key = key
+        self.timeout = float(timeout)
+        self.max_missed = int(max_missed)
+        self.reset_fault = bool(reset_fault)
+        self.clock = clock
+        self.counters = Counters()
+        self.rig_counters: tuple[int, ...] = (0,) * len(p.COUNTER_NAMES)
+        self.sock: socket.socket | None = None
+        self.session = 0
+        self.window: SequenceWindow | None = None
+        self.sequence = 0
+        self.rig_tick_ns = 0
+        self.rig_watchdog_ns = 0
+        self.measurement: p.Report | None = None
+        self.received_ns = 0             # adapter clock when `measurement` arrived
+        self.echo_ns = 0                 # header time of the newest rig datagram accepted
+        self.rtt_s = 0.0
+        self.missed_in_row = 0
+        self.exchanges = 0
+        self.last_drop = ""
+        self.unreachable = False
+        self._welcome_ns = 0
+        self._first = None               # (clock, sim time) of the first exchange
+
+    # -- socket ----------------------------------------------------------------------------------------
+    def _open(self) -> None:
+        try:
+            infos = socket.getaddrinfo(self.host, self.port, type=socket.SOCK_DGRAM)
+        except (socket.gaierror, UnicodeError) as e:
+            raise LinkError(f"{self.where}: cannot resolve host {self.host!r} ({e})") from None
+        family, kind, proto, _, address = infos[0]
+        self.sock = socket.socket(family, kind, proto)
+        self.sock.connect(address)     # only the rig's datagrams reach us; ICMP errors surface
+
+    def _send(self, body, session: int) -> int:
+        self.sequence += 1
+        now = self.clock()
+        data = p.encode(self.key, body, session=session, sequence=self.sequence, time_ns=now)
+        try:
+            self.sock.send(data)
+        except ConnectionRefusedError:
+            self.unreachable = True
+        except OSError as e:
+            raise LinkError(f"{self.where}: cannot send ({e.strerror or e})") from None
+        self.counters.sent += 1
+        return self.sequence
+
+    def _recv(self, deadline_ns: int) -> bytes | None:
+        """The next datagram before the deadline, or None."""
+        remaining = deadline_ns - self.clock()
+        if remaining <= 0:
+            return None
+        self.sock.settimeout(remaining / 1e9)
+        try:
+            data = self.sock.recv(p.MAX_DATAGRAM)
+        except (socket.timeout, BlockingIOError):
+            return None
+        except ConnectionRefusedError:    # port unreachable: nobody listens there (now)
+            self.unreachable = True
+            return None
+        self.counters.received += 1
+        return data
+
+    def _screen(self, data: bytes):
+        """The decoded datagram if it is an authentic rig datagram of this session, new in the window."""
+        try:
+            d = p.decode(self.key, data)
+        except p.Dropped as e:
+            return self._drop(e.reason)
+        if d.type not in p.FROM_RIG:
+            return self._drop("malformed")
+        if self.window is None or d.header.session != self.session:
+            return self._drop("wrong_session")
+        verdict = self.window.verdict(d.header.sequence)
+        if verdict:
+            return self._drop(verdict)
+        return d
+
+    def _drop(self, reason: str):
+        self.counters.drop(reason)
+        self.last_drop = reason
+        return None
+
+    # -- handshake -------------------------------------------------------------------------------------
+    def connect(self) -> None:
+        """HELLO until a WELCOME (every `timeout`, for up to max(1 s, 20 timeouts)); LinkError if refused."""
+        if self.sock is None:
+            self._open()
+        nonce = secrets.randbits(64) or 1
+        flags = p.HELLO_RESET_FAULT if self.reset_fault else 0
+        give_up = self.clock() + int(max(1.0, 20 * self.timeout) * 1e9)
+        self.window, self.session = None, 0
+        while self.clock() < give_up:
+            self._send(p.Hello(flags), nonce)
+            retry = min(give_up, self.clock() + int(self.timeout * 1e9))
+            while True:
+                data = self._recv(retry)
+                if data is None:
+                    break
+                welcome = self._welcome(data, nonce)
+                if welcome is not None:
+                    return self._established(*welcome)
+        why = "its port is unreachable: is it running?" if self.unreachable else \
+            "is it running, with the same key?"
+        raise LinkError(f"{self.where}: no WELCOME to {self.counters.sent} HELLOs in "
+                        f"{max(1.0, 20 * self.timeout):g} s ({why})")
+
+    def _welcome(self, data: bytes, nonce: int):
+        try:
+            d = p.decode(self.key, data)
+        except p.Dropped as e:
+            return self._drop(e.reason)
+        if d.type != p.WELCOME or d.body.hello_nonce != nonce:
+            return self._drop("wrong_session")
+        return d.header, d.body
+
+    def _established(self, header: p.Header, welcome: p.Welcome) -> None:
+        r = welcome.report
+        self.rig_counters = r.counters
+        if r.status & p.STATUS_BUSY:
+            raise LinkError(f"{self.where} is busy with another session (an orchestrator is driving it)")
+        if r.status & p.STATUS_FAULT:
+            hint = ("a limit switch is still pressed: move the arm back (restart the emulator)"
+                    if r.status & p.STATUS_LIMIT else "clear it deliberately with the parameter reset_fault=true")
+            raise LinkError(f"{self.where} has a latched fault: {fault_text(r, header)}; {hint}")
+        self.session = header.session
+        self.window = SequenceWindow(header.sequence)
+        self.rig_tick_ns, self.rig_watchdog_ns = welcome.tick_ns, welcome.watchdog_us * 1000
+        self.echo_ns = header.time_ns
+        self._welcome_ns = self.received_ns = self.clock()
+        self.measurement = r
+        self.rtt_s = max(0.0, (self.received_ns - r.ack_time_ns) / 1e9)
+        self.missed_in_row = 0
+
+    # -- exchanges -------------------------------------------------------------------------------------
+    def exchange(self, torque: float, sim_time: float, step: float) -> bool:
+        """Send the torque for [sim_time, sim_time + step); True if the rig's answer arrived in time."""
+        now = self.clock()
+        if self._first is None:
+            if step * 1e9 > self.rig_watchdog_ns:
+                raise LinkError(f"{self.where}: the step {step:g} s is longer than the rig's watchdog "
+                                f"{self.rig_watchdog_ns / 1e9:g} s: the rig would stop between commands")
+            if now - self._welcome_ns > self.rig_watchdog_ns // 2:   # the session went stale before use
+                self.connect()
+                now = self.clock()
+            self._first = (now, sim_time)
+        else:
+            ahead = (sim_time - self._first[1]) - (now - self._first[0]) / 1e9
+            if ahead > AHEAD_LIMIT_S:
+                raise LinkError(f"{self.where}: the simulation runs {ahead:.3g} s ahead of the wall clock "
+                                f"at t={sim_time:g} s; the rig runs in real time: use smsi run --realtime "
+                                f"(factor 1)")
+        self.exchanges += 1
+        seq = self._send(p.Command(self.echo_ns, float(torque), float(sim_time), float(step)), self.session)
+        deadline = self.clock() + int(self.timeout * 1e9)
+        while True:
+            data = self._recv(deadline)
+            if data is None:
+                break
+            d = self._screen(data)
+            if d is None:
+                continue
+            r = d.body if d.type == p.REPORT else d.body.report
+            if r.status & p.STATUS_FAULT:
+                self.rig_counters = r.counters
+                raise LinkError(f"{self.where} reported a fault: {fault_text(r, d.header)}")
+            if d.type != p.REPORT or r.ack_seq != seq:
+                self._drop("late")
+                continue
+            self.window.accept(d.header.sequence)
+            self.received_ns = self.clock()
+            self.echo_ns = d.header.time_ns
+            self.measurement = r
+            self.rig_counters = r.counters
+            self.rtt_s = max(0.0, (self.received_ns - r.ack_time_ns) / 1e9)
+            self.missed_in_row = 0
+            self.unreachable = False
+            return True
+        self.counters.lost += 1
+        self.missed_in_row += 1
+        if self.missed_in_row > self.max_missed:
+            why = ("its port is unreachable" if self.unreachable else
+                   f"last drop: {self.last_drop}" if self.last_drop else "nothing came back")
+            raise LinkError(f"{self.where}: no valid reply to {self.missed_in_row} commands in a row "
+                            f"(timeout {self.timeout:g} s, at most {self.max_missed} bridged; {why}); "
+                            f"last measurement at rig time {self.rig_time_s():.6g} s")
+        return False
+
+    # -- what the FMU outputs --------------------------------------------------------------------------
+    def rig_time_s(self) -> float:
+        return self.measurement.sample_time_ns / 1e9 if self.measurement is not None else 0.0
+
+    def age_s(self, now_ns: int | None = None) -> float:
+        """How old the held measurement is now (see the module docstring)."""
+        r = self.measurement
+        if r is None:
+            return 0.0
+        now = self.clock() if now_ns is None else now_ns
+        one_way = max(0.0, self.rtt_s - r.dwell_ns / 1e9) / 2
+        return r.sample_age_ns / 1e9 + one_way + max(0, now - self.received_ns) / 1e9
+
+    # -- the end ---------------------------------------------------------------------------------------
+    def close(self) -> None:
+        """BYE (the rig zeroes the torque at once, no fault) and its final REPORT; never raises."""
+        if self.sock is None:
+            return
+        try:
+            if self.window is not None:
+                seq = self._send(p.Bye(), self.session)
+                deadline = self.clock() + int(max(self.timeout, 0.05) * 1e9)
+                while True:
+                    data = self._recv(deadline)
+                    if data is None:
+                        break
+                    d = self._screen(data)
+                    if d is not None and d.type == p.REPORT:
+                        self.rig_counters = d.body.counters
+                        if d.body.ack_seq == seq:
+                            break
+        except (OSError, LinkError):
+            pass
+        finally:
+            self.sock.close()
+            self.sock = None
+            self.window = None
+
+
+def fault_text(r: p.Report, header: p.Header) -> str:
+    """'watchdog, latched at rig time 1.234 s' from a REPORT and its header."""
+    name = p.FAULT_NAMES.get(r.fault, f"code {r.fault}")
+    what = {"watchdog": "watchdog (no valid command for the rig's watchdog time)",
+            "limit_switch": "limit switch (the hub went beyond the rig's limit angle; motor cut)",
+            "shutdown": "shutdown (the rig was stopped)"}.get(name, name)
+    session_start = header.time_ns - r.sample_age_ns - r.sample_time_ns   # rig clock at rig time 0
+    if r.fault_time_ns >= session_start:
+        return f"{what}, latched at rig time {(r.fault_time_ns - session_start) / 1e9:.6g} s"
+    return f"{what}, latched in an earlier session"

@@ -1,0 +1,58 @@
+"""The link's shared secret, as both ends read it (the hil FMU's `key` parameter, `smsi rig --key`).
+
+    env:NAME      the value of environment variable NAME (nothing on the command line or in the logs)
+    file:PATH     the bytes of file PATH, one trailing newline removed (keep it mode 0600)
+    anything else the text itself, UTF-8 (visible in `ps` and recorded nowhere by smsi: runs record
+                  a literal key as '<secret>')
+    ''            no key: the tags use the empty key, which detects corruption but not an attacker; the
+                  rig accepts that on loopback only
+
+Standard library only (bundled into the hil FMU).
+"""
+from __future__ import annotations
+
+import os
+
+REDACTED = "<secret>"
+
+
+class KeyReferenceError(ValueError):
+    """A key reference that cannot be read; the message says which."""
+
+
+def resolve_key(text: str) -> bytes:
+    """The key bytes `text` stands for (see the module docstring)."""
+    text = "" if text is None else str(text)
+    if text.startswith("env:"):
+        name = text[4:]
+        value = os.environ.get(name)
+        if not name or value is None:
+            raise KeyReferenceError(f"key env:{name}: environment variable {name!r} is not set")
+        if not value:
+            raise KeyReferenceError(f"key env:{name}: environment variable {name!r} is empty")
+        return value.encode("utf-8")
+    if text.startswith("file:"):
+        path = text[5:]
+        try:
+            with open(path, "rb") as f:
+                data = f.read()
+        except OSError as e:
+            raise KeyReferenceError(f"key file:{path}: cannot read it ({e.strerror or e})") from None
+        if data.endswith(b"\r\n"):
+            data = data[:-2]
+        elif data.endswith(b"\n"):
+            data = data[:-1]
+        if not data:
+            raise KeyReferenceError(f"key file:{path}: the file is empty")
+        return data
+    return text.encode("utf-8")
+
+
+def is_literal(text: str) -> bool:
+    """True for a key given as its own text (which run records must not show)."""
+    return bool(text) and not (str(text).startswith("env:") or str(text).startswith("file:"))
+
+
+def shown(text: str) -> str:
+    """How a run records a key parameter: references as given, a literal key as '<secret>'."""
+    return REDACTED if is_literal(text) else str(text)
