@@ -2,6 +2,7 @@
 
     smsi run [NAME|PATH] --out DIR [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
              [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
+             [--realtime [FACTOR]] [--strict SECONDS]
     smsi compare DIR1 DIR2 ... --out FILE.png
 """
 from __future__ import annotations
@@ -30,6 +31,12 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
     p.add_argument("--no-log", action="store_true",
                    help="write no results (summary.json only): for timing runs")
+    p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
+                   help="pace the communication points on the wall clock, FACTOR simulated seconds per "
+                        "second (default 1; hardware in the loop needs 1); SIGINT/SIGTERM end it cleanly")
+    p.add_argument("--strict", type=float, default=None, metavar="SECONDS",
+                   help="with --realtime: a point later than this ends the run with an error "
+                        "(default: catch up, best effort)")
     p.set_defaults(handler=cmd_run)
     return p
 
@@ -44,10 +51,19 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
+    import contextlib
+
     from .run import run
-    result = run(args.system, args.out, replace=args.replace or None, sets=args.sets,
-                 parameters=args.parameters, stop_time=args.stop_time, step=args.step,
-                 algorithm=args.algorithm, log=not args.no_log)
+    pacer = None
+    if args.strict is not None and args.realtime is None:
+        raise SmsiError("--strict needs --realtime")
+    if args.realtime is not None:
+        from .realtime import RealtimePacer
+        pacer = RealtimePacer(args.realtime, strict=args.strict)
+    with pacer.signals() if pacer is not None else contextlib.nullcontext():
+        result = run(args.system, args.out, replace=args.replace or None, sets=args.sets,
+                     parameters=args.parameters, stop_time=args.stop_time, step=args.step,
+                     algorithm=args.algorithm, log=not args.no_log, pacer=pacer)
     s = result.summary
     m = s.get("metrics", {})
     rtf = s.get("realtime_factor")
@@ -60,6 +76,10 @@ def cmd_run(args) -> int:
                 "torque_min", "torque_max", "torque_asymmetry")
         print("  " + ", ".join(f"{k}={m[k]:.4g}" if isinstance(m.get(k), float) else f"{k}={m.get(k)}"
                                for k in keys if k in m))
+    if "timing" in s:
+        t = s["timing"]
+        print(f"  real time x{t['factor']:g}: lateness p50 {t['lateness_p50'] * 1e6:.0f} us, p99 "
+              f"{t['lateness_p99'] * 1e6:.0f} us, max {t['lateness_max'] * 1e3:.3g} ms, {t['overruns']} overruns")
     print(f"  results in {args.out}")
     return 0
 

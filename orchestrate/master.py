@@ -69,6 +69,7 @@ from .configure import configure
 from .errors import SmsiError
 from .loop import Pacer, Simulation
 from .plan import Plan
+from .secrets import shown_parameters
 from .sinks import Sink
 from .system import System
 from .timegrid import Schedule, make_schedule
@@ -117,7 +118,8 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
     system, mds = configure(system, replace=replace, sets=list(sets), parameters=parameters,
                             stop_time=stop_time, step=step, algorithm=algorithm)
     plan = Plan(system, mds, make_schedule(system))
-    params = {f"{c}.{v}": val for c, comp in system.components.items() for v, val in comp.parameters.items()}
+    params = shown_parameters({f"{c}.{v}": val for c, comp in system.components.items()
+                               for v, val in comp.parameters.items()})          # a key is never recorded
     result = MasterResult(system=system, schedule=plan.schedule, algorithm=plan.algorithm, order=plan.order,
                           parameters=params, outputs=plan.outputs, units=plan.units)
     sink_meta = {"scenario": system.name, "source": str(system.source), **plan.facts(),

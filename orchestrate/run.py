@@ -16,7 +16,10 @@ DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the l
                    wall-clock second: > 1 is faster than real time), algorithm, macro_step, metrics{...}
                    (see metrics.py), and start_time, base_step, communication_points, periods,
                    parameters, units, files, unit_conversions (each value and connection converted
-                   between units, as configure.py applied it), fmus (component -> the file it ran:
+                   between units, as configure.py applied it), notes (what --replace dropped or
+                   added: configure.apply_replacements), timing (real-time runs: the pacing's
+                   lateness and overruns, and each hil component's datagram counters on both sides:
+                   realtime.timing_summary), fmus (component -> the file it ran:
                    path, or archive and entry, and its sha256); plus "error" if the run failed
 DIR/panels.png     the paper's four panels (plots.plot_run)
 
@@ -37,6 +40,7 @@ from .errors import SmsiError
 from .configure import parse_replacements
 from .master import MasterResult, run_master
 from .metrics import compute_metrics
+from .secrets import shown_sets
 from .sinks import CsvSink, McapSink, MemorySink
 from .fmu_store import component_files
 from .system import System
@@ -110,6 +114,8 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     if log:
         files = {"mcap": out_dir / "results.mcap", "csv": out_dir / "results.csv"}
         sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
+        if hasattr(pacer, "timing_sink"):                 # a real-time run: the MCAP /timing channel
+            sinks.append(pacer.timing_sink(sinks[0]))
     # remove results of an earlier run in the same directory, so nothing stale is left beside a new summary
     for name in ("results.mcap", "results.csv", "panels.png", "summary.json"):
         (out_dir / name).unlink(missing_ok=True)
@@ -141,6 +147,9 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
 
     data = memory.arrays() if (log and memory.meta) else None
     summary = _summary(system, master, data, files, error, stop_time, algorithm)
+    if hasattr(pacer, "summary"):
+        from .realtime import timing_summary
+        summary["timing"] = timing_summary(pacer, data)
     result = RunResult(out_dir, summary, data, files, master)
     if error is None and log and plots and data is not None and len(data["time"]):
         try:
@@ -164,7 +173,7 @@ def run_metadata(system: System, *, replace=None, sets=(), parameters=None, stop
     return {
         "scenario": system.name, "source": str(system.source), "ssd_name": ssd_name, "ssd_text": ssd_text,
         "overrides": {"replace": {k: str(v) for k, v in parse_replacements(replace).items()},
-                      "sets": list(sets), "parameters": str(parameters) if parameters is not None else None,
+                      "sets": shown_sets(sets), "parameters": str(parameters) if parameters is not None else None,
                       "stop_time": stop_time, "step": step, "algorithm": algorithm},
     }
 
@@ -215,6 +224,7 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
             "parameters": master.parameters,
             "units": master.units,
             "unit_conversions": list(master.system.unit_conversions),
+            "notes": list(master.system.replacement_notes),
             "fmus": component_files(master.system),
         })
         if error is not None:

@@ -97,11 +97,16 @@ class McapSink:
 
     @staticmethod
     def _template(names, types):
-        """A %-format producing exactly json.dumps(dict(zip(names, values))) for finite Real values
-        (json writes floats with float.__repr__ too); None (use json.dumps) for other channels."""
-        if not all(t == "Real" for t in types):
+        """(a %-format producing exactly json.dumps(dict(zip(names, values))) for finite values, and
+        None if every output is Real (float.__repr__ them all) else each output's formatter: json
+        writes floats with float.__repr__ and ints with int.__repr__ too); None (use json.dumps) for
+        channels with other types."""
+        if not all(t in ("Real", "Integer", "Boolean") for t in types):
             return None
-        return "{" + ", ".join(json.dumps(n).replace("%", "%%") + ": %s" for n in names) + "}"
+        text = "{" + ", ".join(json.dumps(n).replace("%", "%%") + ": %s" for n in names) + "}"
+        if all(t == "Real" for t in types):
+            return text, None
+        return text, tuple(float.__repr__ if t == "Real" else int.__repr__ for t in types)
 
     def write(self, t, values_by_component):
         ns = sim_time_ns(t)
@@ -110,11 +115,27 @@ class McapSink:
         for comp, (cid, names, template) in self._channels.items():
             values = values_by_component[comp]
             if template is not None and all(map(math.isfinite, values)):
-                data = (template % tuple(map(float.__repr__, values))).encode()
+                text, formats = template
+                if formats is None:
+                    data = (text % tuple(map(float.__repr__, values))).encode()
+                else:
+                    data = (text % tuple([f(v) for f, v in zip(formats, values)])).encode()
             else:
                 data = json.dumps(dict(zip(names, values))).encode()
             add(cid, ns, data, ns, seq)
         self._seq = seq + 1
+
+    def add_channel(self, topic: str, properties: dict) -> int:
+        """Register one more JSON channel (e.g. /timing) after open(); its id for add()."""
+        schema = {"title": topic, "type": "object", "properties": properties, "required": list(properties)}
+        sid = self._w.register_schema(name=f"smsi{topic.replace('/', '.')}", encoding="jsonschema",
+                                      data=json.dumps(schema).encode())
+        return self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+
+    def add(self, channel_id: int, t: float, data: bytes) -> None:
+        """One message on a channel from add_channel, at simulation time t."""
+        ns = sim_time_ns(t)
+        self._w.add_message(channel_id, ns, data, ns, max(self._seq - 1, 0))   # the point write() just logged
 
     def close(self):
         try:

@@ -1,0 +1,139 @@
+"""Real-time pacing of the communication points (`smsi run --realtime [FACTOR] [--strict S]`).
+
+    pacer = RealtimePacer(factor=1.0, strict=None)
+    with pacer.signals():                       # SIGINT/SIGTERM end the run cleanly at the next point
+        run(system, out, pacer=pacer)           # the loop calls pacer.wait_until(t) before every point
+    pacer.summary()                             # lateness_p50 / p99 / max (s), overruns, ...
+
+Deadlines are absolute: point t is due at origin + (t - t0) / factor on the monotonic clock, the
+origin being the first point (so no error accumulates, however the waits round). The wait sleeps
+coarsely to `spin` before the deadline, then spins on the clock: sleep alone wakes 50-100 us late (the
+kernel's timer slack, reduced here to 1 us where Linux allows), the spin costs up to `spin` of CPU per
+point. Lateness is the time wait_until returns minus the deadline.
+
+Overrun policy: a point reached after its deadline is an overrun; the loop goes on at once, without
+waiting, until it has caught up (best effort, never re-anchored: the schedule stays the wall clock's).
+With `strict`, a point later than that many seconds ends the run with a SimulationError instead.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import signal
+import sys
+import time
+from array import array
+
+from .errors import SimulationError, SmsiError
+
+DEFAULT_SPIN_S = 0.00015
+
+
+def reduce_timer_slack(slack_ns: int = 1000) -> bool:
+    """Linux: let sleeps wake within ~1 us of their time instead of the default 50 us slack (prctl)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        return libc.prctl(29, ctypes.c_ulong(slack_ns), 0, 0, 0) == 0      # PR_SET_TIMERSLACK
+    except (OSError, AttributeError):
+        return False
+
+
+class RealtimePacer:
+    """See the module docstring."""
+
+    def __init__(self, factor: float = 1.0, strict: float | None = None, spin: float = DEFAULT_SPIN_S,
+                 clock=time.monotonic_ns):
+        if not (factor > 0 and factor < float("inf")):
+            raise SmsiError(f"--realtime {factor!r}: the factor must be a positive number "
+                            f"(simulated seconds per wall-clock second)")
+        if strict is not None and not (strict >= 0 and strict < float("inf")):
+            raise SmsiError(f"--strict {strict!r}: must be a lateness in seconds, >= 0")
+        self.factor = float(factor)
+        self.strict = strict
+        self.spin_ns = int(spin * 1e9)
+        self.clock = clock
+        self.lateness = array("d")            # s, one per point
+        self.overruns = 0
+        self.last = 0.0
+        self._origin = None                   # (clock, sim time) of the first point
+        self._signal = None                   # the name of a signal received (signals())
+        reduce_timer_slack()
+
+    def wait_until(self, t: float) -> None:
+        clock = self.clock
+        now = clock()
+        if self._origin is None:
+            self._origin = (now, t)
+            self.lateness.append(0.0)
+            return
+        origin, t0 = self._origin
+        deadline = origin + round((t - t0) / self.factor * 1e9)
+        remaining = deadline - now
+        if remaining > 0:
+            if remaining > self.spin_ns:
+                time.sleep((remaining - self.spin_ns) / 1e9)
+            while clock() < deadline:
+                pass
+            now = clock()
+        else:
+            self.overruns += 1
+        late = (now - deadline) / 1e9
+        self.last = late
+        self.lateness.append(late)
+        if self._signal is not None:
+            raise SimulationError(f"interrupted by {self._signal} at t={t:g} s (real time); results up to "
+                                  f"it are kept")
+        if self.strict is not None and late > self.strict:
+            raise SimulationError(f"real time: the communication point t={t:g} s was {late * 1e3:.4g} ms "
+                                  f"late (--strict {self.strict:g} s)")
+
+    @contextlib.contextmanager
+    def signals(self):
+        """SIGINT and SIGTERM end the run at the next communication point (an error, results kept),
+        never inside an FMU's code; the previous handlers are restored after."""
+        def handler(signum, frame):
+            self._signal = signal.Signals(signum).name
+        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+
+    def summary(self) -> dict:
+        """What summary.json's `timing` shows of the pacing (the link's counters are added by run.py)."""
+        import numpy as np
+        late = np.frombuffer(self.lateness, dtype=float) if len(self.lateness) else np.zeros(1)
+        return {"factor": self.factor, "strict": self.strict, "points": len(self.lateness),
+                "lateness_p50": float(np.percentile(late, 50)), "lateness_p99": float(np.percentile(late, 99)),
+                "lateness_max": float(late.max()), "overruns": self.overruns, "spin": self.spin_ns / 1e9}
+
+    def timing_sink(self, mcap):
+        """The sink writing every point's lateness to `mcap`'s /timing channel."""
+        from .sinks.timing_sink import TimingSink
+        return TimingSink(mcap, self)
+
+
+def timing_summary(pacer, data) -> dict:
+    """summary.json `timing`: the pacer's figures, and under `datagrams` each hil component's counters
+    on both sides ({component: {"adapter": {...}, "rig": {...}}}), as its outputs held at the last
+    logged point (the rig's as of its last REPORT); empty without logged data (--no-log)."""
+    from smsi.fmus.hil.protocol import COUNTER_NAMES
+    from smsi.fmus.hil.window import SIDES, counter_dict_of, counter_output
+
+    out = pacer.summary()
+    datagrams = {}
+    if data is not None and len(data.get("time", ())):
+        probe = counter_output("adapter", "sent")
+        for column in data:
+            component, _, var = column.rpartition(".")
+            if var != probe:
+                continue
+            datagrams[component] = {
+                side: counter_dict_of([data[f"{component}.{counter_output(side, n)}"][-1] for n in COUNTER_NAMES])
+                for side in SIDES}
+    out["datagrams"] = datagrams
+    return out

@@ -1,0 +1,254 @@
+"""Real processes on loopback for the hil tests: the rig emulator, `smsi run`, and a UDP fault proxy.
+
+Every process is started here and stopped here, also when a test fails (context managers); ports are
+chosen by the rig itself (--port 0) or the proxy (bind to port 0), so parallel runs never collide.
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import heapq
+import json
+import os
+import random
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+KEY = "hil test key"
+
+
+def env_for(fmu_dir) -> dict:
+    env = dict(os.environ)
+    env["SMSI_FMU_DIR"] = str(fmu_dir)
+    env.pop("SMSI_FMU_DIRS", None)
+    return env
+
+
+def smsi_cmd(*args) -> list[str]:
+    return [sys.executable, "-m", "smsi.orchestrate.cli", *map(str, args)]
+
+
+class Rig:
+    """`smsi rig --port 0 ...` in a subprocess; .port, .events(), .trace(); stopped on exit."""
+
+    def __init__(self, tmp: Path, *options, key: str | None = KEY, env=None, name="rig"):
+        self.events_path = tmp / f"{name}_events.jsonl"
+        self.trace_path = tmp / f"{name}_trace.csv"
+        args = ["rig", "--port", 0, "--events", self.events_path, "--trace", self.trace_path, *options]
+        if key is not None:
+            args += ["--key", key]
+        self.proc = subprocess.Popen(smsi_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=env)
+        line = self.proc.stdout.readline()
+        if "listening on" not in line:
+            self.stop()
+            raise RuntimeError(f"rig did not start: {line!r} {self.proc.stderr.read()!r}")
+        self.banner = line
+        self.port = int(line.split("listening on ")[1].split()[0].rsplit(":", 1)[1])
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def stop(self, sig=signal.SIGTERM) -> str:
+        """Stop the rig (SIGTERM: a clean shutdown) and return what it wrote on stderr."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        err = self.proc.stderr.read() if self.proc.stderr and not self.proc.stderr.closed else ""
+        for f in (self.proc.stdout, self.proc.stderr):
+            if f and not f.closed:
+                f.close()
+        return err
+
+    def kill(self) -> None:
+        self.proc.kill()
+        self.proc.wait()
+
+    def events(self) -> list[dict]:
+        if not self.events_path.exists():
+            return []
+        return [json.loads(line) for line in self.events_path.read_text().splitlines() if line.strip()]
+
+    def trace(self) -> dict[str, np.ndarray]:
+        return read_csv(self.trace_path)
+
+
+def read_csv(path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    head, body = rows[0], rows[1:]
+    data = np.array([[float(x) for x in r] for r in body], dtype=float).reshape(len(body), len(head))
+    return {name: data[:, i] for i, name in enumerate(head)}
+
+
+def hil_args(fmu_dir, port, *, key=KEY, timeout=0.02, max_missed=10, extra=()) -> list[str]:
+    args = ["--realtime", "--replace", f"plant={Path(fmu_dir) / 'hil.fmu'}",
+            "--set", "plant.host=127.0.0.1", "--set", f"plant.port={port}",
+            "--set", f"plant.timeout={timeout}", "--set", f"plant.max_missed_replies={max_missed}"]
+    if key is not None:
+        args += ["--set", f"plant.key={key}"]
+    return args + list(extra)
+
+
+def run_smsi(args, env, timeout=120) -> subprocess.CompletedProcess:
+    return subprocess.run(smsi_cmd(*args), capture_output=True, text=True, env=env, timeout=timeout)
+
+
+@contextlib.contextmanager
+def popen_smsi(args, env):
+    proc = subprocess.Popen(smsi_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate()
+
+
+def summary(out: Path) -> dict:
+    return json.loads((Path(out) / "summary.json").read_text())
+
+
+def check_applied_torques(trace, csv_data, watchdog: float, tick: float = 0.001) -> int:
+    """Every torque the rig applied is one the controller sent, never an older one after a newer one,
+    never older than the watchdog time; returns the ticks that applied a command. AssertionError else."""
+    applied = trace["command_seq"] > 0
+    seq, when, torque = trace["command_seq"][applied], trace["command_time"][applied], trace["torque_command"][applied]
+    assert np.all(np.diff(seq) >= 0), "an older command was applied after a newer one"
+    assert np.all(np.diff(when) >= 0), "an older step's torque was applied after a newer one's"
+    assert np.all(trace["command_age"][applied] <= watchdog + tick), "a torque older than the watchdog was applied"
+    # the torque is the controller's output at that step's start, exactly (the plant's input is that)
+    times, sent = csv_data["time"], csv_data["controller.torque"]
+    index = np.searchsorted(times, when)
+    assert np.all(index < len(times)) and np.all(np.abs(times[index] - when) < 1e-9), "a step the run never made"
+    assert np.array_equal(sent[index], torque), "a torque the controller never sent was applied"
+    not_applied = ~applied
+    assert np.all(trace["torque_applied"][not_applied] == 0.0), "torque without a live command"
+    return int(applied.sum())
+
+
+def latency_bound(hil, ref, summary_, margin: float = 1.5, tick: float = 0.001) -> tuple[float, float]:
+    """(max |hub angle, HIL - simulation|, the latency's effect on it).
+
+    A loop delay tau shifts the slew: offline (the reference loop with the measurement and the
+    actuation delayed by 1-30 ms) the hub deviates by 0.63-1.04 x max|hub rate| x tau, so the bound is
+    1.5 x max|hub rate| x tau_max, tau_max the run's worst delay: the measurement's age when doStep
+    returned, plus the step it waits to be used, plus two rig ticks (sampling and actuation phase),
+    plus the run's worst lateness behind the wall clock. On an idle machine that is about 3.5 ms."""
+    rate = float(np.abs(ref["plant.hub_rate"]).max())
+    step = summary_["periods"]["plant"]
+    tau = float(hil["plant.measurement_age"].max()) + step + 2 * tick + summary_["timing"]["lateness_max"]
+    deviation = float(np.abs(hil["plant.hub_angle"] - ref["plant.hub_angle"]).max())
+    return deviation, margin * rate * tau
+
+
+class UdpProxy(threading.Thread):
+    """adapter <-> proxy (127.0.0.1:.port) <-> rig, with faults; 'up' is adapter -> rig, 'down' back.
+
+    loss (probability), duplicate, reorder (probability a datagram is held until the next one in the
+    same direction), delay (s); at(direction, count, action): call action(proxy) when that many
+    datagrams went that way. captured[direction] holds every datagram received, in order.
+    """
+
+    def __init__(self, rig_port: int, seed: int = 1):
+        super().__init__(daemon=True)
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.port = self.front.getsockname()[1]
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.connect(("127.0.0.1", rig_port))
+        self.adapter = None
+        self.rng = random.Random(seed)
+        self.loss = {"up": 0.0, "down": 0.0}
+        self.duplicate = False
+        self.reorder = 0.0
+        self.delay = 0.0
+        self.captured = {"up": [], "down": []}
+        self.dropped = {"up": 0, "down": 0}
+        self._held = {"up": None, "down": None}
+        self._actions: list = []
+        self._queue: list = []
+        self._n = 0
+        self._stop = threading.Event()
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self.join(5)
+        self.front.close()
+        self.back.close()
+
+    def at(self, direction: str, count: int, action) -> None:
+        self._actions.append((direction, count, action))
+
+    def send(self, direction: str, data: bytes, delay: float = 0.0) -> None:
+        """Queue a datagram (also an injected one) to go `direction` after `delay`."""
+        self._n += 1
+        heapq.heappush(self._queue, (time.monotonic() + delay, self._n, direction, data))
+
+    def _flush(self) -> None:
+        now = time.monotonic()
+        while self._queue and self._queue[0][0] <= now:
+            _, _, direction, data = heapq.heappop(self._queue)
+            try:
+                if direction == "up":
+                    self.back.send(data)
+                elif self.adapter is not None:
+                    self.front.sendto(data, self.adapter)
+            except OSError:
+                pass
+
+    def _arrive(self, direction: str, data: bytes) -> None:
+        self.captured[direction].append(data)
+        count = len(self.captured[direction])
+        for d, n, action in list(self._actions):
+            if d == direction and n == count:
+                action(self)
+        if self.rng.random() < self.loss[direction]:
+            self.dropped[direction] += 1
+            return
+        copies = [data, data] if self.duplicate else [data]
+        if self.reorder and self._held[direction] is None and self.rng.random() < self.reorder:
+            self._held[direction] = copies
+            return
+        for c in copies:
+            self.send(direction, c, self.delay)
+        held, self._held[direction] = self._held[direction], None
+        for c in held or ():
+            self.send(direction, c, self.delay)
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            timeout = 0.01
+            if self._queue:
+                timeout = max(0.0, min(timeout, self._queue[0][0] - time.monotonic()))
+            ready, _, _ = select.select([self.front, self.back], [], [], timeout)
+            for s in ready:
+                try:
+                    data, address = s.recvfrom(4096)
+                except OSError:
+                    continue
+                if s is self.front:
+                    self.adapter = address
+                    self._arrive("up", data)
+                else:
+                    self._arrive("down", data)
+            self._flush()
