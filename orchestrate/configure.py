@@ -22,6 +22,8 @@ from .system import System
 from .units import connector_unit_problem, convert_connections, parameter_in_fmu_unit
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
+UNIT_HINT = ("; declare the conversion in the SSD: give the connector the FMU's unit (defined in ssd:Units) "
+             "and its connections convert, or use ssc:LinearTransformation with suppressUnitConversion=\"true\"")
 
 
 def _split_assignment(text: str, what: str) -> tuple[str, str]:
@@ -116,27 +118,97 @@ def _settable(mds: dict, comp: str, var: str, origin: str):
 
 
 def apply_replacements(system: System, replace) -> None:
-    """Point components at other FMUs (in place), each checked against the connectors the SSD declares."""
+    """Point components at other FMUs (in place). A replacement must provide what the system uses of the
+    component, as the SSD declares it: every connected connector and every bound parameter, with the
+    same name, kind and type, and the same unit (the SSD connector's, else the replaced FMU's, wherever
+    the replacement declares one too).
+
+    The rest adapts, each change noted in `system.replacement_notes` (the run summary's `notes`):
+      * the component's other SSD connectors that the replacement lacks are dropped (a hardware
+        adapter need not fake the plant's modal coordinates);
+      * a binding the replacement lacks is dropped only when it restates the replaced FMU's own start
+        value (it said nothing the replaced FMU did not assume); any other such binding is an error,
+        since the experiment it describes cannot be run with the replacement;
+      * the replacement's outputs that the SSD does not declare are added as connectors, so they are
+        logged (the hil adapter's rig time, measurement age, link counters).
+    """
+    from dataclasses import replace as with_
+
+    from .fmu_instance import type_name
+    from .system import Connector
+    from .units import variable_unit
+
     for name, path in parse_replacements(replace).items():
+        origin = f"--replace {name}={path}"
         if name not in system.components:
-            raise SmsiError(f"--replace {name}={path}: no component '{name}' in system '{system.name}'")
-        md = read_model_description(path, f"--replace {name}={path}")
-        problem = connector_mismatch(system.components[name].connectors, md, Path(path).name)
-        if problem:
-            raise SmsiError(f"--replace {name}={path}: component '{name}': {problem}")
-        check_replacement_units(system, name, path, md)
-        system.components[name].source = Path(path)
+            raise SmsiError(f"{origin}: no component '{name}' in system '{system.name}'")
+        comp = system.components[name]
+        md = read_model_description(path, origin)
+        fmu, old_fmu = Path(path).name, Path(comp.source).name
+        try:        # for units and start values; a replaced FMU that is not there just says nothing
+            old_vars = {v.name: v for v in read_model_description(comp.source, origin).modelVariables}
+        except SystemDescriptionError:
+            old_vars = {}
+        new_vars = {v.name: v for v in md.modelVariables}
+        connected = ({c.end_connector for c in system.connections if c.end_element == name}
+                     | {c.start_connector for c in system.connections if c.start_element == name})
+
+        def with_unit(c):
+            """The connector with the unit it has in the system: the SSD's, else the replaced FMU's."""
+            old = old_vars.get(c.name)
+            return c if c.unit or old is None else with_(c, unit=variable_unit(old))
+
+        kept, dropped, dropped_bindings = [], [], []
+        for c in comp.connectors:
+            needed = c.name in connected
+            if c.name in comp.parameters and not needed:
+                needed = not (c.name not in new_vars and _restates_default(comp, c.name, old_vars))
+            problem = connector_mismatch([c], md, fmu)
+            unit_problem = None if problem else connector_unit_problem([with_unit(c)], md, system.units, fmu)
+            if needed and (problem or unit_problem):
+                what = "connected" if c.name in connected else "bound in the SSD"
+                raise SmsiError(f"{origin}: component '{name}': {problem or unit_problem} (it is {what})"
+                                + (UNIT_HINT if unit_problem else ""))
+            problem = problem or unit_problem
+            if problem:
+                dropped.append(c.name)
+            else:
+                kept.append(c)
+        for var in list(comp.parameters):
+            if var not in new_vars:
+                if not _restates_default(comp, var, old_vars):
+                    raise SmsiError(f"{origin}: component '{name}': the SSD binds '{var}' = "
+                                    f"{comp.parameters[var]!r}, which {fmu} has no parameter for")
+                dropped_bindings.append(f"{var}={comp.parameters.pop(var)!r}")
+                comp.parameter_units.pop(var, None)
+        declared = {c.name for c in kept}
+        added = [v for v in md.modelVariables if v.causality == "output" and v.name not in declared
+                 and v.name not in {c.name for c in comp.connectors}]
+        kept += [Connector(v.name, "output", type_name(v), variable_unit(v)) for v in added]
+        comp.connectors = kept
+        comp.source = Path(path)
+        if dropped:
+            system.replacement_notes.append(
+                f"{origin}: the SSD's connectors {', '.join(dropped)} of '{name}' are not used by the "
+                f"system and {fmu} does not provide them as declared: dropped")
+        if dropped_bindings:
+            system.replacement_notes.append(
+                f"{origin}: the SSD's bindings {', '.join(dropped_bindings)} of '{name}' restate the "
+                f"defaults of {old_fmu} and {fmu} has no such parameters: dropped")
+        if added:
+            system.replacement_notes.append(
+                f"{origin}: {fmu}'s outputs {', '.join(v.name for v in added)} are logged too")
 
 
-def check_replacement_units(system: System, name: str, path, md) -> None:
-    """A replacement FMU must give every connector in the unit the SSD declares (see units.py: the
-    conversion, if one is wanted, is declared in the SSD, on the connections)."""
-    problem = connector_unit_problem(system.components[name].connectors, md, system.units, Path(path).name)
-    if problem:
-        raise SmsiError(f"--replace {name}={path}: component '{name}': {problem}; declare the conversion in "
-                        f"the SSD: give the connector the FMU's unit (defined in ssd:Units) and its "
-                        f"connections convert, or use ssc:LinearTransformation with "
-                        f"suppressUnitConversion=\"true\"")
+def _restates_default(comp, var: str, old_vars) -> bool:
+    """True if the SSD's binding of `var` equals the start value of the replaced FMU's variable."""
+    v = old_vars.get(var)
+    if v is None or v.start is None or var in comp.parameter_units:
+        return False
+    try:
+        return check_value(v, comp.parameters[var], var) == parse_value(v, str(v.start), var)
+    except SmsiError:
+        return False
 
 
 def model_descriptions(system: System) -> dict:

@@ -56,4 +56,5 @@ class System:
     description: str = ""
     units: dict = field(default_factory=dict)            # name -> units.Unit, the SSD's ssd:Units
     unit_conversions: list[str] = field(default_factory=list)   # what configure converted, for the summary
+    replacement_notes: list[str] = field(default_factory=list)  # what --replace dropped or added, for the summary
     archive_root: Path | None = None   # for an .ssp `source`: the folder it is extracted to while it runs

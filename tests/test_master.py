@@ -249,8 +249,8 @@ def test_replace_checks_connectors():
     fmus = toy_fmus()
     r, d = simulate(toy_system("delay"), replace=["gain=" + str(fmus["gain"])])
     assert r.system.components["gain"].source == fmus["gain"]
-    with pytest.raises(SmsiError) as e:
-        run_master(toy_system("delay"), replace={"gain": fmus["integrator"]})
+    with pytest.raises(SmsiError) as e:     # gain.y is connected in the chain: the integrator lacks it
+        run_master(toy_system("chain"), replace={"gain": fmus["integrator"]})
     msg = str(e.value)
     assert msg.startswith("--replace gain=") and "component 'gain'" in msg and "connector 'y'" in msg
     with pytest.raises(SmsiError, match="FMU file not found"):
