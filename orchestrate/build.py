@@ -26,7 +26,7 @@ from .errors import SmsiError
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ROOT / "fmus"
-PYTHON_PARTS = ("plant", "controller", "shaper", "command")
+PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil")
 ALL_PARTS = PYTHON_PARTS + ("plant_c",)
 
 # Modules of fmus/<part>/ that are design-time only and stay out of the FMU.

@@ -21,6 +21,8 @@ def build_parser() -> argparse.ArgumentParser:
     cli_design.add_design_parser(sub)
     cli_run.add_run_parser(sub)
     cli_run.add_compare_parser(sub)
+    from .cli_rig import add_rig_parser
+    add_rig_parser(sub)
     cli_tools.add_pack_parser(sub)
     cli_tools.add_scenarios_parser(sub)
     cli_tools.add_validate_parser(sub)

@@ -1,0 +1,134 @@
+"""`smsi rig`: run the rig emulator (orchestrate/rig/) until SIGINT or SIGTERM.
+
+    smsi rig --host 127.0.0.1 --port P --key K [--rate 1000] [--watchdog 50] [--ideal]
+             [--counts-per-rev N] [--tach-noise S] [--tip-latency S] [--torque-limit U]
+             [--limit-angle RAD] [--seed N] [--set NAME=VALUE ...] [--events F] [--trace F] [--duration S]
+
+Prints one line when it listens ("smsi rig: listening on HOST:PORT ..."; with --port 0 that is where
+the chosen port is read). The plant parameters are the plant FMU's (--set length=0.6, same names and
+types, e.g. formulation=rigid-eq20).
+"""
+from __future__ import annotations
+
+import math
+import signal
+from pathlib import Path
+
+from .errors import SmsiError
+
+
+def add_rig_parser(sub) -> None:
+    from .rig.sensors import SensorConfig
+    d = SensorConfig()
+    p = sub.add_parser("rig", help="emulate the paper's rig behind the rig link (hardware in the loop)",
+                       description="Run a flexible link in real time behind the rig link: the adapter "
+                                   "(hil.fmu) connects to it. Stops on SIGINT/SIGTERM (torque zero).")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1; any other needs a key)")
+    p.add_argument("--port", type=int, default=50111, help="UDP port (default 50111; 0: any free port)")
+    p.add_argument("--key", default="",
+                   help="shared secret: env:NAME (an environment variable), file:PATH, or the text itself "
+                        "(visible in ps); none: loopback only")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="tick rate (default 1000 Hz)")
+    p.add_argument("--watchdog", type=float, default=50.0, metavar="MS",
+                   help="zero torque and latch a fault after this long without a valid command (default 50 ms)")
+    p.add_argument("--ideal", action="store_true",
+                   help="ideal sensors and actuator: no quantisation, noise, latency, saturation or limit switch")
+    p.add_argument("--counts-per-rev", type=int, default=None, metavar="N",
+                   help=f"encoder counts per revolution (default {d.counts_per_rev}; 0: ideal)")
+    p.add_argument("--tach-noise", type=float, default=None, metavar="RAD/S",
+                   help=f"tachometer noise standard deviation (default {d.tach_noise})")
+    p.add_argument("--tip-latency", type=float, default=None, metavar="S",
+                   help=f"latency of the tip measurement (default {d.tip_latency} s)")
+    p.add_argument("--torque-limit", type=float, default=None, metavar="U",
+                   help=f"amplifier saturation, in the plant's torque units (default {d.torque_limit:g}; inf: none)")
+    p.add_argument("--limit-angle", type=float, default=None, metavar="RAD",
+                   help=f"limit switches at +-this hub angle cut the motor (default {d.limit_angle:g}; inf: none)")
+    p.add_argument("--seed", type=int, default=None, help=f"tachometer noise seed (default {d.seed})")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
+                   help="a plant parameter, as the plant FMU names it (length=0.6); repeatable")
+    p.add_argument("--events", type=Path, metavar="F.jsonl", help="append events (sessions, faults) to this file")
+    p.add_argument("--trace", type=Path, metavar="F.csv", help="write one row per tick to this file")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds")
+    p.set_defaults(handler=cmd_rig)
+
+
+def plant_values(sets) -> dict:
+    """name -> value from 'NAME=VALUE' strings, each checked against the plant FMU's declaration."""
+    from smsi.fmus.plant.interface import INTERFACE
+    params = {v.name: v for v in INTERFACE.of("parameter")}
+    out = {}
+    for item in sets:
+        name, eq, text = item.partition("=")
+        name, text = name.strip(), text.strip()
+        if not eq or not name:
+            raise SmsiError(f"--set {item}: expected NAME=VALUE")
+        v = params.get(name)
+        if v is None:
+            raise SmsiError(f"--set {item}: the plant has no parameter '{name}'; known: {', '.join(params)}")
+        try:
+            if v.type == "Real":
+                value = float(text)
+            elif v.type == "Integer":
+                value = int(text)
+            elif v.type == "Boolean":
+                value = {"true": True, "false": False, "1": True, "0": False}[text.lower()]
+            elif v.type == "Enumeration":
+                if v.enumeration.value_of(text) is None:
+                    raise ValueError
+                value = text
+            else:
+                value = text
+        except (ValueError, KeyError):
+            known = f" (one of {', '.join(v.enumeration.names())})" if v.type == "Enumeration" else ""
+            raise SmsiError(f"--set {item}: '{name}' is {v.type}{known}, got {text!r}") from None
+        out[name] = value
+    return out
+
+
+def rig_config(args):
+    from smsi.fmus.hil.keys import KeyReferenceError, resolve_key
+    from .rig.emulator import RigConfig
+    from .rig.sensors import IDEAL, SensorConfig
+
+    base = IDEAL if args.ideal else SensorConfig()
+    changes = {k: getattr(args, k) for k in ("counts_per_rev", "tach_noise", "tip_latency", "torque_limit",
+                                             "limit_angle", "seed") if getattr(args, k) is not None}
+    sensors = SensorConfig(**{**base.__dict__, **changes})
+    try:
+        key = resolve_key(args.key)
+    except KeyReferenceError as e:
+        raise SmsiError(f"--key: {e}") from None
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise SmsiError(f"--duration must be positive, got {args.duration!r}")
+    return RigConfig(host=args.host, port=args.port, key=key, rate=args.rate, watchdog=args.watchdog / 1000.0,
+                     sensors=sensors, plant=plant_values(args.sets), events=args.events, trace=args.trace,
+                     duration=args.duration)
+
+
+def cmd_rig(args) -> int:
+    from .realtime import reduce_timer_slack
+    from .rig.emulator import RigEmulator, RigError
+
+    config = rig_config(args)
+    try:
+        rig = RigEmulator(config)
+    except RigError as e:
+        raise SmsiError(str(e)) from None
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: rig.stop())
+    reduce_timer_slack()
+    host, port = rig.address
+    s = config.sensors
+    what = "ideal sensors" if args.ideal and not any(
+        getattr(args, k) is not None for k in ("counts_per_rev", "tach_noise", "tip_latency", "torque_limit",
+                                               "limit_angle")) else (
+        f"encoder {s.counts_per_rev or 'ideal'} counts/rev, tachometer noise {s.tach_noise:g} rad/s, "
+        f"tip latency {s.tip_latency:g} s, torque limit {s.torque_limit:g}, limit angle {s.limit_angle:g} rad")
+    print(f"smsi rig: listening on {host}:{port} ({config.rate:g} Hz, watchdog {config.watchdog * 1000:g} ms, "
+          f"{'key' if config.key else 'no key (loopback only)'}; {what})", flush=True)
+    rig.run()
+    c = rig.link.counters
+    print(f"smsi rig: stopped; datagrams sent {c.sent}, received {c.received}, dropped {c.dropped}, "
+          f"tick overruns {rig.overruns}", flush=True)
+    return 0

@@ -1,0 +1,269 @@
+"""The rig emulator: a flexible link on a motor, run in real time on its own clock, behind the rig link.
+
+    rig = RigEmulator(RigConfig(port=0, key=b"secret"))   # binds; rig.address is (host, port)
+    rig.run()                                              # until stop() (or SIGINT/SIGTERM in the CLI)
+
+One process, one thread, one UDP socket. Ticks at `rate` Hz on absolute monotonic deadlines (a late
+tick is caught up: the emulated time never drifts from the wall clock); between ticks it waits in
+select() and answers every datagram at once (fmus/hil/rig_link.py decides what is applied), with the
+sample of the latest tick. Each tick: the watchdog (RigLink.poll), the torque (the link's, through the
+amplifier), one exact zero-order-hold step of the plant model (the plant FMU's model, from the same
+parameters), the limit switches, the sensors (sensors.py). A granted session homes the arm: the state
+restarts at rest at theta0, rig time 0 and the sensors' noise from its seed.
+
+What it writes, besides answering: `events` (JSON Lines: listening, session, fault, bye, stop, with
+the monotonic clock in ns, comparable across processes on one machine) and `trace` (CSV, one row per
+tick: what was commanded, what was applied, the true and the measured state).
+"""
+from __future__ import annotations
+
+import ipaddress
+import json
+import math
+import select
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from smsi.fmus.hil import protocol as p
+from smsi.fmus.hil.rig_link import ACTIVE, RigLink
+from smsi.fmus.plant.models import build_model
+from smsi.fmus.plant.params import MAX_MODES, PhysicalParams
+from smsi.fmus.plant.zoh import zoh_matrices
+
+from .sensors import SensorConfig, Sensors
+
+
+class RigError(ValueError):
+    """A bad rig configuration; the message names the option."""
+
+
+@dataclass
+class RigConfig:
+    host: str = "127.0.0.1"
+    port: int = 0                        # 0: any free port (see RigEmulator.address)
+    key: bytes = b""
+    rate: float = 1000.0                 # Hz
+    watchdog: float = 0.050              # s
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    plant: dict = field(default_factory=dict)    # plant FMU parameter name -> value
+    events: Path | None = None
+    trace: Path | None = None
+    duration: float | None = None        # s; None: until stopped
+
+
+def is_loopback(host: str) -> bool:
+    """True if every address `host` resolves to is a loopback address."""
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_DGRAM)
+    except socket.gaierror as e:
+        raise RigError(f"--host {host}: cannot resolve it ({e})") from None
+    return all(ipaddress.ip_address(info[4][0].split("%")[0]).is_loopback for info in infos)
+
+
+def plant_model(values: dict):
+    """(LinearPlant, theta0) from plant FMU parameter values (names as the plant FMU's; defaults else)."""
+    v = dict(values)
+    formulation = v.pop("formulation", "physical")
+    theta0 = float(v.pop("theta0", 0.0))
+    zetas = list(PhysicalParams().zetas)
+    for i in range(1, MAX_MODES + 1):
+        if f"zeta{i}" in v:
+            zetas[i - 1] = float(v.pop(f"zeta{i}"))
+    params = PhysicalParams(**v, zetas=tuple(zetas)).validated()
+    return build_model(formulation, params), theta0
+
+
+class RigEmulator:
+    """See the module docstring."""
+
+    def __init__(self, config: RigConfig, clock=time.monotonic_ns):
+        if not (math.isfinite(config.rate) and config.rate > 0):
+            raise RigError(f"--rate must be a positive number of Hz, got {config.rate!r}")
+        if not (math.isfinite(config.watchdog) and config.watchdog > 0):
+            raise RigError(f"--watchdog must be a positive time, got {config.watchdog!r}")
+        if not config.key and not is_loopback(config.host):
+            raise RigError(f"--host {config.host}: binding to an address other than loopback requires a key "
+                           f"(--key env:NAME or --key file:PATH)")
+        self.config = config
+        self.clock = clock
+        self.tick_ns = int(round(1e9 / config.rate))
+        self.dt = self.tick_ns / 1e9
+        try:
+            self.model, self.theta0 = plant_model(config.plant)
+        except (ValueError, TypeError) as e:
+            raise RigError(f"plant parameters: {e}") from None
+        self.Phi, Gamma = zoh_matrices(self.model.A, self.model.B, self.dt)
+        self.Gamma = np.ascontiguousarray(Gamma[:, 0])
+        self.C3 = np.ascontiguousarray(self.model.C[:3])          # hub_angle, hub_rate, tip_deflection
+        try:
+            self.sensors = Sensors(config.sensors, self.dt, self.model.length)
+        except ValueError as e:
+            raise RigError(str(e)) from None
+        self.link = RigLink(config.key, tick_ns=self.tick_ns, watchdog_ns=int(round(config.watchdog * 1e9)),
+                            clock=clock)
+        self.sock = self._bind(config.host, config.port)
+        self.address = self.sock.getsockname()[:2]
+        self.peer = None                 # where the session's datagrams come from
+        self.stopping = False
+        self.ticks = 0                   # since the session started
+        self.overruns = 0                # ticks run late, more than one tick after their deadline
+        self._events = open(config.events, "a", encoding="utf-8") if config.events else None
+        self._trace = open(config.trace, "w", encoding="utf-8") if config.trace else None
+        if self._trace:
+            self._trace.write("rig_time,command_seq,command_time,command_age,torque_command,torque_applied,"
+                              "hub_angle,hub_rate,tip_deflection,measured_hub_angle,measured_hub_rate,"
+                              "measured_tip_deflection,status,fault\n")
+        self.home(self.clock())
+
+    @staticmethod
+    def _bind(host: str, port: int) -> socket.socket:
+        try:
+            info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+            sock = socket.socket(info[0], info[1], info[2])
+            sock.bind(info[4])
+        except OSError as e:
+            raise RigError(f"cannot bind {host}:{port}: {e.strerror or e}") from None
+        sock.setblocking(False)
+        return sock
+
+    # -- the plant -------------------------------------------------------------------------------------
+    def home(self, now: int) -> None:
+        """At rest at theta0, rig time 0, sensors restarted; a sample of it."""
+        self.x = np.zeros(self.model.A.shape[0])
+        self.x[0] = self.theta0
+        self.origin_ns = now
+        self.ticks = 0
+        self.applied = 0.0
+        self.saturated = False
+        self.sensors.reset()
+        self._sample(now)
+
+    def _sample(self, now: int) -> None:
+        y = self.C3 @ self.x
+        self.true = (float(y[0]), float(y[1]), float(y[2]))
+        self.measured = self.sensors.sample(*self.true)
+        status = (p.STATUS_LIMIT if self.sensors.limit_pressed(self.true[0]) else 0) | \
+                 (p.STATUS_SATURATED if self.saturated else 0)
+        self.status = status
+        self.link.set_sample(self.ticks * self.tick_ns, now, *self.measured, self.applied, status)
+
+    def tick(self, now: int) -> None:
+        link = self.link
+        if link.poll(now):
+            self._fault_event(now)
+        commanded = link.torque
+        self.applied, self.saturated = self.sensors.amplifier(commanded)
+        self.x = self.Phi @ self.x + self.Gamma * self.applied
+        self.ticks += 1
+        if self.sensors.limit_pressed(float(self.C3[0] @ self.x)) and link.fault == p.FAULT_NONE \
+                and link.state == ACTIVE:
+            link.latch(p.FAULT_LIMIT, now)
+            self._fault_event(now)
+        self._sample(now)
+        if self._trace:
+            m = self.measured
+            live = link.state == ACTIVE and link.fault == p.FAULT_NONE
+            seq, sim_time = (link.command_seq, link.command_time) if live else (0, 0.0)
+            age = (now - link.last_applied_ns) / 1e9 if live else 0.0
+            self._trace.write(f"{self.ticks * self.dt!r},{seq},{sim_time!r},{age!r},{commanded!r},"
+                              f"{self.applied!r},{self.true[0]!r},{self.true[1]!r},{self.true[2]!r},"
+                              f"{m[0]!r},{m[1]!r},{m[2]!r},{self.status | (p.STATUS_FAULT if link.fault else 0)},"
+                              f"{link.fault}\n")
+
+    # -- the link --------------------------------------------------------------------------------------
+    def _send(self, data: bytes, address) -> None:
+        try:
+            self.sock.sendto(data, address)
+        except OSError:
+            pass                          # the peer went away: the watchdog deals with it
+
+    def _service(self, deadline: int) -> None:
+        """Answer datagrams until the deadline."""
+        sock, link = self.sock, self.link
+        while not self.stopping:
+            remaining = deadline - self.clock()
+            if remaining <= 0:
+                return
+            ready, _, _ = select.select([sock], [], [], remaining / 1e9)
+            if not ready:
+                return
+            while True:
+                try:
+                    data, address = sock.recvfrom(p.MAX_DATAGRAM)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:           # e.g. an ICMP error for an earlier reply: nothing to read
+                    break
+                now = self.clock()
+                action = link.receive(data, now)
+                if action == "dropped":
+                    continue
+                if action == "session":
+                    self.home(now)
+                    self._event("session", session=f"{link.session:016x}", peer=f"{address[0]}:{address[1]}",
+                                fault=p.FAULT_NAMES[link.fault])
+                if action in ("session", "command", "bye"):
+                    self.peer = address
+                self._send(link.reply(), address)
+                if action == "bye":
+                    self._event("bye", counters=link.counters.as_dict())
+
+    def _fault_event(self, now: int) -> None:
+        link = self.link
+        self._event("fault", fault=p.FAULT_NAMES[link.fault], rig_time=self.ticks * self.dt,
+                    last_command_ns=link.last_applied_ns, torque_zero_ns=now,
+                    since_last_command=(now - link.last_applied_ns) / 1e9)
+        print(f"smsi rig: fault latched: {p.FAULT_NAMES[link.fault]} at rig time {self.ticks * self.dt:.4f} s, "
+              f"{(now - link.last_applied_ns) / 1e6:.1f} ms after the last applied command; torque is zero "
+              f"until a reset", file=sys.stderr, flush=True)
+        if self.peer is not None:
+            self._send(link.report(), self.peer)
+
+    def _event(self, event: str, **fields) -> None:
+        if self._events:
+            self._events.write(json.dumps({"event": event, "monotonic_ns": self.clock(), **fields}) + "\n")
+            self._events.flush()
+
+    # -- running ---------------------------------------------------------------------------------------
+    def run(self) -> None:
+        """Tick and answer until stop() or the configured duration; then shut down (zero torque)."""
+        host, port = self.address
+        self._event("listening", host=host, port=port, rate=self.config.rate, watchdog=self.config.watchdog)
+        end = None if self.config.duration is None else self.clock() + int(self.config.duration * 1e9)
+        try:
+            while not self.stopping:
+                deadline = self.origin_ns + (self.ticks + 1) * self.tick_ns
+                self._service(deadline)
+                now = self.clock()
+                if now - deadline > self.tick_ns:
+                    self.overruns += 1
+                while not self.stopping and now >= self.origin_ns + (self.ticks + 1) * self.tick_ns:
+                    self.tick(now)
+                if end is not None and now >= end:
+                    break
+        finally:
+            self.shutdown()
+
+    def stop(self) -> None:
+        self.stopping = True
+
+    def shutdown(self) -> None:
+        """Zero torque; a session still active is told (FAULT_SHUTDOWN); files closed. Idempotent."""
+        if self.sock is None:
+            return
+        now = self.clock()
+        link = self.link
+        if link.state == ACTIVE:
+            link.latch(p.FAULT_SHUTDOWN, now)
+            self._fault_event(now)
+        self._event("stop", counters=link.counters.as_dict(), overruns=self.overruns)
+        self.sock.close()
+        self.sock = None
+        for f in (self._events, self._trace):
+            if f:
+                f.close()
