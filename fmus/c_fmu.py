@@ -1,11 +1,16 @@
 """Build a C-source FMI 2.0 co-simulation FMU of any part from its interface declaration.
 
-``build_c_fmu(interface, out, model_identifier=..., c_dir=..., c_sources=..., c_headers=...)``:
+``build_c_fmu(interface, out, model_identifier=..., c_dir=..., c_sources=..., c_headers=..., shared=...)``:
 
 * generates ``sources/vr.h`` (value references, Enumeration items, start values) and
   ``modelDescription.xml`` from the declaration (fmus/model_description.py), and ``sources/guid.h``
   (``MODEL_GUID``, derived from everything the FMU is made of, so equal inputs give an equal FMU);
-* ships the C files under ``sources/`` (listed in <SourceFiles>, so ``fmpy compile`` rebuilds it);
+* ships the C files under ``sources/`` (listed in <SourceFiles>, so ``fmpy compile`` rebuilds it): the
+  model's own files (``c_sources``/``c_headers`` in ``c_dir``, i.e. ``config.h`` + ``model.c``, the
+  Modelica Reference-FMUs layout) and the shared units of ``fmus/c/`` named in ``shared`` (each a
+  ``.c`` + ``.h`` pair: ``fmi2_layer``, the FMI 2 functions written once for every C model, always;
+  ``linalg``, LU and the Pade matrix exponential, for the models that need it), all flat in
+  ``sources/`` so every ``#include "..."`` resolves there;
 * optionally compiles ``binaries/linux64/<model_identifier>.so`` with gcc (strict warnings) against
   fmpy's FMI 2 headers, linking libm;
 * zips it all, deterministically ordered.
@@ -29,6 +34,8 @@ from .model_description import model_description_xml, vr_header, write_c_interfa
 
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99"]
 GENERATED_HEADERS = ("vr.h", "guid.h")
+SHARED_C_DIR = Path(__file__).resolve().parent / "c"      # fmus/c: the layer every C model uses unchanged
+SHARED_UNITS = ("fmi2_layer", "linalg")                     # what fmus/c holds (name.c + name.h each)
 
 
 def fmi2_include_dir() -> Path:
@@ -57,29 +64,51 @@ def compile_binary(sources_dir: Path, c_sources: Sequence[str], out_so: Path, mo
         raise RuntimeError(f"compiling {model_identifier} failed:\n{' '.join(cmd)}\n{res.stdout}{res.stderr}")
 
 
+def c_files(c_dir: Path, c_sources: Sequence[str], c_headers: Sequence[str],
+            shared: Sequence[str]) -> tuple[list[str], dict[str, Path]]:
+    """The compiled sources (model's first, then the shared units') and every file to ship, name -> path.
+    A name given twice (a model file shadowing a shared one) is an error: sources/ is flat."""
+    unknown = [u for u in shared if u not in SHARED_UNITS]
+    if unknown or "fmi2_layer" not in shared:
+        raise ValueError(f"shared C units must include fmi2_layer and be among {', '.join(SHARED_UNITS)}; "
+                         f"got {', '.join(shared)}")
+    sources = list(c_sources) + [f"{u}.c" for u in shared]
+    files: dict[str, Path] = {}
+    for name, path in ([(n, Path(c_dir) / n) for n in (*c_sources, *c_headers)]
+                       + [(f"{u}{ext}", SHARED_C_DIR / f"{u}{ext}") for u in shared for ext in (".c", ".h")]):
+        if name in files or name in GENERATED_HEADERS:
+            raise ValueError(f"C file {name!r} given twice ({files.get(name, 'generated')} and {path})")
+        files[name] = path
+    return sources, files
+
+
 def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, c_dir: Path,
                 c_sources: Sequence[str], c_headers: Sequence[str], description: str,
-                with_binary: bool = True, **capabilities: bool) -> Path:
-    """Build <model_identifier>.fmu at ``out_path`` (a .fmu file, or a directory to put it in)."""
+                shared: Sequence[str] = ("fmi2_layer",), with_binary: bool = True, **capabilities: bool) -> Path:
+    """Build <model_identifier>.fmu at ``out_path`` (a .fmu file, or a directory to put it in).
+
+    ``c_sources``/``c_headers``: the model's own files in ``c_dir`` (``model.c``, ``config.h``);
+    ``shared``: the units of fmus/c/ it uses, ``fmi2_layer`` first (the plant: ``("fmi2_layer", "linalg")``).
+    """
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".fmu":
         out_path = out_path / f"{model_identifier}.fmu"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    c_dir = Path(c_dir)
+    c_sources, files = c_files(Path(c_dir), c_sources, c_headers, shared)
     generation_tool = "smsi fmus/c_fmu.py"
 
     header = vr_header(interface)
     unsigned = model_description_xml(interface, model_identifier=model_identifier, guid="", description=description,
                                      generation_tool=generation_tool, source_files=c_sources, **capabilities)
     guid = guid_of(model_identifier, [header.encode(), unsigned.encode()]
-                   + [n.encode() + b"\0" + (c_dir / n).read_bytes() for n in (*c_sources, *c_headers)])
+                   + [n.encode() + b"\0" + path.read_bytes() for n, path in files.items()])
 
     with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_") as tmp:
         stage = Path(tmp) / "fmu"
         src = stage / "sources"
         src.mkdir(parents=True)
-        for name in (*c_sources, *c_headers):
-            shutil.copy2(c_dir / name, src / name)
+        for name, path in files.items():
+            shutil.copy2(path, src / name)
         (src / "guid.h").write_text(
             f"/* guid.h -- GENERATED by fmus/c_fmu.py; do not edit. */\n#define MODEL_GUID \"{guid}\"\n")
         write_c_interface(interface, stage, model_identifier=model_identifier, guid=guid, description=description,

@@ -2,7 +2,8 @@
 
 A drop-in for the Python plant FMU: the same interface (fmus/plant/interface.py: names, value references,
 types, units, start values, dependencies), the same numbers, much faster. The C sources live in
-``fmus/plant/c/``; fmus/c_fmu.py generates ``vr.h`` (included by ``config.h``: value references, the
+``fmus/plant/c/`` (config.h, model.c; the FMI 2 layer and linalg are shared, in ``fmus/c/``);
+fmus/c_fmu.py generates ``vr.h`` (included by ``config.h``: value references, the
 Formulation enumeration, start values from fmus/plant/params.py DEFAULTS), ``guid.h`` and
 ``modelDescription.xml`` from the declaration, compiles ``binaries/linux64/plant_c.so`` and zips it all.
 
@@ -18,8 +19,9 @@ from smsi.fmus.plant.interface import INTERFACE
 
 MODEL_IDENTIFIER = "plant_c"
 C_DIR = Path(__file__).resolve().parent / "c"
-C_SOURCES = ("model.c", "fmi2_layer.c", "linalg.c")          # compiled, listed in <SourceFiles>
-C_HEADERS = ("config.h", "fmi2_layer.h", "linalg.h")         # shipped; vr.h and guid.h are generated
+C_SOURCES = ("model.c",)                   # compiled, listed in <SourceFiles> (with the shared units')
+C_HEADERS = ("config.h",)                  # shipped; vr.h and guid.h are generated
+SHARED = ("fmi2_layer", "linalg")          # fmus/c: the FMI 2 layer, and LU + expm for the exact ZOH
 DESCRIPTION = INTERFACE.description + "; C implementation of the smsi plant"
 
 
@@ -30,7 +32,8 @@ def build_plant_c(out_path: Path, with_binary: bool = True) -> Path:
     ``with_binary`` also ``binaries/linux64/plant_c.so``.  Returns the path of the FMU.
     """
     return build_c_fmu(INTERFACE, out_path, model_identifier=MODEL_IDENTIFIER, c_dir=C_DIR, c_sources=C_SOURCES,
-                       c_headers=C_HEADERS, description=DESCRIPTION, with_binary=with_binary)
+                       c_headers=C_HEADERS, shared=SHARED, description=DESCRIPTION,
+                       with_binary=with_binary)
 
 
 def main(argv=None) -> int:

@@ -2,7 +2,7 @@
  * config.h -- model-specific configuration of the C plant FMU `plant_c`.
  *
  * One flexible link on a motor hub (see fmus/plant/build_c.py and the Python plant FMU).  The generic
- * FMI 2.0 co-simulation layer (fmi2_layer.c) includes this file for MODEL_IDENTIFIER, MODEL_GUID and
+ * FMI 2.0 co-simulation layer (fmus/c/fmi2_layer.c) includes this file for MODEL_IDENTIFIER, MODEL_GUID and
  * the ModelData struct; everything else about the model lives in model.c.
  *
  * vr.h and guid.h are generated at build time (fmus/c_fmu.py) from the plant's interface declaration,

@@ -4,7 +4,8 @@
  * fmi2_layer.c implements every fmi2* function of the FMI 2.0 co-simulation interface once: instance
  * life cycle, the state machine, argument checks and logging.  A model provides config.h (the
  * MODEL_GUID string and a ModelData struct) and implements the model_* functions declared below in
- * its model.c.  The layer never looks inside ModelData.
+ * its model.c.  The layer never looks inside ModelData.  It lives once in fmus/c/ and is shipped unchanged
+ * into every C FMU's sources/ by fmus/c_fmu.py (the Modelica Reference-FMUs layout).
  */
 #ifndef FMI2_LAYER_H
 #define FMI2_LAYER_H
