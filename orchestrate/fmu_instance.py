@@ -367,14 +367,19 @@ class FmuInstance:
             raise SimulationError(f"component '{self.name}' logged an error in exitInitializationMode: "
                                   f"{self.last_message()}")
 
+    def terminate(self) -> None:
+        """fmi2Terminate, once (unless the FMU reported fmi2Fatal); never raises."""
+        if self.fmu is not None and self.component is not None and self.initialized and not self.fatal:
+            self.initialized = False
+            try:
+                self.raw("fmi2Terminate")(self.component)
+            except Exception:
+                pass
+
     def close(self) -> None:
-        """terminate (unless the FMU reported fmi2Fatal) and freeInstance; never raises."""
+        """terminate (unless done, or the FMU reported fmi2Fatal) and freeInstance; never raises."""
         if self.fmu is not None and self.component is not None:
-            if self.initialized and not self.fatal:
-                try:
-                    self.raw("fmi2Terminate")(self.component)
-                except Exception:
-                    pass
+            self.terminate()
             try:
                 self.fmu.freeInstance()
             except Exception:

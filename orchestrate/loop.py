@@ -134,7 +134,11 @@ class Simulation:
         return {n.name: list(n.inst.messages) for n in self.plan.nodes}
 
     def close(self) -> None:
-        """Terminate (unless fmi2Fatal) and free every instance; never raises."""
+        """Terminate (unless fmi2Fatal) every instance, then free them; never raises. Terminating all
+        first lets a hardware adapter say goodbye to its rig (whose watchdog is counting) without
+        waiting for the other FMUs' clean-up."""
+        for n in self.plan.nodes:
+            n.inst.terminate()
         for n in self.plan.nodes:
             n.inst.close()
         self.instantiated = False

@@ -124,9 +124,20 @@ def summary(out: Path) -> dict:
     return json.loads((Path(out) / "summary.json").read_text())
 
 
+def run_session(trace) -> dict[str, np.ndarray]:
+    """The rows of the session that applied the most commands (a run's own session)."""
+    sessions = trace["session"]
+    numbers = np.unique(sessions)
+    best = max(numbers, key=lambda n: int(np.sum((sessions == n) & (trace["command_seq"] > 0))))
+    keep = sessions == best
+    return {k: v[keep] for k, v in trace.items()}
+
+
 def check_applied_torques(trace, csv_data, watchdog: float, tick: float = 0.001) -> int:
-    """Every torque the rig applied is one the controller sent, never an older one after a newer one,
-    never older than the watchdog time; returns the ticks that applied a command. AssertionError else."""
+    """In the run's session: every torque the rig applied is one the controller sent, never an older
+    one after a newer one, never older than the watchdog time; returns the ticks that applied a
+    command. AssertionError otherwise."""
+    trace = run_session(trace)
     applied = trace["command_seq"] > 0
     seq, when, torque = trace["command_seq"][applied], trace["command_time"][applied], trace["torque_command"][applied]
     assert np.all(np.diff(seq) >= 0), "an older command was applied after a newer one"
@@ -134,25 +145,30 @@ def check_applied_torques(trace, csv_data, watchdog: float, tick: float = 0.001)
     assert np.all(trace["command_age"][applied] <= watchdog + tick), "a torque older than the watchdog was applied"
     # the torque is the controller's output at that step's start, exactly (the plant's input is that)
     times, sent = csv_data["time"], csv_data["controller.torque"]
-    index = np.searchsorted(times, when)
-    assert np.all(index < len(times)) and np.all(np.abs(times[index] - when) < 1e-9), "a step the run never made"
+    index = np.minimum(np.searchsorted(times, when - 1e-9), len(times) - 1)
+    assert np.all(np.abs(times[index] - when) < 1e-9), "a step the run never made"
     assert np.array_equal(sent[index], torque), "a torque the controller never sent was applied"
-    not_applied = ~applied
-    assert np.all(trace["torque_applied"][not_applied] == 0.0), "torque without a live command"
+    assert np.all(trace["torque_applied"][~applied] == 0.0), "torque without a live command"
     return int(applied.sum())
 
 
-def latency_bound(hil, ref, summary_, margin: float = 1.5, tick: float = 0.001) -> tuple[float, float]:
+def latency_bound(hil, ref, summary_, trace=None, margin: float = 1.5, tick: float = 0.001) -> tuple[float, float]:
     """(max |hub angle, HIL - simulation|, the latency's effect on it).
 
     A loop delay tau shifts the slew: offline (the reference loop with the measurement and the
     actuation delayed by 1-30 ms) the hub deviates by 0.63-1.04 x max|hub rate| x tau, so the bound is
     1.5 x max|hub rate| x tau_max, tau_max the run's worst delay: the measurement's age when doStep
     returned, plus the step it waits to be used, plus two rig ticks (sampling and actuation phase),
-    plus the run's worst lateness behind the wall clock. On an idle machine that is about 3.5 ms."""
+    plus the run's worst lateness behind the wall clock, plus (with the rig's trace) how much longer
+    than a step the rig ever held a command (a stalled rig process catches its ticks up with the old
+    torque). On an idle machine tau_max is about 3.5 ms: 20 mrad for the paper's 3.7 rad/s slew."""
     rate = float(np.abs(ref["plant.hub_rate"]).max())
     step = summary_["periods"]["plant"]
     tau = float(hil["plant.measurement_age"].max()) + step + 2 * tick + summary_["timing"]["lateness_max"]
+    if trace is not None:
+        t = run_session(trace)
+        live = t["command_seq"] > 0
+        tau += max(0.0, float(t["command_age"][live].max()) - step) if live.any() else 0.0
     deviation = float(np.abs(hil["plant.hub_angle"] - ref["plant.hub_angle"]).max())
     return deviation, margin * rate * tau
 
@@ -184,14 +200,14 @@ class UdpProxy(threading.Thread):
         self._actions: list = []
         self._queue: list = []
         self._n = 0
-        self._stop = threading.Event()
+        self._halt = threading.Event()
 
     def __enter__(self):
         self.start()
         return self
 
     def __exit__(self, *exc):
-        self._stop.set()
+        self._halt.set()
         self.join(5)
         self.front.close()
         self.back.close()
@@ -236,7 +252,7 @@ class UdpProxy(threading.Thread):
             self.send(direction, c, self.delay)
 
     def run(self) -> None:
-        while not self._stop.is_set():
+        while not self._halt.is_set():
             timeout = 0.01
             if self._queue:
                 timeout = max(0.0, min(timeout, self._queue[0][0] - time.monotonic()))

@@ -90,20 +90,24 @@ class RigClient:
         return self.sequence
 
     def _recv(self, deadline_ns: int) -> bytes | None:
-        """The next datagram before the deadline, or None."""
-        remaining = deadline_ns - self.clock()
-        if remaining <= 0:
-            return None
-        self.sock.settimeout(remaining / 1e9)
-        try:
-            data = self.sock.recv(p.MAX_DATAGRAM)
-        except (socket.timeout, BlockingIOError):
-            return None
-        except ConnectionRefusedError:    # port unreachable: nobody listens there (now)
-            self.unreachable = True
-            return None
-        self.counters.received += 1
-        return data
+        """The next datagram before the deadline, or None.
+
+        An ICMP port-unreachable is reported by the next recv before any datagram already queued (a
+        rig's last words, e.g. its shutdown report): note it and read on."""
+        while True:
+            remaining = deadline_ns - self.clock()
+            if remaining <= 0:
+                return None
+            self.sock.settimeout(remaining / 1e9)
+            try:
+                data = self.sock.recv(p.MAX_DATAGRAM)
+            except (socket.timeout, BlockingIOError):
+                return None
+            except ConnectionRefusedError:    # port unreachable: nobody listens there (now)
+                self.unreachable = True
+                continue
+            self.counters.received += 1
+            return data
 
     def _screen(self, data: bytes):
         """The decoded datagram if it is an authentic rig datagram of this session, new in the window."""

@@ -13,7 +13,7 @@ restarts at rest at theta0, rig time 0 and the sensors' noise from its seed.
 
 What it writes, besides answering: `events` (JSON Lines: listening, session, fault, bye, stop, with
 the monotonic clock in ns, comparable across processes on one machine) and `trace` (CSV, one row per
-tick: what was commanded, what was applied, the true and the measured state).
+tick: the session number, what was commanded, what was applied, the true and the measured state).
 """
 from __future__ import annotations
 
@@ -111,11 +111,12 @@ class RigEmulator:
         self.peer = None                 # where the session's datagrams come from
         self.stopping = False
         self.ticks = 0                   # since the session started
+        self.sessions = 0                # sessions granted so far (the trace's `session` column)
         self.overruns = 0                # ticks run late, more than one tick after their deadline
         self._events = open(config.events, "a", encoding="utf-8") if config.events else None
         self._trace = open(config.trace, "w", encoding="utf-8") if config.trace else None
         if self._trace:
-            self._trace.write("rig_time,command_seq,command_time,command_age,torque_command,torque_applied,"
+            self._trace.write("session,rig_time,command_seq,command_time,command_age,torque_command,torque_applied,"
                               "hub_angle,hub_rate,tip_deflection,measured_hub_angle,measured_hub_rate,"
                               "measured_tip_deflection,status,fault\n")
         self.home(self.clock())
@@ -170,7 +171,7 @@ class RigEmulator:
             live = link.state == ACTIVE and link.fault == p.FAULT_NONE
             seq, sim_time = (link.command_seq, link.command_time) if live else (0, 0.0)
             age = (now - link.last_applied_ns) / 1e9 if live else 0.0
-            self._trace.write(f"{self.ticks * self.dt!r},{seq},{sim_time!r},{age!r},{commanded!r},"
+            self._trace.write(f"{self.sessions},{self.ticks * self.dt!r},{seq},{sim_time!r},{age!r},{commanded!r},"
                               f"{self.applied!r},{self.true[0]!r},{self.true[1]!r},{self.true[2]!r},"
                               f"{m[0]!r},{m[1]!r},{m[2]!r},{self.status | (p.STATUS_FAULT if link.fault else 0)},"
                               f"{link.fault}\n")
@@ -205,8 +206,9 @@ class RigEmulator:
                     continue
                 if action == "session":
                     self.home(now)
-                    self._event("session", session=f"{link.session:016x}", peer=f"{address[0]}:{address[1]}",
-                                fault=p.FAULT_NAMES[link.fault])
+                    self.sessions += 1
+                    self._event("session", session=f"{link.session:016x}", number=self.sessions,
+                                peer=f"{address[0]}:{address[1]}", fault=p.FAULT_NAMES[link.fault])
                 if action in ("session", "command", "bye"):
                     self.peer = address
                 self._send(link.reply(), address)
@@ -215,7 +217,7 @@ class RigEmulator:
 
     def _fault_event(self, now: int) -> None:
         link = self.link
-        self._event("fault", fault=p.FAULT_NAMES[link.fault], rig_time=self.ticks * self.dt,
+        self._event("fault", fault=p.FAULT_NAMES[link.fault], session=self.sessions, rig_time=self.ticks * self.dt,
                     last_command_ns=link.last_applied_ns, torque_zero_ns=now,
                     since_last_command=(now - link.last_applied_ns) / 1e9)
         print(f"smsi rig: fault latched: {p.FAULT_NAMES[link.fault]} at rig time {self.ticks * self.dt:.4f} s, "
