@@ -261,3 +261,16 @@ def test_study_arguments_are_checked(system):
     study = prepare_montecarlo(system, samples=1, vary=VARY, stop_time=0.1)
     with pytest.raises(SmsiError, match="--batch-size"):
         run_montecarlo(study, None, batch_size=0)
+
+
+def test_a_scheduler_without_workers_is_a_one_line_error(fmu_dir, tmp_path, capsys, monkeypatch):
+    from distributed import LocalCluster
+
+    from smsi.orchestrate.cli import main
+
+    monkeypatch.setenv("SMSI_FMU_DIR", str(fmu_dir))
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+        code = main(["sweep", "montecarlo", "--samples", "1", "--vary", "plant.tip_mass=0:1", "--out",
+                     str(tmp_path / "o"), "--scheduler", empty.scheduler_address, "--connect-timeout", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "has no workers" in err[0], err

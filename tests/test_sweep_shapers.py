@@ -124,3 +124,32 @@ def test_parsers():
     assert parse_types(" zv, ZVD ,ei") == ["zv", "zvd", "ei"]
     with pytest.raises(SmsiError, match="given twice"):
         parse_types("zv,zv")
+
+
+def _readme_lines(prefix: str) -> list[str]:
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    blocks = re.findall(r"```sh\n(.*?)```", readme, flags=re.S)
+    return [l.strip() for b in blocks for l in b.splitlines() if l.strip().startswith(prefix)]
+
+
+def test_readme_sweep_examples(tmp_path):
+    """The README's `smsi sweep shapers` lines run as written (in a scratch folder); its
+    `smsi sweep montecarlo` lines (minutes of simulation) at least parse."""
+    import shlex
+
+    from smsi.orchestrate.cli import build_parser
+
+    shapers = _readme_lines("smsi sweep shapers")
+    assert shapers
+    for line in shapers:
+        p = subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", *shlex.split(line)[1:]],
+                           capture_output=True, text=True, cwd=tmp_path)
+        assert p.returncode == 0 and "zvdd" in p.stdout, (line, p.stderr)
+    montecarlo = _readme_lines("smsi sweep montecarlo")
+    assert montecarlo
+    for line in montecarlo:
+        args = build_parser().parse_args(shlex.split(line)[1:])
+        assert args.samples > 0 and args.vary, line

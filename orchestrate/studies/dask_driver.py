@@ -16,6 +16,7 @@ that raises (a bug, smsi missing on a worker) stops the study with an SmsiError 
 """
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hashlib
 import logging
@@ -46,6 +47,11 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
         except (OSError, TimeoutError, ValueError) as e:
             raise SmsiError(f"cannot connect to the dask scheduler {scheduler}: {_one_line(e)}") from None
         try:
+            try:
+                client.wait_for_workers(1, timeout=connect_timeout)
+            except (TimeoutError, asyncio.TimeoutError):
+                raise SmsiError(f"the dask scheduler {scheduler} has no workers "
+                                f"(waited {connect_timeout:g} s; start some with `dask worker {scheduler}`)") from None
             yield client
         finally:
             client.close()
@@ -53,8 +59,11 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     n = (os.cpu_count() or 1) if workers is None else int(workers)
     if n < 1:
         raise SmsiError(f"--workers must be at least 1, got {workers}")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    except Exception as e:  # noqa: BLE001  (whatever stops dask from starting: one line)
+        raise SmsiError(f"cannot start a local dask cluster of {n} workers: {_one_line(e)}") from None
     try:
         client = Client(cluster)
         try:
