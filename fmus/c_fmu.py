@@ -26,6 +26,7 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -35,7 +36,44 @@ from .model_description import model_description_xml, vr_header, write_c_interfa
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99"]
 GENERATED_HEADERS = ("vr.h", "guid.h")
 SHARED_C_DIR = Path(__file__).resolve().parent / "c"      # fmus/c: the layer every C model uses unchanged
-SHARED_UNITS = ("fmi2_layer", "linalg")                     # what fmus/c holds (name.c + name.h each)
+SHARED_UNITS = ("fmi2_layer", "linalg", "pyrepr")           # what fmus/c holds (name.c + name.h each)
+
+
+@dataclass(frozen=True)
+class NativePart:
+    """A C twin: the part whose declaration it implements and its files in fmus/<part>/c (config.h,
+    model.c and the model's own math), plus the shared units of fmus/c it uses."""
+    part: str
+    sources: tuple[str, ...]
+    headers: tuple[str, ...]
+    shared: tuple[str, ...]
+    implementation: str            # appended to the part's description
+
+    @property
+    def c_dir(self) -> Path:
+        return Path(__file__).resolve().parent / self.part / "c"
+
+
+#: Every native FMU, by model identifier (= FMU name): adding a C twin is one line here.
+NATIVE_PARTS: dict[str, NativePart] = {
+    "plant_c": NativePart("plant", ("model.c",), ("config.h",), ("fmi2_layer", "linalg"),
+                          "C implementation of the smsi plant"),
+    "controller_c": NativePart("controller", ("model.c", "smc.c"), ("config.h", "smc.h"),
+                               ("fmi2_layer", "linalg", "pyrepr"), "C implementation of the smsi controller"),
+    "command_c": NativePart("command", ("model.c", "profile.c"), ("config.h", "profile.h"),
+                            ("fmi2_layer", "pyrepr"), "C implementation of the smsi command generator"),
+}
+
+
+def build_native(name: str, out_path: Path, with_binary: bool = True) -> Path:
+    """Build the native FMU ``name`` (a key of NATIVE_PARTS) at ``out_path`` (.fmu file or directory)."""
+    import importlib
+
+    native = NATIVE_PARTS[name]
+    interface = importlib.import_module(f"smsi.fmus.{native.part}.interface").INTERFACE
+    return build_c_fmu(interface, out_path, model_identifier=name, c_dir=native.c_dir, c_sources=native.sources,
+                       c_headers=native.headers, shared=native.shared,
+                       description=f"{interface.description}; {native.implementation}", with_binary=with_binary)
 
 
 def fmi2_include_dir() -> Path:

@@ -27,7 +27,10 @@ from .errors import SmsiError
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ROOT / "fmus"
 PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil")
-ALL_PARTS = PYTHON_PARTS + ("plant_c",)
+# The native set: the C twins of fmus/c_fmu.py NATIVE_PARTS (one line there per twin), built by gcc.
+from smsi.fmus.c_fmu import NATIVE_PARTS  # noqa: E402  (stdlib only: cheap to import)
+C_PARTS = tuple(NATIVE_PARTS)
+ALL_PARTS = PYTHON_PARTS + C_PARTS
 
 # Modules of fmus/<part>/ that are design-time only and stay out of the FMU.
 _NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
@@ -133,9 +136,9 @@ def build_all(out_dir="build/fmus", parts=ALL_PARTS, validate: bool = True) -> d
     built = {}
     for part in parts:
         target = out_dir / f"{part}.fmu"
-        if part == "plant_c":
-            from smsi.fmus.plant.build_c import build_plant_c
-            build_plant_c(target)
+        if part in NATIVE_PARTS:
+            from smsi.fmus.c_fmu import build_native
+            build_native(part, target)
         elif part in PYTHON_PARTS:
             build_python_fmu(part, target)
         else:

@@ -9,8 +9,9 @@ of them is a new key, so a source change rebuilds and mtimes never matter. Build
 in the cache and writes each FMU to a temporary file renamed into place, so processes building at
 once (parallel tests, dask workers) wait for each other and never see half an FMU.
 
-Without gcc the C plant (``plant_c``) cannot be built: one line says so on stderr and the Python FMUs
-are built and run as usual; only what names plant_c fails, naming the missing file.
+Without gcc the native FMUs (``plant_c``, ``controller_c``, ... : build.C_PARTS) cannot be built: one
+line says so on stderr and the Python FMUs are built and run as usual; only what names a native FMU
+fails, naming the missing file.
 
 $SMSI_FMU_DIR   use this folder instead of the cache: its FMUs are used as they are (parts missing
                 there are built into it; `smsi build` rebuilds them)
@@ -33,12 +34,11 @@ import tempfile
 from pathlib import Path
 from typing import Iterator, Sequence
 
-from .build import ALL_PARTS, FMUS, build_all
+from .build import ALL_PARTS, C_PARTS, FMUS, build_all
 from .errors import SmsiError, SystemDescriptionError
 
-C_PARTS = ("plant_c",)
-NO_GCC_MESSAGE = ("smsi: the C plant (plant_c.fmu) cannot be built: no C compiler (gcc) on PATH; "
-                  "the Python FMUs still run")
+NO_GCC_MESSAGE = (f"smsi: the native FMUs ({', '.join(C_PARTS)}) cannot be built: no C compiler (gcc) "
+                  f"on PATH; the Python FMUs still run")
 
 
 # ------------------------------------------------------------------------------------------ the cache
@@ -131,7 +131,7 @@ def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Pat
     """The folder holding the project's FMUs, building the parts missing there first.
 
     In the cache a folder's FMUs are current by construction (its name is the source key); in
-    $SMSI_FMU_DIR (or ``directory``) existing FMUs are used as they are. Without gcc, plant_c stays
+    $SMSI_FMU_DIR (or ``directory``) existing FMUs are used as they are. Without gcc, the C parts stay
     missing (NO_GCC_MESSAGE on stderr, once per folder and process).
     """
     directory = Path(directory) if directory is not None else fmu_dir()

@@ -133,7 +133,7 @@ def test_build_without_gcc(tmp_path):
     assert out.returncode == 0 and out.stderr.splitlines() == [fmu_store.NO_GCC_MESSAGE], out.stderr
     assert sorted(p.stem for p in (tmp_path / "b").glob("*.fmu")) == sorted(PYTHON_PARTS)
     out = smsi(["build", "--part", "plant_c", "--out", str(tmp_path / "c")], tmp_path, env)
-    assert out.returncode == 2 and out.stderr.startswith("smsi: error: the C plant (plant_c.fmu) cannot be built")
+    assert out.returncode == 2 and out.stderr.startswith("smsi: error: the native FMUs (plant_c, controller_c")
 
 
 @pytest.mark.parametrize("name", ["smsi"])

@@ -6,8 +6,11 @@
  *
  * Rules:
  *  - an error caused by the model (bad parameters in fmi2ExitInitializationMode, a non-finite state in
- *    fmi2DoStep) returns fmi2Error and puts the instance into the error state (only fmi2Get*, fmi2Reset
- *    and fmi2FreeInstance are accepted afterwards);
+ *    fmi2DoStep, a non-finite output found by fmi2Get*: fmu_fail) returns fmi2Error and puts the instance
+ *    into the error state: only fmi2Get*, fmi2Reset and fmi2FreeInstance are accepted afterwards, and every
+ *    fmi2DoStep is refused with a message quoting the first error;
+ *  - the model's memory (fmu_alloc) belongs to the instance and is released by fmi2Reset and
+ *    fmi2FreeInstance;
  *  - a call in the wrong state, a bad argument or an unsupported optional function returns fmi2Error
  *    with a log message and leaves the state unchanged;
  *  - error and warning messages always reach the logger callback; other messages only when logging is on.
@@ -32,40 +35,154 @@ static const char *const CATEGORY_NAMES[LOG_N_CATEGORIES] = {"logEvents", "logSt
 /* ------------------------------------------------------------------------------------------------ */
 
 static void vlog_message(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, fmi2String instance_name,
-                         fmi2Status status, const char *category, const char *fmt, va_list ap)
+                         fmi2Status status, const char *category, const char *message)
 {
-    char buf[1024];
-    char escaped[2 * sizeof buf];
+    char escaped[2 * FMU_MESSAGE_SIZE];
     size_t i, j = 0;
 
     if (logger == NULL) {
         return;
     }
-    vsnprintf(buf, sizeof buf, fmt, ap);
     /* the logger's message argument is itself a format string: escape '%' */
-    for (i = 0; buf[i] != '\0' && j + 2 < sizeof escaped; i++) {
-        if (buf[i] == '%') {
+    for (i = 0; message[i] != '\0' && j + 2 < sizeof escaped; i++) {
+        if (message[i] == '%') {
             escaped[j++] = '%';
         }
-        escaped[j++] = buf[i];
+        escaped[j++] = message[i];
     }
     escaped[j] = '\0';
     logger(env, instance_name != NULL ? instance_name : "", status, category, escaped);
+}
+
+static void copy_message(char *dst, const char *src)
+{
+    size_t n = strlen(src);
+
+    if (n >= FMU_MESSAGE_SIZE) {
+        n = FMU_MESSAGE_SIZE - 1;
+    }
+    memcpy(dst, src, n);
+    dst[n] = '\0';
+}
+
+static void vfmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const char *fmt, va_list ap)
+{
+    char buf[FMU_MESSAGE_SIZE];
+
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    if (status >= fmi2Error && comp->call_error[0] == '\0') {
+        copy_message(comp->call_error, buf);    /* what a failing model call reports as the cause */
+    }
+    if (comp->logger == NULL) {
+        return;
+    }
+    if (status < fmi2Warning && !(comp->logging_on && comp->log_category_on[category])) {
+        return;
+    }
+    vlog_message(comp->logger, comp->environment, comp->instance_name, status, CATEGORY_NAMES[category], buf);
 }
 
 void fmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const char *fmt, ...)
 {
     va_list ap;
 
-    if (comp == NULL || comp->logger == NULL || (int)category < 0 || category >= LOG_N_CATEGORIES) {
-        return;
-    }
-    if (status < fmi2Warning && !(comp->logging_on && comp->log_category_on[category])) {
+    if (comp == NULL || (int)category < 0 || category >= LOG_N_CATEGORIES) {
         return;
     }
     va_start(ap, fmt);
-    vlog_message(comp->logger, comp->environment, comp->instance_name, status, CATEGORY_NAMES[category], fmt, ap);
+    vfmu_log(comp, status, category, fmt, ap);
     va_end(ap);
+}
+
+void fmu_fail(ModelInstance *comp, const char *fmt, ...)
+{
+    char buf[FMU_MESSAGE_SIZE];
+    va_list ap;
+
+    if (comp == NULL) {
+        return;
+    }
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", buf);
+    if (comp->first_error[0] == '\0') {
+        copy_message(comp->first_error, buf);
+    }
+    comp->failed = 1;
+}
+
+/* the instance enters the error state after a failed model call: remember why (the call's first error) */
+static void enter_error_state(ModelInstance *comp, const char *function)
+{
+    if (comp->first_error[0] == '\0') {
+        if (comp->call_error[0] != '\0') {
+            copy_message(comp->first_error, comp->call_error);
+        } else {
+            snprintf(comp->first_error, sizeof comp->first_error, "%s failed", function);
+        }
+    }
+    comp->failed = 1;
+    comp->state = FMU_ERROR;
+}
+
+int fmu_initializing(const ModelInstance *comp)
+{
+    return comp != NULL && comp->state == FMU_INITIALIZATION_MODE;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* instance memory                                                                                  */
+/* ------------------------------------------------------------------------------------------------ */
+
+void *fmu_alloc(ModelInstance *comp, size_t size)
+{
+    FmuBlock *b;
+
+    if (comp == NULL || size > (size_t)-1 - sizeof(FmuBlock)) {
+        return NULL;
+    }
+    b = (FmuBlock *)comp->allocate_memory(1, sizeof(FmuBlock) + size);
+    if (b == NULL) {
+        return NULL;
+    }
+    memset(b, 0, sizeof(FmuBlock) + size);
+    b->next = comp->blocks.next;
+    b->prev = &comp->blocks;
+    comp->blocks.next->prev = b;
+    comp->blocks.next = b;
+    return (void *)((char *)b + sizeof(FmuBlock));
+}
+
+void fmu_free(ModelInstance *comp, void *p)
+{
+    FmuBlock *b;
+
+    if (comp == NULL || p == NULL) {
+        return;
+    }
+    b = (FmuBlock *)(void *)((char *)p - sizeof(FmuBlock));
+    b->prev->next = b->next;
+    b->next->prev = b->prev;
+    comp->free_memory(b);
+}
+
+char *fmu_strdup(ModelInstance *comp, const char *s)
+{
+    size_t n = strlen(s);
+    char *copy = (char *)fmu_alloc(comp, n + 1);
+
+    if (copy != NULL) {
+        memcpy(copy, s, n + 1);
+    }
+    return copy;
+}
+
+static void free_all_blocks(ModelInstance *comp)
+{
+    while (comp->blocks.next != &comp->blocks) {
+        fmu_free(comp, (char *)comp->blocks.next + sizeof(FmuBlock));
+    }
 }
 
 int fmu_parameters_settable(const ModelInstance *comp)
@@ -172,15 +289,17 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 static void log_callback(const fmi2CallbackFunctions *functions, fmi2String instanceName, fmi2Status status,
                          const char *fmt, ...)
 {
+    char buf[FMU_MESSAGE_SIZE];
     va_list ap;
 
     if (functions == NULL || functions->logger == NULL) {
         return;
     }
     va_start(ap, fmt);
-    vlog_message(functions->logger, functions->componentEnvironment, instanceName, status,
-                 CATEGORY_NAMES[LOG_STATUS_ERROR], fmt, ap);
+    vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
+    vlog_message(functions->logger, functions->componentEnvironment, instanceName, status,
+                 CATEGORY_NAMES[LOG_STATUS_ERROR], buf);
 }
 
 static void *default_allocate(size_t n, size_t size)
@@ -233,6 +352,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     memset(comp, 0, sizeof *comp);
+    comp->blocks.next = comp->blocks.prev = &comp->blocks;
     len = strlen(instanceName);
     comp->instance_name = (char *)allocate_memory(len + 1, 1);
     if (comp->instance_name == NULL) {
@@ -267,6 +387,7 @@ void fmi2FreeInstance(fmi2Component c)
         return;
     }
     fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2FreeInstance");
+    free_all_blocks(comp);
     free_memory = comp->free_memory;
     free_memory(comp->instance_name);
     free_memory(comp);
@@ -317,9 +438,10 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     if (!check_state(comp, "fmi2ExitInitializationMode", FMU_INITIALIZATION_MODE)) {
         return fmi2Error;
     }
+    comp->call_error[0] = '\0';
     status = model_exit_initialization(comp);
     if (status >= fmi2Error) {
-        comp->state = FMU_ERROR;
+        enter_error_state(comp, "fmi2ExitInitializationMode");
         return status;
     }
     comp->state = FMU_STEP_COMPLETE;
@@ -349,6 +471,9 @@ fmi2Status fmi2Reset(fmi2Component c)
     comp->state = FMU_INSTANTIATED;
     comp->start_time = 0.0;
     comp->time = 0.0;
+    comp->failed = 0;
+    comp->first_error[0] = '\0';
+    free_all_blocks(comp);
     model_set_start_values(comp);
     fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Reset");
     return fmi2OK;
@@ -502,6 +627,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     fmi2Status status;
 
     (void)noSetFMUStatePriorToCurrentPoint;
+    if (comp != NULL && (comp->state == FMU_ERROR || (comp->state == FMU_STEP_COMPLETE && comp->failed))) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: refused: the instance failed earlier: %s",
+                comp->first_error[0] != '\0' ? comp->first_error : "(no message)");
+        comp->state = FMU_ERROR;
+        return fmi2Error;
+    }
     if (!check_state(comp, "fmi2DoStep", FMU_STEP_COMPLETE)) {
         return fmi2Error;
     }
@@ -516,9 +647,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                 currentCommunicationPoint, comp->time);
     }
     comp->time = currentCommunicationPoint;
+    comp->call_error[0] = '\0';
     status = model_do_step(comp, communicationStepSize);
     if (status >= fmi2Error) {
-        comp->state = FMU_ERROR;
+        enter_error_state(comp, "fmi2DoStep");
         return status;
     }
     comp->time = currentCommunicationPoint + communicationStepSize;

@@ -32,6 +32,15 @@ typedef enum {
     LOG_N_CATEGORIES = 3
 } LogCategory;
 
+#define FMU_MESSAGE_SIZE 1024
+
+/* a block the model allocated through fmu_alloc: linked into its instance, so fmi2Reset and
+   fmi2FreeInstance release every block (through the host's freeMemory callback) */
+typedef struct FmuBlock {
+    struct FmuBlock *next, *prev;
+    double align; /* the payload follows, aligned for any scalar */
+} FmuBlock;
+
 typedef struct ModelInstance {
     char *instance_name;
     fmi2CallbackLogger logger;
@@ -43,6 +52,10 @@ typedef struct ModelInstance {
     FmuState state;
     double start_time;
     double time;
+    int failed;                          /* set by fmu_fail: every later fmi2DoStep is refused */
+    char first_error[FMU_MESSAGE_SIZE];  /* the error that failed the instance (quoted by fmi2DoStep) */
+    char call_error[FMU_MESSAGE_SIZE];   /* the first error logged during the current model call */
+    FmuBlock blocks;                     /* list head of the model's fmu_alloc blocks */
     ModelData data;
 } ModelInstance;
 
@@ -56,9 +69,32 @@ void fmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const
 #endif
     ;
 
+/* Log an error that makes the instance unusable (e.g. an output that would be non-finite, found by a
+   fmi2Get call): the message is recorded as the instance's first error and every later fmi2DoStep is
+   refused, quoting it.  (Errors returned by model_exit_initialization and model_do_step do the same
+   through the layer; use plain fmu_log for them.) */
+void fmu_fail(ModelInstance *comp, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
 /* non-zero while parameters (causality parameter, variability fixed) may be set:
    after fmi2Instantiate and before fmi2ExitInitializationMode */
 int fmu_parameters_settable(const ModelInstance *comp);
+
+/* non-zero in initialization mode (between fmi2EnterInitializationMode and fmi2ExitInitializationMode) */
+int fmu_initializing(const ModelInstance *comp);
+
+/* Memory owned by the instance, through the host's allocateMemory/freeMemory callbacks: zeroed, freed
+   by fmu_free or, at the latest, by fmi2Reset (before model_set_start_values) and fmi2FreeInstance, so a
+   model never leaks and never needs a clean-up function.  fmu_alloc returns NULL when out of memory;
+   fmu_free(comp, NULL) does nothing. */
+void *fmu_alloc(ModelInstance *comp, size_t size);
+void fmu_free(ModelInstance *comp, void *p);
+
+/* A copy of `s` in fmu_alloc memory (NULL when out of memory). */
+char *fmu_strdup(ModelInstance *comp, const char *s);
 
 /* ---- provided by the model (model.c) ---- */
 

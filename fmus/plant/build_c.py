@@ -14,15 +14,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from smsi.fmus.c_fmu import build_c_fmu
-from smsi.fmus.plant.interface import INTERFACE
+from smsi.fmus.c_fmu import NATIVE_PARTS, build_native
 
 MODEL_IDENTIFIER = "plant_c"
-C_DIR = Path(__file__).resolve().parent / "c"
-C_SOURCES = ("model.c",)                   # compiled, listed in <SourceFiles> (with the shared units')
-C_HEADERS = ("config.h",)                  # shipped; vr.h and guid.h are generated
-SHARED = ("fmi2_layer", "linalg")          # fmus/c: the FMI 2 layer, and LU + expm for the exact ZOH
-DESCRIPTION = INTERFACE.description + "; C implementation of the smsi plant"
+_NATIVE = NATIVE_PARTS[MODEL_IDENTIFIER]   # the one list of its files (fmus/c_fmu.py)
+C_DIR = _NATIVE.c_dir
+C_SOURCES = _NATIVE.sources                # compiled, listed in <SourceFiles> (with the shared units')
+C_HEADERS = _NATIVE.headers                # shipped; vr.h and guid.h are generated
+SHARED = _NATIVE.shared                    # fmus/c: the FMI 2 layer, and LU + expm for the exact ZOH
 
 
 def build_plant_c(out_path: Path, with_binary: bool = True) -> Path:
@@ -31,9 +30,7 @@ def build_plant_c(out_path: Path, with_binary: bool = True) -> Path:
     Always ships ``sources/`` (listed in <SourceFiles>, rebuildable with ``fmpy compile``); with
     ``with_binary`` also ``binaries/linux64/plant_c.so``.  Returns the path of the FMU.
     """
-    return build_c_fmu(INTERFACE, out_path, model_identifier=MODEL_IDENTIFIER, c_dir=C_DIR, c_sources=C_SOURCES,
-                       c_headers=C_HEADERS, shared=SHARED, description=DESCRIPTION,
-                       with_binary=with_binary)
+    return build_native(MODEL_IDENTIFIER, out_path, with_binary=with_binary)
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,35 @@
+/*
+ * config.h -- model-specific configuration of the C controller FMU `controller_c`.
+ *
+ * The sampled sliding-mode / PD controller of fmus/controller (the Python twin: smsi_controller_fmu.py).
+ * The shared FMI 2.0 layer (fmus/c/fmi2_layer.c) includes this file for MODEL_IDENTIFIER, MODEL_GUID
+ * and ModelData; the law's math is smc.c, the FMI side (sampling, get/set) model.c.
+ *
+ * vr.h and guid.h are generated at build time (fmus/c_fmu.py) from fmus/controller/interface.py: the
+ * ValueReference enum (vr_<name>, the same numbers as the Python twin), the ControllerMode and
+ * SlidingModeLaw items and the start values (START_<name>).
+ */
+#ifndef CONTROLLER_C_CONFIG_H
+#define CONTROLLER_C_CONFIG_H
+
+#include "guid.h"
+#include "vr.h"
+#include "smc.h"
+
+#define MODEL_IDENTIFIER controller_c
+#define MODEL_IDENTIFIER_STRING "controller_c"
+
+typedef struct {
+    SmcParameters p;            /* parameters (causality parameter, variability fixed) */
+    double reference, hub_angle, hub_rate;   /* inputs */
+    int inputs_set;             /* an input was set since the last fmi2DoStep (or since instantiation) */
+
+    SmcLaw law;                 /* designed in fmi2ExitInitializationMode */
+    int built;
+
+    /* sampling: t_k = t0 + k T, k(t) = floor((t - t0) / T + 1e-9) */
+    double last_k;              /* index of the last sample latched, -1 before any */
+    double held_torque, held_sigma;
+} ModelData;
+
+#endif /* CONTROLLER_C_CONFIG_H */
