@@ -7,6 +7,9 @@ samples per second (study wall time, cluster start-up excluded and shown apart),
 ratio per round (median), and the workers' own accounting: setup (writing the FMU files, reading them,
 planning, instantiating: once per process), runs (fmi2Reset, initialisation, the loop, metrics), and the
 rest of workers x wall time (scheduling, transport, the tail where one worker waits for the other).
+CPU s/run is the workers' CPU time per run and CPU/wall the cores our workers kept busy: when other
+processes load the machine, wall time per run grows while CPU time per run does not, and the
+2-worker gain is bounded by the cores actually free (printed from /proc/loadavg before each study).
 An in-process serial run (no dask) is the baseline, and a last section measures what a run's sink
 costs (none / MetricsSink / MemorySink) on one instance set.
 
@@ -35,12 +38,22 @@ def account(result) -> dict:
     runs = sum(x["run_s"] for x in b)
     loop = sum(x["loop_s"] for x in b)
     n = result.workers or 1
+    cpu = sum(x["cpu_s"] for x in b)
     return {"wall": result.wall_time_s, "setup": setup, "runs": runs, "loop": loop,
             "other": n * result.wall_time_s - setup - runs, "setups": sum(x["setups"] for x in b),
-            "per_run": runs / max(1, sum(x["runs"] for x in b))}
+            "per_run": runs / max(1, sum(x["runs"] for x in b)), "cpu_per_run": cpu / max(1, sum(x["runs"] for x in b)),
+            "busy_cores": cpu / result.wall_time_s}
+
+
+def load() -> str:
+    try:
+        return Path("/proc/loadavg").read_text().split()[0]
+    except OSError:
+        return "?"
 
 
 def on_cluster(study, workers: int) -> tuple[float, dict]:
+    print(f"  load average {load()} before the {workers}-worker study", file=sys.stderr)
     t0 = time.perf_counter()
     with dask_client(workers=workers) as client:
         client.wait_for_workers(workers)
@@ -114,15 +127,17 @@ def main(argv=None) -> int:
     print(f"transport: FMU files {fmu_bytes / 1e6:.2f} MB once per worker, task spec {task_bytes / 1e3:.1f} kB "
           f"per batch, results a few hundred bytes per run")
     print(f"{'configuration':<22}{'start (s)':>10}{'study (s)':>10}{'samples/s':>10}"
-          f"{'setup (s)':>10}{'runs (s)':>10}{'loop (s)':>10}{'other (s)':>10}{'s/run':>8}")
+          f"{'setup (s)':>10}{'runs (s)':>10}{'loop (s)':>10}{'other (s)':>10}{'s/run':>8}{'CPU s/run':>10}"
+          f"{'CPU/wall':>9}")
     print(f"{'serial, no dask':<22}{'-':>10}{base['wall']:10.2f}{args.samples / base['wall']:10.2f}"
-          f"{base['setup']:10.2f}{base['runs']:10.2f}{base['loop']:10.2f}{'-':>10}{base['per_run']:8.3f}")
+          f"{base['setup']:10.2f}{base['runs']:10.2f}{base['loop']:10.2f}{'-':>10}{base['per_run']:8.3f}"
+          f"{base['cpu_per_run']:10.3f}{base['busy_cores']:9.2f}")
     for n in (1, 2):
         med = {k: statistics.median(a[k] for _, a in rows[n]) for k in rows[n][0][1]}
         start = statistics.median(s for s, _ in rows[n])
         print(f"{f'dask, {n} worker' + ('s' if n > 1 else ''):<22}{start:10.2f}{med['wall']:10.2f}"
               f"{args.samples / med['wall']:10.2f}{med['setup']:10.2f}{med['runs']:10.2f}{med['loop']:10.2f}"
-              f"{med['other']:10.2f}{med['per_run']:8.3f}")
+              f"{med['other']:10.2f}{med['per_run']:8.3f}{med['cpu_per_run']:10.3f}{med['busy_cores']:9.2f}")
     print(f"scaling, 2 workers / 1 worker: {statistics.median(ratios):.2f}x "
           f"(per round: {', '.join(f'{r:.2f}' for r in ratios)})")
     costs = sink_costs(study)

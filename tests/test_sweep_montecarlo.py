@@ -274,3 +274,12 @@ def test_a_scheduler_without_workers_is_a_one_line_error(fmu_dir, tmp_path, caps
                      str(tmp_path / "o"), "--scheduler", empty.scheduler_address, "--connect-timeout", "1"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "has no workers" in err[0], err
+
+
+def test_progress_bar_only_when_asked_or_on_a_terminal(system, capsys):
+    study = prepare_montecarlo(system, samples=2, vary=["plant.tip_mass=0:0.05"], stop_time=0.05)
+    run_montecarlo(study, None)                     # pytest's stderr is not a terminal: no bar
+    assert capsys.readouterr().err == ""
+    run_montecarlo(study, None, progress=True)
+    err = capsys.readouterr().err
+    assert "0/2" in err and "run/s" in err, err       # a bar counting the 2 runs

@@ -122,7 +122,8 @@ def _lost_batch(task: StudyTask, batch, error) -> dict:
                f"(the FMUs may crash their process): {_one_line(error)}")
     records = [{"index": int(index), "variant": label, "error": message}
                for index, _ in batch for label in task.variants]
-    return {"records": records, "timing": {"setup_s": 0.0, "run_s": 0.0, "loop_s": 0.0, "runs": 0, "setups": 0},
+    return {"records": records, "timing": {"setup_s": 0.0, "run_s": 0.0, "loop_s": 0.0, "cpu_s": 0.0, "runs": 0,
+                                                "setups": 0},
             "worker": None, "pid": None}
 
 

@@ -84,7 +84,7 @@ def summary(result: MonteCarloResult) -> dict:
     values = dict(result.samples)
     failures = [{"sample": r["index"], "shaper": r["variant"], "parameters": values[r["index"]],
                  "error": r["error"]} for r in result.failures]
-    timing = {k: sum(b[k] for b in result.batches) for k in ("setup_s", "run_s", "loop_s", "runs", "setups")}
+    timing = {k: sum(b[k] for b in result.batches) for k in ("setup_s", "run_s", "loop_s", "cpu_s", "runs", "setups")}
     per_worker: dict[str, int] = {}
     for b in result.batches:
         per_worker[str(b["worker"])] = per_worker.get(str(b["worker"]), 0) + b["runs"]

@@ -19,11 +19,11 @@ summary.json; only the columns it reads are kept (`MetricsSink`), which costs a 
 instead of the full MemorySink's ~10 % (bench/montecarlo_scaling.py measures both).
 
 Threads. Every FMU call of a process (instantiate, run, free) is made on one thread of its own
-(`FmuThread`), whichever dask thread runs the task, and batches queue for it: freeing pythonfmu
-instances on another thread than the one that made them corrupts the heap (seen here: "free():
-corrupted unsorted chunks" at a worker's exit), and FMU instance names are process-wide (the log
-routing of fmu_instance.py), so a process holds one instance set. Extra worker threads
-(`dask worker --nthreads 4`) only wait; run one single-threaded worker process per core instead.
+(`FmuThread`), whichever dask thread runs the task, and batches queue for it: a process holds one
+instance set (FMU instance names are process-wide: the log routing of fmu_instance.py), used by one
+thread at a time, always the same. Extra worker threads (`dask worker --nthreads 4`) only wait; run
+one single-threaded worker process per core instead. pythonfmu FMUs instantiated off the main thread
+also need `release_pythonfmu_state` before they are freed, or the process aborts at exit (see there).
 """
 from __future__ import annotations
 
@@ -283,7 +283,8 @@ def run_batch(task: StudyTask, fmu_bytes: Mapping[str, bytes],
 
     records: {'index', 'variant', 'metrics'} or {'index', 'variant', 'error'}, in sample then variant
     order. timing: setup_s (writing the FMUs, reading them, planning, instantiating), run_s (every run:
-    reset, initialisation, loop, metrics), loop_s (the loops alone), runs, setups.
+    reset, initialisation, loop, metrics), loop_s (the loops alone), cpu_s (CPU time of all that: on a
+    loaded machine wall time grows, CPU time does not), runs, setups.
     """
     out = FMU_THREAD.call(_run_batch, task, fmu_bytes, samples)
     out["worker"] = worker_name()          # here: dask knows its worker on the task's thread only
@@ -294,6 +295,7 @@ def _run_batch(task: StudyTask, fmu_bytes, samples) -> dict:
     records: list[dict] = []
     setup_s = run_s = loop_s = 0.0
     setups = 0
+    cpu0 = time.thread_time()
     for index, values in samples:
         for label, variant in task.variants.items():
             record = {"index": int(index), "variant": label}
@@ -315,5 +317,6 @@ def _run_batch(task: StudyTask, fmu_bytes, samples) -> dict:
                 run_s += time.perf_counter() - t0
                 loop_s += runner.simulation.loop_time_s
             records.append(record)
-    timing = {"setup_s": setup_s, "run_s": run_s, "loop_s": loop_s, "runs": len(records), "setups": setups}
+    timing = {"setup_s": setup_s, "run_s": run_s, "loop_s": loop_s, "cpu_s": time.thread_time() - cpu0,
+              "runs": len(records), "setups": setups}
     return {"records": records, "timing": timing, "pid": os.getpid()}
