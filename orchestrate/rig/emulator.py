@@ -82,10 +82,11 @@ class RigEmulator:
     """See the module docstring."""
 
     def __init__(self, config: RigConfig, clock=time.monotonic_ns):
-        if not (math.isfinite(config.rate) and config.rate > 0):
-            raise RigError(f"--rate must be a positive number of Hz, got {config.rate!r}")
-        if not (math.isfinite(config.watchdog) and config.watchdog > 0):
-            raise RigError(f"--watchdog must be a positive time, got {config.watchdog!r}")
+        if not (math.isfinite(config.rate) and 1e9 / p.U32_MAX < config.rate <= 1e6):
+            raise RigError(f"--rate must be a number of Hz in (0.25, 1e6], got {config.rate!r}")
+        if not (math.isfinite(config.watchdog) and 0 < config.watchdog <= p.U32_MAX / 1e6):
+            raise RigError(f"--watchdog must be a positive time of at most {p.U32_MAX // 1000} ms (the "
+                           f"protocol carries it in u32 microseconds), got {config.watchdog * 1000!r} ms")
         if not config.key and not is_loopback(config.host):
             raise RigError(f"--host {config.host}: binding to an address other than loopback requires a key "
                            f"(--key env:NAME or --key file:PATH)")
