@@ -59,7 +59,7 @@ def _pack(args) -> int:
     from .ssp_archive import pack
 
     with open_system(args.system) as system:
-        apply_replacements(system, args.replace)      # checked as `smsi run --replace` checks them
+        apply_replacements(system, args.replace, allow_dropping=False)   # the SSD is packed as written
         ssd = system.archive_root / SSD_FILE_NAME if system.archive_root else system.source
         out = pack(ssd, {c.name: c.source for c in system.components.values()}, args.out)
     print(out)

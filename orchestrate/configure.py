@@ -117,7 +117,7 @@ def _settable(mds: dict, comp: str, var: str, origin: str):
     return v
 
 
-def apply_replacements(system: System, replace) -> None:
+def apply_replacements(system: System, replace, *, allow_dropping: bool = True) -> None:
     """Point components at other FMUs (in place). A replacement must provide what the system uses of the
     component, as the SSD declares it: every connected connector and every bound parameter, with the
     same name, kind and type, and the same unit (the SSD connector's, else the replaced FMU's, wherever
@@ -131,6 +131,8 @@ def apply_replacements(system: System, replace) -> None:
         since the experiment it describes cannot be run with the replacement;
       * the replacement's outputs that the SSD does not declare are added as connectors, so they are
         logged (the hil adapter's rig time, measurement age, link counters).
+    allow_dropping=False makes anything that would be dropped an error (`smsi pack` keeps the SSD as it
+    is written, so its replacements must provide every connector and binding it declares).
     """
     from dataclasses import replace as with_
 
@@ -170,13 +172,16 @@ def apply_replacements(system: System, replace) -> None:
                 raise SmsiError(f"{origin}: component '{name}': {problem or unit_problem} (it is {what})"
                                 + (UNIT_HINT if unit_problem else ""))
             problem = problem or unit_problem
+            if problem and not allow_dropping:
+                raise SmsiError(f"{origin}: component '{name}': {problem} (the SSD declares it)"
+                                + (UNIT_HINT if unit_problem else ""))
             if problem:
                 dropped.append(c.name)
             else:
                 kept.append(c)
         for var in list(comp.parameters):
             if var not in new_vars:
-                if not _restates_default(comp, var, old_vars):
+                if not allow_dropping or not _restates_default(comp, var, old_vars):
                     raise SmsiError(f"{origin}: component '{name}': the SSD binds '{var}' = "
                                     f"{comp.parameters[var]!r}, which {fmu} has no parameter for")
                 dropped_bindings.append(f"{var}={comp.parameters.pop(var)!r}")

@@ -67,3 +67,14 @@ def test_a_connected_connector_in_another_unit_is_an_error(smsi_system, fmu_dir,
     with pytest.raises(SmsiError, match=r"connector 'hub_angle' is in rad in the SSD but in deg in hil_deg.fmu "
                                         r"\(it is connected\); declare the conversion in the SSD"):
         configure(smsi_system, replace={"plant": degrees})
+
+
+def test_pack_keeps_the_ssd_as_written_so_it_needs_every_declared_connector(smsi_system, fmu_dir, tmp_path):
+    from smsi.orchestrate.configure import apply_replacements
+    with pytest.raises(SmsiError, match=r"component 'plant': connector 'q1' \(output Real\) is not a variable of "
+                                        r"hil.fmu \(the SSD declares it\)"):
+        apply_replacements(copy.deepcopy(smsi_system), {"plant": fmu_dir / "hil.fmu"}, allow_dropping=False)
+    import hil_harness as h
+    done = h.run_smsi(["pack", "smsi", "--replace", f"plant={fmu_dir / 'hil.fmu'}", "--out", tmp_path / "x.ssp"],
+                      h.env_for(fmu_dir))
+    assert done.returncode == 2 and "the SSD declares it" in done.stderr and not (tmp_path / "x.ssp").exists()
