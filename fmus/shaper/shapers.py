@@ -2,11 +2,12 @@
 
 One short function per shaper maps one mode (wn = undamped natural frequency in rad/s, zeta in [0, 1))
 to (amplitudes, times); the registry `SHAPERS` is a list of small records and everything looks a shaper
-up by name; `design` convolves one shaper per mode.  Pure numpy/scipy with relative imports only, so the
+up by name; `design` convolves one shaper per mode.  Pure numpy with relative imports only, so the
 package can be copied into an FMU's resources under another name.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import reduce
 from math import comb
@@ -47,7 +48,7 @@ class Shaper:
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
             raise ShaperError("impulse times and amplitudes must be finite")
         if np.any(t < 0):
-            raise ShaperError(f"impulse times must be >= 0, got {t.min()!r}")
+            raise ShaperError(f"impulse times must be >= 0, got {float(t.min())!r}")
         order = np.argsort(t, kind="stable")
         t, a = t[order], a[order]
         # merge clusters: a new impulse starts when it lies more than MERGE_TOL after the cluster's start
@@ -170,50 +171,195 @@ def _ei_fit(zeta: float, vtol: float):
     return a1, a3, t2
 
 
-def _ei_solve(zeta: float, vtol: float, a1: float, a3: float, t2: float):
-    """Solve the EI constraints exactly (Singhose, Seering, Singer 1994) starting from the fits.
+# The EI constraints are solved by the same arithmetic in Python and in C (fmus/shaper/c/shaper_math.c
+# ei_solve): plain IEEE doubles and the C library's exp/sin/cos/sqrt/acos (which Python's math module
+# calls), explicit loops in a fixed order (no numpy reductions, no builtin sum: Python 3.12 made it
+# compensated), no complex type, so both give the same bits.
+#: continuation in zeta from the exact undamped solution, at most this much per level
+_EI_ZETA_STEP = 0.05
+#: Newton iterations per continuation level, and step halvings per iteration
+_EI_MAX_ITERATIONS = 50
+_EI_MAX_HALVINGS = 30
 
-    Unknowns a1, a3, t2, t3 and the two zero frequencies r_lo, r_hi (units: wn = 1).  Equations:
-    V = 0 at r_lo and r_hi (real and imaginary parts), V(1) = vtol and dV/dr(1) = 0 (the hump sits on
-    the design frequency).  Returns (a1, a2, a3, t2, t3) with t in units of 1/wn, or None."""
-    from scipy.optimize import root
 
-    s = np.sqrt(1.0 - zeta * zeta)
-    td = 2.0 * np.pi / s
-    r0 = np.arccos(-(1.0 - vtol) / (1.0 + vtol)) / np.pi  # undamped zero below wn
-    x0 = np.array([a1, a3, t2 * td, td, r0, 2.0 - r0])
+def _ei_terms(r: float, a, g, h, zeta: float, s: float):
+    """The phasor W(r) = sum a_i exp(r mu_i), mu_i = g_i + j h_i, its r-derivative Wr = sum a_i mu_i
+    exp(r mu_i), and the derivatives of W and Wr with respect to (b1, b3, t2, t3); complex numbers as
+    (re, im) pairs.  a = (b1, 1 - b1 - b3, b3) at t = (0, t2, t3), g_i = zeta (t_i - t3), h_i = s t_i."""
+    e_re, e_im, m_re, m_im = [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3
+    w_re = w_im = wr_re = wr_im = 0.0
+    for i in range(3):
+        m = math.exp(r * g[i])
+        e_re[i] = m * math.cos(r * h[i])
+        e_im[i] = m * math.sin(r * h[i])
+        m_re[i] = g[i] * e_re[i] - h[i] * e_im[i]          # mu_i E_i
+        m_im[i] = g[i] * e_im[i] + h[i] * e_re[i]
+        w_re += a[i] * e_re[i]
+        w_im += a[i] * e_im[i]
+        wr_re += a[i] * m_re[i]
+        wr_im += a[i] * m_im[i]
+    # d mu_i / d t2 = (zeta + j s) for i = 1; d mu_i / d t3 = -zeta (i = 0, 1), j s (i = 2)
+    c = a[1] * r
+    w_t2 = (c * zeta * e_re[1] - c * s * e_im[1], c * zeta * e_im[1] + c * s * e_re[1])
+    w_t3 = (r * (-zeta * (a[0] * e_re[0] + a[1] * e_re[1]) - a[2] * s * e_im[2]),
+            r * (-zeta * (a[0] * e_im[0] + a[1] * e_im[1]) + a[2] * s * e_re[2]))
+    dw = ((e_re[0] - e_re[1], e_im[0] - e_im[1]), (e_re[2] - e_re[1], e_im[2] - e_im[1]), w_t2, w_t3)
+    # (1 + r mu_i) E_i, for the derivatives of Wr
+    p_re = [e_re[i] + r * m_re[i] for i in range(3)]
+    p_im = [e_im[i] + r * m_im[i] for i in range(3)]
+    wr_t2 = (a[1] * (zeta * p_re[1] - s * p_im[1]), a[1] * (zeta * p_im[1] + s * p_re[1]))
+    wr_t3 = (-zeta * (a[0] * p_re[0] + a[1] * p_re[1]) - a[2] * s * p_im[2],
+             -zeta * (a[0] * p_im[0] + a[1] * p_im[1]) + a[2] * s * p_re[2])
+    dwr = ((m_re[0] - m_re[1], m_im[0] - m_im[1]), (m_re[2] - m_re[1], m_im[2] - m_im[1]), wr_t2, wr_t3)
+    return (w_re, w_im), (wr_re, wr_im), dw, dwr
 
-    def phasor(r, a, mu):
-        return np.sum(a * np.exp(r * mu))
 
-    def eqs(x):
-        b1, b3, t2_, t3_, rl, rh = x
-        a = np.array([b1, 1.0 - b1 - b3, b3])
-        t = np.array([0.0, t2_, t3_])
-        mu = zeta * (t - t3_) + 1j * s * t  # V(r) = |sum a exp(r mu)|
-        wl, wh, w1 = phasor(rl, a, mu), phasor(rh, a, mu), phasor(1.0, a, mu)
-        dw1 = np.sum(a * mu * np.exp(mu))
-        return [wl.real, wl.imag, wh.real, wh.imag, abs(w1) ** 2 - vtol ** 2, (np.conj(w1) * dw1).real]
-
-    with np.errstate(all="ignore"):
-        sol = root(eqs, x0, method="hybr", options={"xtol": 1e-14})
-        res = np.max(np.abs(eqs(sol.x)))
-    b1, b3, t2_, t3_, rl, rh = sol.x
-    amps = np.array([b1, 1.0 - b1 - b3, b3])
-    near = (np.max(np.abs(amps - [a1, 1.0 - a1 - a3, a3])) < 0.1
-            and abs(t2_ - x0[2]) < 0.1 * td and abs(t3_ - td) < 0.1 * td)  # the fits' branch
-    if not (np.isfinite(res) and res < 1e-10 and near and np.all(amps > 0) and 0 < t2_ < t3_ and rl < 1 < rh):
+def _ei_equations(x, zeta: float, vtol: float):
+    """Residuals F (6) and Jacobian J (6 x 6) of the EI constraints at x = (b1, b3, t2, t3, r_lo, r_hi),
+    or None when they are not finite: W(r_lo) = 0, W(r_hi) = 0 (real and imaginary parts),
+    |W(1)|^2 = vtol^2 and Re(conj(W(1)) Wr(1)) = 0 (the hump of V sits on wn)."""
+    b1, b3, t2, t3, rl, rh = x
+    s = math.sqrt(1.0 - zeta * zeta)
+    a = (b1, 1.0 - b1 - b3, b3)
+    t = (0.0, t2, t3)
+    g = tuple(zeta * (t[i] - t3) for i in range(3))
+    h = tuple(s * t[i] for i in range(3))
+    F, J = [], []
+    try:
+        for r, column in ((rl, 4), (rh, 5)):
+            w, wr, dw, _ = _ei_terms(r, a, g, h, zeta, s)
+            for part in (0, 1):
+                row = [dw[0][part], dw[1][part], dw[2][part], dw[3][part], 0.0, 0.0]
+                row[column] = wr[part]
+                F.append(w[part])
+                J.append(row)
+        w, wr, dw, dwr = _ei_terms(1.0, a, g, h, zeta, s)
+    except OverflowError:      # math.exp overflowed (C: inf, caught by the finiteness test below)
         return None
-    return amps, np.array([0.0, t2_, t3_])
+    F.append((w[0] * w[0] + w[1] * w[1]) - vtol * vtol)
+    J.append([2.0 * (w[0] * dw[k][0] + w[1] * dw[k][1]) for k in range(4)] + [0.0, 0.0])
+    F.append(w[0] * wr[0] + w[1] * wr[1])
+    J.append([(dw[k][0] * wr[0] + dw[k][1] * wr[1]) + (w[0] * dwr[k][0] + w[1] * dwr[k][1])
+              for k in range(4)] + [0.0, 0.0])
+    if not all(math.isfinite(v) for v in F) or not all(math.isfinite(v) for row in J for v in row):
+        return None
+    return F, J
+
+
+def _solve_linear(J, F):
+    """dx with J dx = -F by Gaussian elimination with partial pivoting (first largest pivot), or None
+    if J is singular."""
+    n = len(F)
+    m = [list(J[i]) + [-F[i]] for i in range(n)]
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(m[i][k]) > abs(m[p][k]):
+                p = i
+        if m[p][k] == 0.0:
+            return None
+        m[k], m[p] = m[p], m[k]
+        for i in range(k + 1, n):
+            f = m[i][k] / m[k][k]
+            for j in range(k, n + 1):
+                m[i][j] = m[i][j] - f * m[k][j]
+    dx = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        acc = m[i][n]
+        for j in range(i + 1, n):
+            acc = acc - m[i][j] * dx[j]
+        dx[i] = acc / m[i][i]
+    return dx
+
+
+def _norm(v) -> float:
+    acc = 0.0
+    for x in v:
+        acc += x * x
+    return math.sqrt(acc)
+
+
+def _ei_inside(x, td: float) -> bool:
+    """The region the EI branch lives in (keeps exp finite): amplitudes below 2, times in (0, 4 td),
+    zero frequencies in (0, 4) wn."""
+    return (abs(x[0]) < 2.0 and abs(x[1]) < 2.0 and 0.0 < x[2] < 4.0 * td and 0.0 < x[3] < 4.0 * td
+            and 0.0 < x[4] < 4.0 and 0.0 < x[5] < 4.0)
+
+
+def _ei_newton(x, zeta: float, vtol: float):
+    """Damped Newton from x to the EI solution at this zeta (halving the step until the residual norm
+    falls), run until a full step is below 1e-13 of the unknowns: machine precision, since the
+    convergence is quadratic.  None if it leaves the region, stalls or does not converge."""
+    td = 2.0 * math.pi / math.sqrt(1.0 - zeta * zeta)
+    if not _ei_inside(x, td):
+        return None
+    fj = _ei_equations(x, zeta, vtol)
+    if fj is None:
+        return None
+    F, J = fj
+    for _ in range(_EI_MAX_ITERATIONS):
+        dx = _solve_linear(J, F)
+        if dx is None:
+            return None
+        f0 = _norm(F)
+        lam = 1.0
+        for _ in range(_EI_MAX_HALVINGS):
+            trial = [x[i] + lam * dx[i] for i in range(6)]
+            fj = _ei_equations(trial, zeta, vtol) if _ei_inside(trial, td) else None
+            if fj is not None and (_norm(fj[0]) <= (1.0 - 1e-4 * lam) * f0 or f0 < 1e-13):
+                break
+            lam = 0.5 * lam
+        else:
+            return None
+        x, (F, J) = trial, fj
+        big = 1.0
+        step = 0.0
+        for i in range(6):
+            big = max(big, abs(x[i]))
+            step = max(step, abs(dx[i]))
+        if lam == 1.0 and step <= 1e-13 * big:
+            return x
+    return None
+
+
+def _ei_solve(zeta: float, vtol: float, a1: float, a3: float, t2: float):
+    """Solve the EI constraints (Singhose, Seering, Singer 1994) to machine precision.
+
+    Unknowns b1 = A1, b3 = A3, t2, t3 and the two zero frequencies r_lo, r_hi (units: wn = 1); the
+    equations are _ei_equations'.  Continuation in zeta (levels of at most _EI_ZETA_STEP) from the
+    exact undamped solution ((1+V)/4, (1+V)/4, pi, 2 pi, r0, 2 - r0), Newton at each level.  Accepted
+    only on the branch of Singhose's fits (a1, a3, t2: amplitudes within 0.1, times within 10 % of the
+    period), with residuals below 1e-10, positive amplitudes, 0 < t2 < t3 and r_lo < 1 < r_hi.  Returns (amplitudes, times)
+    with times in units of 1/wn, or None."""
+    r0 = math.acos(-(1.0 - vtol) / (1.0 + vtol)) / math.pi  # undamped zero below wn
+    x = [(1.0 + vtol) / 4.0, (1.0 + vtol) / 4.0, math.pi, 2.0 * math.pi, r0, 2.0 - r0]
+    levels = max(1, math.ceil(zeta / _EI_ZETA_STEP))
+    for k in range(1, levels + 1):
+        x = _ei_newton(x, zeta if k == levels else zeta * k / levels, vtol)
+        if x is None:
+            return None
+    b1, b3, t2_, t3_, rl, rh = x
+    td = 2.0 * math.pi / math.sqrt(1.0 - zeta * zeta)
+    amps = (b1, 1.0 - b1 - b3, b3)
+    fits = (a1, 1.0 - a1 - a3, a3)
+    near = (max(abs(amps[i] - fits[i]) for i in range(3)) < 0.1
+            and abs(t2_ - t2 * td) < 0.1 * td and abs(t3_ - td) < 0.1 * td)  # the fits' branch
+    fj = _ei_equations(x, zeta, vtol)
+    residual = 0.0 if fj is None else max(abs(f) for f in fj[0])
+    if not (fj is not None and residual < 1e-10 and near and min(amps) > 0.0 and 0.0 < t2_ < t3_
+            and rl < 1.0 < rh):
+        return None
+    return np.array(amps), np.array([0.0, t2_, t3_])
 
 
 def ei(wn, zeta, vtol: float = DEFAULT_VTOL, exact: bool = True):
     """Singhose's extra-insensitive shaper: vibration held at vtol on wn (a hump with zero slope there),
     zero on either side, so the <= vtol band is much wider than ZVD's for the same duration.
 
-    zeta = 0: exactly (1+V)/4, (1-V)/2, (1+V)/4 at 0, T/2, T.  Damped: the curve fits (anchored at the
-    exact undamped values), then, with exact=True, polished by solving the EI constraints so that
-    V(wn) = vtol exactly (needed for a clean 5 % band); exact=False returns the fits as they are."""
+    zeta = 0: exactly (1+V)/4, (1-V)/2, (1+V)/4 at 0, T/2, T.  Damped, with exact=True: the EI constraints
+    solved to machine precision (_ei_solve, bit for bit what the C shaper computes) on the branch of
+    Singhose's curve fits, so that V(wn) = vtol exactly (needed for a clean 5 % band); exact=False
+    returns the fits (anchored at the exact undamped values) as they are."""
     vtol = _check_vtol(vtol)
     if zeta == 0.0:
         T = 2.0 * np.pi / wn
