@@ -27,10 +27,14 @@ Our annotation, in ``ssd:DefaultExperiment/ssd:Annotations`` (the SSD root's ``s
 accepted too)::
 
     <ssc:Annotation type="org.smsi.master">
-      <smsi:Master xmlns:smsi="https://smsi.example/ssp/master" algorithm="gauss-seidel" baseStep="0.001">
+      <smsi:Master xmlns:smsi="https://smsi.example/ssp/master" algorithm="gauss-seidel" baseStep="0.001"
+                   scenario="pd-zvd">
         <smsi:Component name="controller" period="0.005"/>
       </smsi:Master>
     </ssc:Annotation>
+
+(``scenario``, optional: the name smsi reports the system under, in place of the SSD's name, which
+OMSimulator requires to be an identifier: our scenario names have hyphens.)
 
 OSP's (as libcosim's ssp_parser reads it), in ``ssd:DefaultExperiment/ssd:Annotations``::
 
@@ -300,6 +304,7 @@ class _Master:
     algorithm: str | None = None
     base_step: float | None = None
     periods: dict[str, float] = field(default_factory=dict)
+    scenario: str | None = None        # the name smsi reports, where the SSD's must be an identifier
 
 
 def _read_smsi(root: etree._Element, rep: _Reporter) -> _Master | None:
@@ -321,6 +326,7 @@ def _read_smsi(root: etree._Element, rep: _Reporter) -> _Master | None:
         out.algorithm = alg
     if m.get("baseStep") is not None:
         out.base_step = _positive(m.get("baseStep"), f"annotation {SMSI_ANNOTATION}: baseStep", rep)
+    out.scenario = (m.get("scenario") or "").strip() or None
     for c in _elements(m):
         if _local(c) != "Component":
             raise rep.error(f"annotation {SMSI_ANNOTATION}: unexpected element '{_local(c)}' "
@@ -519,6 +525,7 @@ def parse_ssd(path: PathLike) -> ParsedSSD:
     smsi = _read_smsi(root, rep)
     osp_present, osp_base = _read_osp_base_step(root, rep)
     if smsi is not None:
+        system.name = smsi.scenario or system.name
         system.algorithm = smsi.algorithm or "gauss-seidel"
         system.step = smsi.base_step if smsi.base_step is not None else osp_base
         for cname in smsi.periods:

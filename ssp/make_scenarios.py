@@ -5,19 +5,28 @@ The SSDs are checked in; this script is how they are made, so the numbers derive
 the six files cannot drift apart. Run ``python ssp/make_scenarios.py`` after editing it;
 tests/test_ssp.py checks that the checked-in files equal what this script writes.
 
-Every SSD carries two equivalent descriptions of the master's time grid:
-  * ours, ``ssc:Annotation type="org.smsi.master"`` holding ``smsi:Master`` (algorithm, base step,
-    per-component period), read by orchestrate/ssd.py;
-  * libcosim/OSP's, ``type="com.opensimulationplatform"``: ``osp:Algorithm/osp:FixedStepAlgorithm
-    baseStepSize`` in the DefaultExperiment and ``osp:StepSizeHint value`` per component, so the packed
-    .ssp also runs in libcosim (which steps Jacobi-style; ours is Gauss-Seidel).
+Every SSD is written to run unchanged in three masters (README, "Using our archives in OMSimulator and
+libcosim"), so each carries three descriptions of the time grid, each read by one of them:
+  * ours, ``ssc:Annotation type="org.smsi.master"`` in the DefaultExperiment, holding ``smsi:Master``
+    (algorithm, base step, per-component period), read by orchestrate/ssd.py: the only place that
+    says the controller runs every 5 ms;
+  * libcosim/OSP's, ``type="com.opensimulationplatform"`` in the DefaultExperiment:
+    ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize`` (libcosim segfaults without it);
+  * OMSimulator's, ``type="org.openmodelica"`` as the System's first (only) annotation:
+    ``oms:SimulationInformation/oms:FixedStepMaster stepSize`` (its command line aborts without it).
+No Component carries ``ssd:Annotations``: OMSimulator's command line refuses any there, which rules out
+OSP's per-component ``osp:StepSizeHint``. So libcosim and OMSimulator step every FMU at the base step,
+and the controller FMU keeps its own ``sample_time`` (a sample-and-hold inside the FMU).
 libcosim applies only a component's first ParameterBinding and ignores system-level bindings and the
-``prefix`` attribute, so each component here has at most one binding, at component level, no prefix.
+``prefix`` attribute, so each component here has at most one binding, at component level, no prefix,
+with its ``type`` written out.
 
 The connectors are written from each part's interface declaration (fmus/<part>/interface.py): its inputs
 and outputs, then the parameters the scenario binds, with their types and units (declared in
-ssd:Units). How a choice (an FMI Enumeration: controller.mode, shaper.type, ...) is written is decided
-in one place, CHOICES_AS below.
+ssd:Units). No String is ever written (OMSimulator drops String values, its Python API crashes on
+them). How a choice (a parameter whose declaration has items: controller.mode, shaper.type, ...) is
+written is decided in one place, CHOICES_AS below. orchestrate/portability.py holds the rules the
+written files must follow; tests/test_archive_portability.py checks them.
 """
 from __future__ import annotations
 
@@ -34,11 +43,13 @@ from smsi.fmus.controller.interface import INTERFACE as CONTROLLER_INTERFACE
 from smsi.fmus.interface import UNITS
 from smsi.fmus.plant.interface import INTERFACE as PLANT_INTERFACE
 from smsi.fmus.shaper.interface import INTERFACE as SHAPER_INTERFACE
+from smsi.orchestrate.portability import NS_OMS, OMS_IDENTIFIER, append_oms_annotation
 
 HERE = Path(__file__).resolve().parent
 INTERFACES = {i.part: i for i in (COMMAND_INTERFACE, SHAPER_INTERFACE, CONTROLLER_INTERFACE, PLANT_INTERFACE)}
 
-# How an SSD writes a choice (a parameter the FMUs declare as an FMI Enumeration); both are SSP 1.0:
+# How an SSD writes a choice (a declared parameter with named items, FMI Integer or Enumeration); both are
+# SSP 1.0:
 #   "integer":     ssc:Integer connector (its description lists the codes) and ssv:Integer code (the
 #                  ssv:Parameter's description names the item). libcosim (libcosimpy 0.0.6) loads this;
 #                  it aborts the process on ssc:Enumeration and on ssv:Enumeration, and it ignores FMI 2
@@ -54,8 +65,10 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": NS_OMS,
     "smsi": "https://smsi.example/ssp/master",
 }
+PARAMETER_SET = "application/x-ssp-parameter-set"       # ParameterBinding type, written out (the default)
 
 # ---- the paper's numbers -------------------------------------------------------------------------
 
@@ -189,16 +202,24 @@ def _choice_as_code() -> bool:
     return CHOICES_AS == "integer"
 
 
+def _is_choice(v) -> bool:
+    """A parameter with named items, whether the FMU declares it as an FMI Enumeration or Integer."""
+    return v.enumeration is not None
+
+
 def _connector_type(v) -> tuple[str, dict]:
     """(ssc element, its attributes) of a declared variable's connector."""
-    if v.type == "Enumeration":
+    if _is_choice(v):
         return ("Integer", {}) if _choice_as_code() else ("Enumeration", {"name": v.enumeration.name})
+    if v.type == "String":
+        raise ValueError(f"{v.name}: a String connector would not import in OMSimulator (it drops String "
+                         f"values); bind it in a scenario only as a choice with codes, or not at all")
     return v.type, ({"unit": v.unit} if v.unit else {})
 
 
 def _value(v, value) -> tuple[str, str, str | None]:
     """(ssv element, value text, parameter description) of a bound value of a declared variable."""
-    if v.type == "Enumeration":
+    if _is_choice(v):
         code = v.enumeration.value_of(value)
         if code is None:
             raise ValueError(f"{v.name}: {value!r} is not one of {v.enumeration.listing()}")
@@ -237,28 +258,24 @@ def component(elements: etree._Element, name: str, params: dict, files: dict, vi
     for v in declared:
         ce = etree.SubElement(cs, q("ssd", "Connector"), name=v.name, kind=v.causality)
         ctype, attrs = _connector_type(v)
-        if v.type == "Enumeration" and _choice_as_code():
+        if _is_choice(v) and _choice_as_code():
             ce.set("description", f"{v.enumeration.name}, as its code: {v.enumeration.listing()}")
         etree.SubElement(ce, q("ssc", ctype), **attrs)
     if params:
         pbs = etree.SubElement(c, q("ssd", "ParameterBindings"))
         if via_ssv:
-            etree.SubElement(pbs, q("ssd", "ParameterBinding"), source=f"{name}.ssv")
+            etree.SubElement(pbs, q("ssd", "ParameterBinding"), type=PARAMETER_SET, source=f"{name}.ssv")
             files[f"{name}.ssv"] = parameter_set(name, interface, params, nsmap={"ssv": NS["ssv"]})
         else:
-            pb = etree.SubElement(pbs, q("ssd", "ParameterBinding"))
+            pb = etree.SubElement(pbs, q("ssd", "ParameterBinding"), type=PARAMETER_SET)
             pv = etree.SubElement(pb, q("ssd", "ParameterValues"))
             pv.append(parameter_set(name, interface, params))
-    anns = etree.SubElement(c, q("ssd", "Annotations"))
-    ann = etree.SubElement(anns, q("ssc", "Annotation"), type="com.opensimulationplatform")
-    etree.SubElement(ann, q("osp", "StepSizeHint"), value=text(PERIODS[name]))
     return declared
 
 
 def enumerations_and_units(root: etree._Element, declared) -> None:
     """ssd:Enumerations (the items of every ssc:Enumeration connector) and ssd:Units (every unit used)."""
-    enums = {} if _choice_as_code() else {v.enumeration.name: v.enumeration for v in declared
-                                          if v.type == "Enumeration"}
+    enums = {} if _choice_as_code() else {v.enumeration.name: v.enumeration for v in declared if _is_choice(v)}
     if enums:
         el = etree.SubElement(root, q("ssd", "Enumerations"))
         for e in enums.values():
@@ -274,11 +291,20 @@ def enumerations_and_units(root: etree._Element, declared) -> None:
                 etree.SubElement(ue, q("ssc", "BaseUnit"), **{k: str(e) for k, e in u.exponents})
 
 
+def identifier(name: str) -> str:
+    """The SSD's and its System's name: OMSimulator takes only [A-Za-z][A-Za-z0-9_]* ("pd-zvd" ->
+    "pd_zvd"); smsi reports the scenario's own name, from our annotation's ``scenario``."""
+    ident = name.replace("-", "_")
+    if not OMS_IDENTIFIER.fullmatch(ident):
+        raise ValueError(f"scenario {name!r}: {ident!r} is not an identifier OMSimulator accepts")
+    return ident
+
+
 def build(s: Scenario) -> dict[str, bytes]:
     """The files of one scenario folder: name -> bytes."""
     files: dict[str, etree._Element] = {}
-    root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=NS, version="1.0", name=s.name)
-    system = etree.SubElement(root, q("ssd", "System"), name=s.name, description=s.description)
+    root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=NS, version="1.0", name=identifier(s.name))
+    system = etree.SubElement(root, q("ssd", "System"), name=identifier(s.name), description=s.description)
     elements = etree.SubElement(system, q("ssd", "Elements"))
     wrapped = textwrap.fill(s.comment, width=100, initial_indent="", subsequent_indent=" " * 11)
     elements.append(etree.Comment(f" {wrapped}\n      "))
@@ -295,11 +321,14 @@ def build(s: Scenario) -> dict[str, bytes]:
     for se, sc, ee, ec in wiring:
         etree.SubElement(conns, q("ssd", "Connection"), startElement=se, startConnector=sc,
                          endElement=ee, endConnector=ec)
+    # OMSimulator's fixed-step master, the System's only annotation (its command line reads the first)
+    append_oms_annotation(etree.SubElement(system, q("ssd", "Annotations")), BASE_STEP)
     enumerations_and_units(root, declared)
     exp = etree.SubElement(root, q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=text(s.stop_time))
     anns = etree.SubElement(exp, q("ssd", "Annotations"))
     ours = etree.SubElement(anns, q("ssc", "Annotation"), type="org.smsi.master")
-    master = etree.SubElement(ours, q("smsi", "Master"), algorithm="gauss-seidel", baseStep=text(BASE_STEP))
+    master = etree.SubElement(ours, q("smsi", "Master"), algorithm="gauss-seidel", baseStep=text(BASE_STEP),
+                              scenario=s.name)
     for part in parts:
         etree.SubElement(master, q("smsi", "Component"), name=part, period=text(PERIODS[part]))
     osp = etree.SubElement(anns, q("ssc", "Annotation"), type="com.opensimulationplatform")

@@ -173,8 +173,10 @@ def test_bundled_scenarios_bind_both_ways():
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_osp_annotation_alone_gives_the_same_time_grid(name, placeholders, tmp_path):
-    """libcosim reads only the OSP annotation: it must describe the same steps as ours."""
+def test_osp_annotation_alone_gives_the_base_step_for_every_component(name, placeholders, tmp_path):
+    """libcosim reads only the OSP annotation: the same base step as ours, and no per-component step
+    (OMSimulator refuses the hints in components), so it steps every FMU at the base step; only our
+    annotation gives the controller its 5 ms, which the controller FMU also keeps by itself."""
     src = SSP / name
     ours = read_ssd(src / "SystemStructure.ssd", [placeholders])
     text = (src / "SystemStructure.ssd").read_text()
@@ -186,8 +188,9 @@ def test_osp_annotation_alone_gives_the_same_time_grid(name, placeholders, tmp_p
     for ssv in src.glob("*.ssv"):
         (d / ssv.name).write_bytes(ssv.read_bytes())
     osp = read_ssd(d / "SystemStructure.ssd", [placeholders])
-    assert osp.step == ours.step
-    assert {n: c.period for n, c in osp.components.items()} == {n: c.period for n, c in ours.components.items()}
+    assert osp.step == ours.step == 0.001
+    assert {n: c.period for n, c in osp.components.items()} == {n: None for n in ours.components}
+    assert ours.components["controller"].period == 0.005
     assert osp.algorithm == "jacobi"            # what libcosim's fixed-step algorithm does
 
 
