@@ -1,6 +1,7 @@
 """`smsi build | pack | scenarios | validate`: FMUs and system descriptions."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from .errors import SmsiError
@@ -63,6 +64,9 @@ def _pack(args) -> int:
         ssd = system.archive_root / SSD_FILE_NAME if system.archive_root else system.source
         out = pack(ssd, {c.name: c.source for c in system.components.values()}, args.out)
     print(out)
+    from .portability import archive_problems   # what would stop OMSimulator or libcosim: said, not fatal
+    for problem in archive_problems(out):
+        print(f"smsi: warning: {problem}", file=sys.stderr)
     return 0
 
 

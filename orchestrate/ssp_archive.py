@@ -3,7 +3,9 @@
 ``pack(ssd_path, fmu_paths, out)`` writes ``SystemStructure.ssd`` (component sources rewritten to
 ``resources/<file>.fmu``), the .ssv files it binds plus any other .ssv beside it, and the FMUs under
 ``resources/``. The archive is deterministic: entries sorted by name, fixed timestamps and
-permissions, so packing the same inputs twice gives identical bytes.
+permissions, so packing the same inputs twice gives identical bytes. The SSD gets OMSimulator's
+fixed-step master annotation at the base step if it lacks one (the one change that no host reads
+differently, see portability.py); `portability.archive_problems` says what else would stop another host.
 
 ``open_ssp(path, dest_dir)`` extracts an archive and returns the path of its ``SystemStructure.ssd``.
 Before writing anything it checks every entry: absolute names, drive letters, ``..`` components,
@@ -21,7 +23,8 @@ from typing import Mapping, Sequence, Union
 
 from lxml import etree
 
-from .errors import SystemDescriptionError
+from .errors import SmsiError, SystemDescriptionError
+from .portability import add_oms_annotation
 from .schema import NS_SSD, display_path
 from .ssd import SSD_FILE_NAME, parse_ssd, resolve_components, source_path
 
@@ -45,8 +48,11 @@ def pack(ssd_path: PathLike, fmu_paths: Mapping[str, PathLike] | None, out: Path
 
     ``fmu_paths`` maps component names to FMU files; components not in it (or all, if it is None)
     get the FMU ``read_ssd(ssd_path, fmu_dirs)`` would find. Components sharing one FMU share one entry;
-    two different FMUs with the same file name are an error. The SSD is validated and checked first.
+    two different FMUs with the same file name are an error. The SSD is validated and checked first,
+    and gets OMSimulator's step annotation if it has none (``portability.add_oms_annotation``).
     """
+    from .timegrid import make_schedule
+
     ssd_path = Path(ssd_path)
     out = Path(out)
     parsed = parse_ssd(ssd_path)
@@ -94,6 +100,12 @@ def pack(ssd_path: PathLike, fmu_paths: Mapping[str, PathLike] | None, out: Path
         if entry not in entries:
             entries[entry] = p.read_bytes()
 
+    try:
+        step = make_schedule(parsed.system).base_step
+    except SmsiError:
+        step = None        # no step at all: `smsi run` refuses it, archive_problems says what is missing
+    if step is not None:
+        add_oms_annotation(tree, step)
     entries[SSD_FILE_NAME] = etree.tostring(tree, xml_declaration=True, encoding="UTF-8")
 
     out.parent.mkdir(parents=True, exist_ok=True)
