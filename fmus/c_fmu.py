@@ -62,6 +62,9 @@ NATIVE_PARTS: dict[str, NativePart] = {
                                ("fmi2_layer", "linalg", "pyrepr"), "C implementation of the smsi controller"),
     "command_c": NativePart("command", ("model.c", "profile.c"), ("config.h", "profile.h"),
                             ("fmi2_layer", "pyrepr"), "C implementation of the smsi command generator"),
+    "shaper_c": NativePart("shaper", ("model.c", "shaper_math.c", "shaper_online.c"),
+                           ("config.h", "shaper_math.h", "shaper_online.h"), ("fmi2_layer", "pyrepr"),
+                           "C implementation of the smsi shaper"),
 }
 
 

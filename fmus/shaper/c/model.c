@@ -1,0 +1,365 @@
+/*
+ * model.c -- the FMI side of the C shaper `shaper_c`: start values, the design from the parameters (as
+ * smsi_shaper_fmu.py's _design, the same checks in the same order and the same messages), stepping and
+ * get/set by value reference.  The design math is shaper_math.c, the online shaper shaper_online.c.
+ *
+ *   - `reference` = sum_i A_i command(t - t_i) at the FMU's current time, direct feedthrough from
+ *     `command`; initial_command before the start time (setupExperiment's startTime).
+ *   - In initialization mode `reference` follows the parameters and the command as they are now.
+ *   - fmi2DoStep(t, h) records the command as holding from t on, then the time becomes t + h.
+ *   - A bad parameter is fmi2Error from fmi2ExitInitializationMode with the Python twin's message; a
+ *     `reference` that would be non-finite is fmi2Error naming it and the time, and the instance fails.
+ * Beyond the Python twin (semantics every part follows): a non-finite `command` is refused when set, a
+ * NaN `digitise_period` and a non-finite `initial_command` are bad parameters, and a communication point
+ * before the last one is an error.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2_layer.h"
+#include "pyrepr.h"
+
+void model_set_start_values(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+    static const double wn_starts[SHAPER_MAX_MODES] = {START_wn1, START_wn2, START_wn3, START_wn4};
+    static const double zeta_starts[SHAPER_MAX_MODES] = {START_zeta1, START_zeta2, START_zeta3, START_zeta4};
+
+    /* the layer has released every fmu_alloc block (fmi2Reset) or nothing was allocated yet */
+    memset(m, 0, sizeof *m);
+    m->type = START_type;
+    m->n_modes = START_n_modes;
+    m->impulses = NULL;                  /* START_impulses, "" */
+    m->digitise_period = START_digitise_period;
+    m->vtol = START_vtol;
+    m->initial_command = START_initial_command;
+    memcpy(m->wn, wn_starts, sizeof m->wn);
+    memcpy(m->zeta, zeta_starts, sizeof m->zeta);
+    m->command = START_command;
+    m->built = 0;
+    m->preview_valid = 0;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* the design (smsi_shaper_fmu.py _design)                                                         */
+/* ------------------------------------------------------------------------------------------------ */
+
+static void *instance_allocate(void *context, size_t size)
+{
+    return fmu_alloc((ModelInstance *)context, size);
+}
+
+static void instance_release(void *context, void *p)
+{
+    fmu_free((ModelInstance *)context, p);
+}
+
+static fmi2Status design_error(ModelInstance *comp, const char *message)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", message);
+    return fmi2Error;
+}
+
+/* the impulses of the parameters as they are now, into `shaper` (an OnlineShaper from the start time) */
+static fmi2Status design(ModelInstance *comp, OnlineShaper *shaper)
+{
+    static double one_time[1] = {0.0}, one_amplitude[1] = {1.0};
+    const ModelData *m = &comp->data;
+    const ShaperMemory memory = {instance_allocate, instance_release, comp};
+    const char *kind = ShaperType_name(m->type);
+    char err[SHAPER_ERROR_SIZE], v[PY_REPR_SIZE];
+    Shaper s = {0, NULL, NULL};
+    int status;
+
+    if (kind == NULL) {
+        snprintf(err, sizeof err, "parameter 'type' must be one of %s, got %d", ShaperType_ITEMS, m->type);
+        return design_error(comp, err);
+    }
+    if (m->type == ShaperType_none) {            /* reference = command */
+        s.n = 1;
+        s.times = one_time;
+        s.amplitudes = one_amplitude;
+        status = online_init(shaper, &s, comp->start_time, m->initial_command, &memory, err, sizeof err);
+        s.times = s.amplitudes = NULL;
+    } else {
+        if (m->type == ShaperType_impulses) {
+            double *t = NULL, *a = NULL;
+            size_t n = 0;
+            status = shaper_parse_impulses(m->impulses != NULL ? m->impulses : "", &memory, &t, &a, &n, err,
+                                           sizeof err);
+            if (status == 0) {
+                status = shaper_from_impulses(t, a, n, 1, &memory, &s, err, sizeof err);
+            }
+            fmu_free(comp, t);
+            fmu_free(comp, a);
+        } else {
+            ShaperOptions options = {0, 0.0, 0, 0};
+            const ShaperDef *d;
+
+            if (m->n_modes < 1 || m->n_modes > SHAPER_MAX_MODES) {
+                snprintf(err, sizeof err, "parameter 'n_modes' must be in 1..%d, got %d", SHAPER_MAX_MODES, m->n_modes);
+                return design_error(comp, err);
+            }
+            d = shaper_def(kind, err, sizeof err);
+            if (d == NULL) {                     /* a declared type the C registry lacks (a test prevents it) */
+                return design_error(comp, err);
+            }
+            options.has_vtol = d->takes_vtol;
+            options.vtol = m->vtol;
+            if (m->digitise_period > 0.0) {
+                status = shaper_digitise_design(kind, (size_t)m->n_modes, m->wn, m->zeta, m->digitise_period, &options,
+                                                &memory, &s, err, sizeof err);
+            } else {
+                status = shaper_design(kind, (size_t)m->n_modes, m->wn, m->zeta, &options, &memory, &s, err, sizeof err);
+            }
+        }
+        if (status == 0 && !(m->digitise_period >= 0.0)) {  /* negative (the Python's check) or NaN */
+            snprintf(err, sizeof err, "parameter 'digitise_period' must be >= 0, got %s",
+                     py_repr_float(v, m->digitise_period));
+            status = -1;
+        }
+        if (status == 0) {
+            status = online_init(shaper, &s, comp->start_time, m->initial_command, &memory, err, sizeof err);
+        }
+        shaper_free(&s, &memory);
+    }
+    if (status == 0 && !isfinite(m->initial_command)) {
+        online_free(shaper);
+        snprintf(err, sizeof err, "parameter 'initial_command' must be finite, got %s",
+                 py_repr_float(v, m->initial_command));
+        status = -1;
+    }
+    return status == 0 ? fmi2OK : design_error(comp, err);
+}
+
+static void discard_preview(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+
+    if (m->preview_valid) {
+        online_free(&m->preview);
+        m->preview_valid = 0;
+    }
+}
+
+fmi2Status model_exit_initialization(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+
+    discard_preview(comp);
+    m->built = 0;
+    if (design(comp, &m->online) != fmi2OK) {
+        return fmi2Error;
+    }
+    m->built = 1;
+    fmu_log(comp, fmi2OK, LOG_EVENTS, "shaper designed: %lu impulses over %.17g s", (unsigned long)m->online.n,
+            m->online.duration);
+    return fmi2OK;
+}
+
+fmi2Status model_do_step(ModelInstance *comp, double h)
+{
+    ModelData *m = &comp->data;
+    char err[SHAPER_ERROR_SIZE];
+
+    (void)h;
+    if (!m->built) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "doStep: the shaper is not designed");
+        return fmi2Error;
+    }
+    if (online_record(&m->online, comp->time, m->command, err, sizeof err) != 0) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", err);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+/* `reference` at the current time */
+static fmi2Status reference(ModelInstance *comp, fmi2Real *value)
+{
+    ModelData *m = &comp->data;
+    const OnlineShaper *shaper = &m->online;
+    char v[PY_REPR_SIZE], when[PY_REPR_SIZE];
+
+    if (!m->built) {                             /* initialization mode (or a failed one) */
+        if (!m->preview_valid) {
+            if (design(comp, &m->preview) != fmi2OK) {
+                return fmi2Error;
+            }
+            m->preview_valid = 1;
+        }
+        shaper = &m->preview;
+    }
+    *value = online_value(shaper, comp->time, m->command);
+    if (!isfinite(*value)) {
+        fmu_fail(comp, "output 'reference' is not finite (%s) at t=%s", py_repr_float(v, *value),
+                 py_repr_float(when, comp->time));
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* get and set                                                                                      */
+/* ------------------------------------------------------------------------------------------------ */
+
+static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
+    return fmi2Error;
+}
+
+static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
+    return fmi2Error;
+}
+
+/* the storage of a Real parameter (with its name); NULL for anything else */
+static double *real_parameter(ModelData *m, fmi2ValueReference vr, const char **name)
+{
+    static const char *const WN[SHAPER_MAX_MODES] = {"wn1", "wn2", "wn3", "wn4"};
+    static const char *const ZETA[SHAPER_MAX_MODES] = {"zeta1", "zeta2", "zeta3", "zeta4"};
+
+    switch (vr) {
+    case vr_digitise_period: *name = "digitise_period"; return &m->digitise_period;
+    case vr_vtol: *name = "vtol"; return &m->vtol;
+    case vr_initial_command: *name = "initial_command"; return &m->initial_command;
+    case vr_wn1: *name = WN[0]; return &m->wn[0];
+    case vr_wn2: *name = WN[1]; return &m->wn[1];
+    case vr_wn3: *name = WN[2]; return &m->wn[2];
+    case vr_wn4: *name = WN[3]; return &m->wn[3];
+    case vr_zeta1: *name = ZETA[0]; return &m->zeta[0];
+    case vr_zeta2: *name = ZETA[1]; return &m->zeta[1];
+    case vr_zeta3: *name = ZETA[2]; return &m->zeta[2];
+    case vr_zeta4: *name = ZETA[3]; return &m->zeta[3];
+    default: *name = NULL; return NULL;
+    }
+}
+
+fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
+{
+    const char *name;
+    double *slot;
+
+    if (vr == vr_reference) {
+        return reference(comp, value);
+    }
+    if (vr == vr_command) {
+        *value = comp->data.command;
+        return fmi2OK;
+    }
+    slot = real_parameter(&comp->data, vr, &name);
+    if (slot == NULL) {
+        return unknown_vr(comp, "Real", vr);
+    }
+    *value = *slot;
+    return fmi2OK;
+}
+
+fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value)
+{
+    const char *name;
+    double *slot;
+    char v[PY_REPR_SIZE];
+
+    if (vr == vr_reference) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output 'reference' cannot be set");
+        return fmi2Error;
+    }
+    if (vr == vr_command) {
+        if (!isfinite(value)) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "input 'command' must be finite, got %s", py_repr_float(v, value));
+            return fmi2Error;
+        }
+        comp->data.command = value;
+        return fmi2OK;
+    }
+    slot = real_parameter(&comp->data, vr, &name);
+    if (slot == NULL) {
+        return unknown_vr(comp, "Real", vr);
+    }
+    if (!fmu_parameters_settable(comp)) {
+        return parameter_locked(comp, name);
+    }
+    *slot = value; /* checked when the shaper is designed */
+    discard_preview(comp);
+    return fmi2OK;
+}
+
+/* the Integer parameters (the choice `type` as its item code) */
+fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
+{
+    switch (vr) {
+    case vr_type: *value = comp->data.type; return fmi2OK;
+    case vr_n_modes: *value = comp->data.n_modes; return fmi2OK;
+    default: return unknown_vr(comp, "Integer", vr);
+    }
+}
+
+fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
+{
+    int *target;
+    const char *name;
+
+    switch (vr) {
+    case vr_type: target = &comp->data.type; name = "type"; break;
+    case vr_n_modes: target = &comp->data.n_modes; name = "n_modes"; break;
+    default: return unknown_vr(comp, "Integer", vr);
+    }
+    if (!fmu_parameters_settable(comp)) {
+        return parameter_locked(comp, name);
+    }
+    *target = value; /* checked when the shaper is designed */
+    discard_preview(comp);
+    return fmi2OK;
+}
+
+fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
+{
+    (void)value;
+    return unknown_vr(comp, "Boolean", vr);
+}
+
+fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
+{
+    (void)value;
+    return unknown_vr(comp, "Boolean", vr);
+}
+
+fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
+{
+    if (vr != vr_impulses) {
+        return unknown_vr(comp, "String", vr);
+    }
+    *value = comp->data.impulses != NULL ? comp->data.impulses : START_impulses;
+    return fmi2OK;
+}
+
+fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
+{
+    ModelData *m = &comp->data;
+    char *copy;
+
+    if (vr != vr_impulses) {
+        return unknown_vr(comp, "String", vr);
+    }
+    if (!fmu_parameters_settable(comp)) {
+        return parameter_locked(comp, "impulses");
+    }
+    if (value == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'impulses' must be a string, got NULL");
+        return fmi2Error;
+    }
+    copy = fmu_strdup(comp, value);
+    if (copy == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "out of memory for parameter 'impulses'");
+        return fmi2Error;
+    }
+    fmu_free(comp, m->impulses);
+    m->impulses = copy;
+    discard_preview(comp);
+    return fmi2OK;
+}
