@@ -2,10 +2,15 @@
 
 Each part (fmus/<part>/interface.py) declares its variables once here; from that declaration
   * the Python FMU registers its variables (fmu_support.register_interface),
-  * the build writes ModelVariables, ModelStructure, TypeDefinitions, UnitDefinitions and the
-    DefaultExperiment of every model description, Python or C (fmus/model_description.py),
+  * the build writes ModelVariables, ModelStructure, UnitDefinitions, the DefaultExperiment and our
+    VendorAnnotations of every model description, Python or C (fmus/model_description.py),
   * a C FMU gets its value-reference header vr.h (same module),
   * the SSDs get their connectors (ssp/make_scenarios.py).
+
+A choice (a parameter with named items: the plant's formulation, the shaper's type, ...) is declared
+with type "Enumeration" and its items here; how a model description writes it, as an FMI Integer with
+the items in VendorAnnotations or as an FMI Enumeration, is decided in one place,
+fmus/model_description.py CHOICES_AS. Either way its value travels as the item's integer code.
 
 Value references are fixed in the declaration, dense 0..n-1 (pythonfmu numbers variables in the order
 they are registered, so the Python FMU registers them in value-reference order and checks it got the
@@ -81,7 +86,8 @@ class Item:
 
 @dataclass(frozen=True, eq=False)
 class Enumeration:
-    """An FMI 2.0 enumeration type (TypeDefinitions/SimpleType/Enumeration).
+    """The named items of a choice (written as an FMI 2.0 enumeration type or as our VendorAnnotations'
+    item list, see the module docstring).
 
     ``items`` is a tuple of Item, or a function returning them, called once on first use: a part whose
     choices live in a registry of its math (the shaper types) reads them there when they are needed,
@@ -118,6 +124,11 @@ class Enumeration:
     def listing(self) -> str:
         """'1 (physical), 2 (rigid-eq20), ...': how messages list the items (same text in C)."""
         return ", ".join(f"{i.value} ({i.name})" for i in self.items)
+
+    def code_range(self) -> tuple[int, int]:
+        """(smallest, largest) item code: the min and max of a choice declared as an FMI Integer."""
+        values = [i.value for i in self.items]
+        return min(values), max(values)
 
 
 def items(*entries: tuple[str, str], first: int = 1) -> tuple[Item, ...]:
@@ -200,12 +211,17 @@ class DefaultExperiment:
 @dataclass(frozen=True)
 class Interface:
     """Everything a tool sees of a part, implementation aside: variables (in value-reference order),
-    their types and units, the output dependencies and the default experiment."""
+    their types and units, the output dependencies and the default experiment.
+
+    ``sample_period``: the name of the parameter that is the part's sample period, for a part that
+    samples its inputs on its own grid (the controller's ``sample_time``); written to the model
+    description's VendorAnnotations, so a master can check its communication period against it."""
     part: str
     model_identifier: str          # of the Python FMU (= the pythonfmu class name); a C twin has its own
     description: str
     variables: tuple[Variable, ...]
     default_experiment: DefaultExperiment = DefaultExperiment()
+    sample_period: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "variables", tuple(sorted(self.variables, key=lambda v: v.value_reference)))
@@ -295,6 +311,13 @@ class Interface:
                     raise InterfaceError(f"{w}: initial dependency {d!r} is not an input or parameter")
             if v.causality == "output" and not set(v.dependencies) <= set(v.initial_dependencies):
                 raise InterfaceError(f"{w}: an input it depends on directly must be an initial dependency too")
+            if v.type == "Enumeration" and (v.min is not None or v.max is not None):
+                raise InterfaceError(f"{w}: a choice's range is its items' codes, give no min or max")
             if v.min is not None and v.start is not None and v.start < v.min or \
                     v.max is not None and v.start is not None and v.start > v.max:
                 raise InterfaceError(f"{w}: start {v.start!r} is outside [{v.min}, {v.max}]")
+        if self.sample_period is not None:
+            v = by_name.get(self.sample_period)
+            if v is None or (v.causality, v.type, v.unit) != ("parameter", "Real", "s"):
+                raise InterfaceError(f"{where}: sample_period {self.sample_period!r} must name a Real parameter "
+                                     f"in s")

@@ -3,13 +3,26 @@
 One generator for every FMU of a part, Python or C:
 
 * ``interface_sections(interface)``: the UnitDefinitions, TypeDefinitions, DefaultExperiment,
-  ModelVariables and ModelStructure elements (everything a tool relies on, implementation aside);
+  VendorAnnotations, ModelVariables and ModelStructure elements (everything a tool relies on,
+  implementation aside);
 * ``model_description_xml(interface, ...)``: a complete modelDescription.xml for a C FMU;
 * ``apply_interface(root, interface)``: puts the sections into the model description pythonfmu wrote
   (after ``check_registered`` has confirmed the FMU registered the declared variables);
 * ``vr_header(interface, ...)``: vr.h for a C FMU: the value-reference enum, one C enum per Enumeration
   type (with a name lookup and the item listing used in error messages) and the start values;
 * ``write_c_interface(interface, stage, ...)``: both files of a C FMU in one call.
+
+How a choice is written is decided here, once, for every FMU (CHOICES_AS). Our VendorAnnotations
+(read by orchestrate/vendor_annotations.py) are one ``<Tool name="smsi">`` holding::
+
+    <smsi:Annotations xmlns:smsi="https://smsi.example/fmi/annotations" version="1">
+      <smsi:Choices>                                   (CHOICES_AS "integer": every choice's items)
+        <smsi:Choice variable="type" type="ShaperType" description="...">
+          <smsi:Item name="zvd" value="4" description="..."/> ...
+        </smsi:Choice> ...
+      </smsi:Choices>
+      <smsi:SamplePeriod parameter="sample_time"/>     (a sampled part: its sample-period parameter)
+    </smsi:Annotations>
 
 Build-time only (never bundled into an FMU).
 """
@@ -22,11 +35,28 @@ from typing import Iterable
 
 from .interface import Interface, Variable
 
+#: How a model description writes a choice (a declared parameter with items; its value is the item's
+#: integer code either way). One switch for every FMU, Python or C, as ssp/make_scenarios.py CHOICES_AS
+#: is for the SSDs:
+#:   "integer":     an FMI Integer, min/max the smallest and largest code, its description listing the
+#:                  codes, the items in our VendorAnnotations (smsi:Choice). Every host we use applies
+#:                  it: fmpy, libcosim, OMSimulator (libcosim ignores FMI 2 Enumeration variables
+#:                  altogether: "No such variable").
+#:   "enumeration": an FMI Enumeration of a TypeDefinitions/SimpleType with the items.
+CHOICES_AS = "integer"
+CHOICE_REPRESENTATIONS = ("integer", "enumeration")
+
+#: Our VendorAnnotations: the tool name and the namespace of its elements (see the module docstring).
+SMSI_TOOL = "smsi"
+SMSI_NS = "https://smsi.example/fmi/annotations"
+SMSI_ANNOTATIONS_VERSION = "1"
+ET.register_namespace("smsi", SMSI_NS)
+
 # Children of fmiModelDescription in the order the FMI 2.0 schema requires.
 _ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
           "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure")
-INTERFACE_SECTIONS = ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment", "ModelVariables",
-                      "ModelStructure")
+INTERFACE_SECTIONS = ("UnitDefinitions", "TypeDefinitions", "DefaultExperiment", "VendorAnnotations",
+                      "ModelVariables", "ModelStructure")
 
 DEFAULT_LOG_CATEGORIES = (
     ("logEvents", "Life-cycle events and model set-up"),
@@ -46,24 +76,75 @@ def format_value(value) -> str:
 
 # ------------------------------------------------------------------------------------- the sections
 
+def _choices_as() -> str:
+    if CHOICES_AS not in CHOICE_REPRESENTATIONS:
+        raise ValueError(f"CHOICES_AS must be one of {CHOICE_REPRESENTATIONS}, got {CHOICES_AS!r}")
+    return CHOICES_AS
+
+
+def declared_type(v: Variable) -> str:
+    """The element a model description types the variable with: a choice is 'Integer' or 'Enumeration'
+    as CHOICES_AS says, anything else its declared type."""
+    if v.type == "Enumeration":
+        return "Integer" if _choices_as() == "integer" else "Enumeration"
+    return v.type
+
+
+def variable_description(v: Variable) -> str:
+    """The ScalarVariable's description: a choice's lists its codes ('...: 1 (smc), 2 (pd)')."""
+    if v.type == "Enumeration":
+        return f"{v.description}: {v.enumeration.listing()}"
+    return v.description
+
+
 def _scalar_variable(v: Variable) -> ET.Element:
-    attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
+    attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": variable_description(v),
              "causality": v.causality, "variability": v.variability}
     if v.initial is not None:
         attrs["initial"] = v.initial
     sv = ET.Element("ScalarVariable", attrs)
     typed = {}
-    if v.type == "Enumeration":
+    kind = declared_type(v)
+    low, high = v.min, v.max
+    if kind == "Enumeration":
         typed["declaredType"] = v.enumeration.name
+    elif v.type == "Enumeration":
+        low, high = v.enumeration.code_range()
     if v.unit:
         typed["unit"] = v.unit
-    for key in ("min", "max"):
-        if getattr(v, key) is not None:
-            typed[key] = format_value(getattr(v, key))
+    for key, value in (("min", low), ("max", high)):
+        if value is not None:
+            typed[key] = format_value(value)
     if v.start is not None:
         typed["start"] = format_value(v.start_code)
-    ET.SubElement(sv, v.type, typed)
+    ET.SubElement(sv, kind, typed)
     return sv
+
+
+def _smsi(tag: str) -> str:
+    return f"{{{SMSI_NS}}}{tag}"
+
+
+def vendor_annotations(interface: Interface) -> ET.Element | None:
+    """Our VendorAnnotations element (module docstring), or None when the part needs none."""
+    root = ET.Element(_smsi("Annotations"), {"version": SMSI_ANNOTATIONS_VERSION})
+    choices = [v for v in interface.variables if v.type == "Enumeration"] if _choices_as() == "integer" else []
+    if choices:
+        node = ET.SubElement(root, _smsi("Choices"))
+        for v in choices:
+            e = v.enumeration
+            choice = ET.SubElement(node, _smsi("Choice"), {"variable": v.name, "type": e.name,
+                                                           "description": e.description})
+            for item in e.items:
+                ET.SubElement(choice, _smsi("Item"), {"name": item.name, "value": str(item.value),
+                                                      "description": item.description})
+    if interface.sample_period is not None:
+        ET.SubElement(root, _smsi("SamplePeriod"), {"parameter": interface.sample_period})
+    if not len(root):
+        return None
+    va = ET.Element("VendorAnnotations")
+    ET.SubElement(va, "Tool", {"name": SMSI_TOOL}).append(root)
+    return va
 
 
 def interface_sections(interface: Interface) -> dict[str, ET.Element]:
@@ -76,7 +157,7 @@ def interface_sections(interface: Interface) -> dict[str, ET.Element]:
         for u in units:
             unit = ET.SubElement(ud, "Unit", {"name": u.name})
             ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in u.exponents})
-    enums = interface.enumerations()
+    enums = interface.enumerations() if _choices_as() == "enumeration" else ()
     if enums:
         td = out["TypeDefinitions"] = ET.Element("TypeDefinitions")
         for e in enums:
@@ -89,6 +170,9 @@ def interface_sections(interface: Interface) -> dict[str, ET.Element]:
     out["DefaultExperiment"] = ET.Element("DefaultExperiment", {
         "startTime": format_value(float(de.start_time)), "stopTime": format_value(float(de.stop_time)),
         "stepSize": format_value(float(de.step_size))})
+    va = vendor_annotations(interface)
+    if va is not None:
+        out["VendorAnnotations"] = va
     mv = out["ModelVariables"] = ET.Element("ModelVariables")
     for v in interface.variables:
         mv.append(_scalar_variable(v))

@@ -8,9 +8,10 @@ in both places, and two FMUs can never clash in one process.
 The model description is the part's declaration (fmus/<part>/interface.py), not what pythonfmu writes:
 after checking that the FMU registered exactly the declared variables (names, value references,
 causality, variability, base type, start values), the build replaces ModelVariables, ModelStructure,
-TypeDefinitions, UnitDefinitions and the DefaultExperiment with the sections generated from the
-declaration (fmus/model_description.py), the same generator the C FMUs use. pythonfmu has no
-Enumeration type: a choice is registered as an Integer and declared an Enumeration here.
+TypeDefinitions, UnitDefinitions, the DefaultExperiment and VendorAnnotations with the sections
+generated from the declaration (fmus/model_description.py), the same generator the C FMUs use. A choice
+is registered as an Integer (its item code) and declared as fmus/model_description.py CHOICES_AS says:
+an FMI Integer with its items in our VendorAnnotations (as built) or an FMI Enumeration.
 """
 from __future__ import annotations
 

@@ -8,6 +8,12 @@ returned status itself.
 
 Each instance has its own logger callback collecting the FMU's messages (with fmpy's native proxy that
 formats the printf-style arguments), so an error can quote the last message the FMU logged.
+
+The orchestrator's view of a model description (``read_model_description``) is fmpy's, with one
+addition: a choice is type "Enumeration" with its items in ``declaredType``, whether the FMU declares it
+as an FMI Enumeration or, as ours do, as an FMI Integer with its items in our VendorAnnotations
+(orchestrate/vendor_annotations.py). So every value check and the run summary take and show item names,
+whichever way the FMU declares the choice; the value travels as the item's code (fmi2SetInteger).
 """
 from __future__ import annotations
 
@@ -22,6 +28,7 @@ from typing import Any, Iterable, Sequence
 import fmpy
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.model_description import Item, SimpleType
 
 from .errors import SimulationError, SmsiError, SystemDescriptionError
 from .system import Connector
@@ -117,7 +124,26 @@ def read_model_description(path: Path, what: str):
         raise SystemDescriptionError(f"{what}: {path} is FMI {md.fmiVersion}, only FMI 2.0 is supported")
     if md.coSimulation is None:
         raise SystemDescriptionError(f"{what}: {path} has no co-simulation interface")
+    _declare_choices(md, path, what)
     return md
+
+
+def _declare_choices(md, path: Path, what: str) -> None:
+    """Give every choice the FMU declares as an Integer with items (our VendorAnnotations) the
+    orchestrator's type of a choice: "Enumeration", its items in declaredType (see the module docstring)."""
+    from . import vendor_annotations
+
+    choices = vendor_annotations.read(path).choices
+    variables = {v.name: v for v in md.modelVariables}
+    for name, choice in choices.items():
+        v = variables.get(name)
+        if v is None or v.type != "Integer":
+            raise SystemDescriptionError(f"{what}: {path.name}: smsi:Choice names '{name}', which is not an "
+                                         f"Integer variable of the FMU")
+        v.type = "Enumeration"
+        v.declaredType = SimpleType(name=choice.type, description=choice.description, type="Enumeration",
+                                    items=[Item(name=i.name, value=str(i.value), description=i.description)
+                                           for i in choice.items])
 
 
 def connector_mismatch(connectors: Iterable[Connector], md, fmu_name: str) -> str | None:

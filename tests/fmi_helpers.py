@@ -11,20 +11,24 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 
 class Driven:
-    def __init__(self, fmu, md):
+    def __init__(self, fmu, md, choices=None):
         self.fmu = fmu
         self.vars = {v.name: v for v in md.modelVariables}
+        self.choices = choices or {}          # name -> vendor_annotations.Choice (items of an Integer choice)
         self.messages: list[str] = []
 
     def _vr(self, name):
         return [self.vars[name].valueReference]
 
     def set(self, **values):
-        """Set by name; an Enumeration takes an item name or its integer code."""
+        """Set by name; a choice (an FMI Enumeration, or an Integer with our annotated items) takes an
+        item name or its integer code."""
         for name, value in values.items():
             kind = self.vars[name].type
             if kind == "Enumeration" and isinstance(value, str):
                 value = enumeration_code(self.vars[name], value)
+            elif name in self.choices and isinstance(value, str):
+                value = next(i.value for i in self.choices[name].items if i.name == value)
             setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
                       "Boolean": self.fmu.setBoolean, "String": self.fmu.setString}[kind]
             setter(self._vr(name), [value])
@@ -47,7 +51,10 @@ def enumeration_code(variable, name: str) -> int:
 @contextlib.contextmanager
 def driven_fmu(path, experiment_start=0.0, initialize=True, **parameters):
     """Instantiate, apply parameters, (optionally) initialise; always terminate and free."""
+    from smsi.orchestrate import vendor_annotations
+
     md = read_model_description(str(path))
+    choices = vendor_annotations.read(path).choices
     unzipped = extract(str(path))
     messages: list[str] = []
 
@@ -62,7 +69,7 @@ def driven_fmu(path, experiment_start=0.0, initialize=True, **parameters):
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                     instanceName="test")
     fmu.instantiate(loggingOn=True, callbacks=callbacks)
-    d = Driven(fmu, md)
+    d = Driven(fmu, md, choices)
     d.messages = messages
     try:
         fmu.setupExperiment(startTime=experiment_start)

@@ -4,8 +4,10 @@
   experiment, ModelStructure; the Python FMU and its C twin agree variable by variable (TWINS).
 * The declared value references and start values are what the FMUs use at run time, and the declared
   ModelStructure is true: no output depends on a variable it does not list (probed through FMI).
-* Choices are Enumerations: names or codes from the CLI, SSDs (ssc:Enumeration / ssc:Integer) and SSVs
-  (ssv:Enumeration / ssv:String / ssv:Integer); a run summary records the item name.
+* Choices are FMI Integers with min/max and their items in our VendorAnnotations (one switch,
+  fmus/model_description.py CHOICES_AS, writes them as FMI Enumerations instead); names or codes from
+  the CLI, SSDs (ssc:Enumeration / ssc:Integer) and SSVs (ssv:Enumeration / ssv:String / ssv:Integer),
+  read through the annotations; a run summary records the item name; libcosim applies them.
 """
 from __future__ import annotations
 
@@ -23,8 +25,10 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from smsi.fmus import model_description
 from smsi.fmus.interface import UNITS
-from smsi.fmus.model_description import vr_header, write_c_interface
+from smsi.fmus.model_description import declared_type, variable_description, vr_header, write_c_interface
+from smsi.orchestrate import vendor_annotations
 from smsi.orchestrate.build import PYTHON_PARTS, interface_of
 
 REPO = Path(__file__).resolve().parent.parent
@@ -56,14 +60,22 @@ def interface_view(path: Path) -> dict:
         t = v.declaredType
         return None if t is None else (t.name, t.type, tuple((i.name, i.value, i.description) for i in t.items))
 
+    annotations = vendor_annotations.read(path)
+    choices = annotations.choices
+
+    def choice(v):
+        c = choices.get(v.name)
+        return None if c is None else (c.type, c.description, tuple((i.name, i.value, i.description) for i in c.items))
+
     variables = [dict(name=v.name, vr=v.valueReference, causality=v.causality, variability=v.variability,
-                      initial=v.initial, type=v.type, declared_type=items(v), unit=v.unit, unit_base=base(v.unit),
-                      start=v.start, min=v.min, max=v.max, description=v.description) for v in md.modelVariables]
+                      initial=v.initial, type=v.type, declared_type=items(v), choice=choice(v), unit=v.unit,
+                      unit_base=base(v.unit), start=v.start, min=v.min, max=v.max, description=v.description)
+                 for v in md.modelVariables]
     structure = {section: [(u.variable.name, sorted(d.name for d in u.dependencies)) for u in unknowns]
                  for section, unknowns in (("outputs", md.outputs), ("initial_unknowns", md.initialUnknowns))}
     de = md.defaultExperiment
     return dict(variables=variables, structure=structure, units=sorted(units),
-                experiment=(de.startTime, de.stopTime, de.stepSize))
+                experiment=(de.startTime, de.stopTime, de.stepSize), sample_period=annotations.sample_period)
 
 
 @pytest.mark.parametrize("python, native", TWINS)
@@ -73,7 +85,7 @@ def test_python_and_c_twins_have_the_same_model_description(fmu_dir, python, nat
     for va, vb in zip(a["variables"], b["variables"]):
         assert va == vb, va["name"]
     assert a["structure"] == b["structure"]
-    assert (a["units"], a["experiment"]) == (b["units"], b["experiment"])
+    assert (a["units"], a["experiment"], a["sample_period"]) == (b["units"], b["experiment"], b["sample_period"])
 
 
 @pytest.mark.parametrize("fmu", sorted(PART_OF))
@@ -83,7 +95,7 @@ def test_model_description_is_the_declaration(fmu_dir, fmu):
     assert [v["name"] for v in view["variables"]] == [v.name for v in interface.variables]
     for got, v in zip(view["variables"], interface.variables):
         assert (got["vr"], got["causality"], got["variability"], got["type"], got["unit"], got["description"]) == \
-            (v.value_reference, v.causality, v.variability, v.type, v.unit, v.description), v.name
+            (v.value_reference, v.causality, v.variability, declared_type(v), v.unit, variable_description(v)), v.name
         assert got["description"], v.name
         if v.unit:
             want = UNITS[v.unit].base_units()
@@ -91,10 +103,12 @@ def test_model_description_is_the_declaration(fmu_dir, fmu):
                                                                       "rad")) + (1.0, 0.0), v.name
         elif v.type == "Real":
             assert (PART_OF[fmu], v.name) in UNITLESS, f"{v.name} has no unit"
-        if v.type == "Enumeration":
-            assert got["declared_type"][0] == v.enumeration.name
-            assert [(n, int(c)) for n, c, _ in got["declared_type"][2]] == [(i.name, i.value) for i in v.enumeration.items]
+        if v.type == "Enumeration":     # as built: an FMI Integer over the codes, the items in our annotations
+            items = tuple((i.name, i.value, i.description) for i in v.enumeration.items)
+            assert got["choice"] == (v.enumeration.name, v.enumeration.description, items), v.name
+            assert got["declared_type"] is None and (int(got["min"]), int(got["max"])) == v.enumeration.code_range()
             assert int(got["start"]) == v.enumeration.value_of(v.start)
+            assert all(f"{i.value} ({i.name})" in got["description"] for i in v.enumeration.items)
         elif v.start is not None:
             assert type(v.start)(got["start"] if v.type != "Boolean" else got["start"] == "true") == v.start, v.name
     index = {v.name: v for v in interface.variables}
@@ -103,9 +117,37 @@ def test_model_description_is_the_declaration(fmu_dir, fmu):
                                                      for o in interface.names("output")]
     de = interface.default_experiment
     assert tuple(map(float, view["experiment"])) == (de.start_time, de.stop_time, de.step_size) and de.stop_time == 5.0
+    assert view["sample_period"] == interface.sample_period
+    assert set(n for n, v in zip(interface.names(), view["variables"]) if v["choice"]) == \
+        {v.name for v in interface.variables if v.type == "Enumeration"}
 
 
-def test_choices_are_enumerations_and_no_free_choice_is_a_string():
+def test_one_switch_writes_choices_as_fmi_enumerations_instead(monkeypatch, tmp_path):
+    """fmus/model_description.py CHOICES_AS = "enumeration": every part's choices become FMI Enumerations
+    of TypeDefinitions, without our item list; fmpy validates both forms."""
+    from fmpy.validation import validate_fmu
+    monkeypatch.setattr(model_description, "CHOICES_AS", "enumeration")
+    for part in PYTHON_PARTS:
+        interface = interface_of(part)
+        md, _ = write_c_interface(interface, tmp_path / part, model_identifier=f"{part}_c", guid="{0}",
+                                  description=interface.description, generation_tool="test")
+        archive = tmp_path / f"{part}.fmu"
+        with zipfile.ZipFile(archive, "w") as zf:
+            zf.write(md, "modelDescription.xml")
+        assert validate_fmu(str(archive)) == [], part
+        view = interface_view(archive)
+        for got, v in zip(view["variables"], interface.variables):
+            if v.type == "Enumeration":
+                assert got["type"] == "Enumeration" and got["choice"] is None
+                assert [(n, int(c)) for n, c, _ in got["declared_type"][2]] == [(i.name, i.value) for i in v.enumeration.items]
+            else:
+                assert got["type"] == v.type and got["declared_type"] is None
+    monkeypatch.setattr(model_description, "CHOICES_AS", "integers")
+    with pytest.raises(ValueError, match="CHOICES_AS"):
+        model_description.interface_sections(interface_of("controller"))
+
+
+def test_choices_are_declared_with_items_and_no_free_choice_is_a_string():
     strings = {(i.part, v.name) for i in map(interface_of, LOOP_PARTS) for v in i.variables if v.type == "String"}
     assert strings == {("shaper", "impulses"), ("command", "table")}     # free-form data, not choices
     enums = {(i.part, v.name) for i in map(interface_of, LOOP_PARTS) for v in i.variables if v.type == "Enumeration"}
@@ -168,7 +210,7 @@ def test_any_part_gets_a_c_model_description_and_vr_h_in_one_call(part, tmp_path
         zf.write(md, "modelDescription.xml")
     assert validate_fmu(str(archive)) == []
     assert [(v["name"], v["vr"], v["type"]) for v in interface_view(archive)["variables"]] == \
-        [(v.name, v.value_reference, v.type) for v in interface.variables]
+        [(v.name, v.value_reference, declared_type(v)) for v in interface.variables]
     checks = [f'_Static_assert(vr_{v.name} == {v.value_reference}, "{v.name}");' for v in interface.variables]
     for e in interface.enumerations():
         for item in e.items:
@@ -360,7 +402,54 @@ def test_a_tool_connecting_by_value_reference_can_swap_python_and_c_plant(fmu_di
 # ---------------------------------------------------------------------------------- enumerations
 
 def _md_variable(fmu_dir, fmu, name):
-    return next(v for v in read_model_description(str(fmu_dir / f"{fmu}.fmu")).modelVariables if v.name == name)
+    """The variable as the orchestrator sees it (a choice typed Enumeration, its items from our annotations)."""
+    from smsi.orchestrate.fmu_instance import read_model_description as orchestrator_view
+    return next(v for v in orchestrator_view(fmu_dir / f"{fmu}.fmu", fmu).modelVariables if v.name == name)
+
+
+def test_annotations_reader_reads_every_fmu_as_declared(fmu_dir):
+    """orchestrate/vendor_annotations.py reads what the build wrote, for every FMU (C twins too)."""
+    for fmu, part in PART_OF.items():
+        interface = interface_of(part)
+        got = vendor_annotations.read(fmu_dir / f"{fmu}.fmu")
+        assert {name: [(i.name, i.value) for i in c.items] for name, c in got.choices.items()} == \
+            {v.name: [(i.name, i.value) for i in v.enumeration.items] for v in interface.variables
+             if v.type == "Enumeration"}, fmu
+        assert got.sample_period == interface.sample_period, fmu
+    folder = Path(extract(str(fmu_dir / "shaper.fmu")))
+    assert vendor_annotations.read(folder) == vendor_annotations.read(fmu_dir / "shaper.fmu")
+    assert vendor_annotations.parse(b'<fmiModelDescription fmiVersion="2.0"/>', "x") == vendor_annotations.NONE
+
+
+@pytest.mark.parametrize("body, problem", [
+    ('<smsi:Choices><smsi:Choice variable="mode"><smsi:Item name="a" value="x"/></smsi:Choice></smsi:Choices>',
+     "no integer value"),
+    ('<smsi:Choices><smsi:Choice variable="mode"><smsi:Item name="a" value="1"/><smsi:Item name="a" value="2"/>'
+     '</smsi:Choice></smsi:Choices>', "unique names"),
+    ('<smsi:SamplePeriod/>', "SamplePeriod"),
+])
+def test_malformed_annotations_are_an_error_naming_the_fmu(body, problem):
+    from smsi.orchestrate.errors import SystemDescriptionError
+    xml = (f'<fmiModelDescription xmlns:smsi="{model_description.SMSI_NS}"><VendorAnnotations><Tool name="smsi">'
+           f'<smsi:Annotations version="1">{body}</smsi:Annotations></Tool></VendorAnnotations></fmiModelDescription>')
+    with pytest.raises(SystemDescriptionError, match=f"other.fmu: .*{problem}"):
+        vendor_annotations.parse(xml, "other.fmu")
+
+
+def test_an_annotated_choice_must_be_an_integer_variable(fmu_dir, tmp_path):
+    """A model description whose annotation names a Real (or no) variable is refused, naming the FMU."""
+    from smsi.orchestrate.errors import SystemDescriptionError
+    from smsi.orchestrate.fmu_instance import read_model_description as orchestrator_view
+    src = fmu_dir / "controller.fmu"
+    bad = tmp_path / "controller.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'smsi:Choice variable="law"', b'smsi:Choice variable="kp"')
+            zout.writestr(info, data)
+    with pytest.raises(SystemDescriptionError, match="controller.fmu: smsi:Choice names 'kp'"):
+        orchestrator_view(bad, "component 'controller'")
 
 
 def test_check_and_parse_take_item_names_or_codes(fmu_dir):
@@ -494,20 +583,32 @@ def test_ssd_enumeration_connector_must_name_a_declared_enumeration(tmp_path):
 
 # --------------------------------------------------------------------------------------- libcosim
 
-def test_libcosim_sees_no_enumeration_variable(fmu_dir, tmp_path):
-    """Why make_scenarios writes choices as Integer codes, and what that costs: libcosim (libcosimpy
-    0.0.6) loads them, but ignores FMI 2 Enumeration variables, so the choices keep their start values
-    there. If this fails, libcosim has learnt Enumerations: revisit make_scenarios.CHOICES_AS."""
+def test_libcosim_applies_our_choices(fmu_dir, tmp_path):
+    """libcosim (libcosimpy 0.0.6) ignores FMI 2 Enumeration variables; our choices are FMI Integers, so
+    it sees them and applies the SSD's codes: the pd archive runs the PD law there. The PD loop's hub
+    overshoots the 90 degree slew by about 97 % (README table, row pd); the sliding-mode law (the start
+    value, what libcosim ran when the choices were Enumerations) settles with no overshoot."""
     import libcosimpy.CosimExecution as libcosim
+    import numpy as np
+    from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
     from smsi.orchestrate.ssp_archive import pack
     log_output_level(CosimLogLevel.ERROR)
-    archive = pack(REPO / "ssp" / "smsi" / "SystemStructure.ssd", None, tmp_path / "smsi.ssp", fmu_dirs=[fmu_dir])
+    archive = pack(REPO / "ssp" / "pd" / "SystemStructure.ssd", None, tmp_path / "pd.ssp", fmu_dirs=[fmu_dir])
     execution = libcosim.CosimExecution.from_ssp_file(str(archive))
     index = {info.name.decode(): info.index for info in execution.slave_infos()}
     seen = {v.name.decode() for v in execution.slave_variables(index["controller"])}
-    assert {"torque", "sigma", "sample_time", "kp"} <= seen
-    assert not {"mode", "law"} & seen
+    assert {"torque", "sigma", "sample_time", "kp", "mode", "law"} <= seen
+    observer = CosimObserver.create_time_series()
+    execution.add_observer(observer)
+    ref = {v.name.decode(): v.reference for v in execution.slave_variables(index["plant"])}["hub_angle"]
+    observer.start_time_series(index["plant"], ref, CosimVariableType.REAL)
+    assert execution.simulate_until(int(1.5e9))
+    hub = np.array(observer.time_series_real_samples(index["plant"], ref, 1, 1500)[-1])
+    assert len(hub) >= 1499
+    overshoot = (hub.max() - math.pi / 2) / (math.pi / 2)
+    assert 0.9 < overshoot < 1.05, overshoot        # ours: 97.2 %; libcosim's Jacobi scheme differs a little
 
 
 def test_libcosim_aborts_on_ssc_enumeration(fmu_dir, tmp_path):

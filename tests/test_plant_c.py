@@ -70,8 +70,10 @@ class Plant:
     """Drive one instance of plant_c through fmpy's low-level FMI 2 API, capturing the log."""
 
     def __init__(self, unzipdir: Path, logging_on: bool = False, guid: str | None = None):
+        from smsi.orchestrate.vendor_annotations import read as read_annotations
         md = read_model_description(str(unzipdir))
         self.vars = {v.name: v for v in md.modelVariables}
+        self.choices = read_annotations(unzipdir).choices      # items of a choice declared as an Integer
         self.messages: list[tuple[int, str, str]] = []
 
         def logger(component, instance, status, category, message):
@@ -93,6 +95,8 @@ class Plant:
             v = self.vars[name]
             if v.type == "Enumeration" and isinstance(value, str):
                 value = next(int(i.value) for i in v.declaredType.items if i.name == value)
+            elif name in self.choices and isinstance(value, str):
+                value = next(i.value for i in self.choices[name].items if i.name == value)
             setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
                       "String": self.fmu.setString}[v.type]
             setter([v.valueReference], [value])
@@ -307,9 +311,11 @@ def test_variables_are_the_contract(c_fmu):
         assert (v[n].type, v[n].causality, v[n].variability, v[n].initial) == ("Real", "parameter", "fixed", "exact")
     assert (v["n_modes"].type, v["n_modes"].causality) == ("Integer", "parameter")
     f = v["formulation"]
-    assert (f.type, f.causality, f.declaredType.name, f.start) == ("Enumeration", "parameter", "Formulation", "1")
-    assert [(i.name, i.value) for i in f.declaredType.items] == [("physical", "1"), ("rigid-eq20", "2"),
-                                                                  ("printed-eq24", "3")]
+    # a choice: an FMI Integer over the item codes, the items in our VendorAnnotations
+    from smsi.orchestrate.vendor_annotations import read as read_annotations
+    assert (f.type, f.causality, f.min, f.max, f.start) == ("Integer", "parameter", "1", "3", "1")
+    assert [(i.name, i.value) for i in read_annotations(c_fmu).choices["formulation"].items] == \
+        [("physical", 1), ("rigid-eq20", 2), ("printed-eq24", 3)]
     assert set(v) == set(OUTPUTS) | {"torque", "n_modes", "formulation"} | set(REAL_PARAMS)
     # value references are the declaration's (the same as the Python plant FMU's)
     assert {n: x.valueReference for n, x in v.items()} == {x.name: x.value_reference for x in INTERFACE.variables}

@@ -49,8 +49,8 @@ INTERFACE = Interface(
                                 "(mode smc); the position error theta - r in rad (mode pd)",
                     dependencies=_INPUTS, initial_dependencies=_INPUTS + ("mode", "lambda1"),
                     variability="discrete"),
-        parameter("mode", 5, "smc", "Control law (an Enumeration)", enumeration=MODE),
-        parameter("law", 6, "discrete", "Sliding-mode gain (an Enumeration; mode smc)", enumeration=LAW),
+        parameter("mode", 5, "smc", "Control law", enumeration=MODE),
+        parameter("law", 6, "discrete", "Sliding-mode gain (mode smc)", enumeration=LAW),
         parameter("sample_time", 7, 0.005, "Sample period T of the controller (the paper's 200 Hz)", "s"),
         parameter("lambda1", 8, 7.2919, "Sliding surface S = [lambda1, 1] (eq. 21): the sliding pole is "
                                         "at -lambda1", "1/s"),

@@ -39,7 +39,7 @@ INTERFACE = Interface(
                     initial_dependencies=["length", "theta0"]),
         *[real_output(f"q{i}", 4 + i, f"Modal coordinate {i} of the link (0 beyond the formulation's "
                                       f"modes)", "m") for i in range(1, MAX_MODES + 1)],
-        parameter("formulation", _P0, "physical", "Linear model of the link (an Enumeration)",
+        parameter("formulation", _P0, "physical", "Linear model of the link",
                   enumeration=FORMULATION),
         parameter("length", _P0 + 1, DEFAULTS.length, "Link length L", "m"),
         parameter("width", _P0 + 2, DEFAULTS.width, "Link width", "m"),

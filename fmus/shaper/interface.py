@@ -1,6 +1,6 @@
 """The input shaper's interface (plain data, no numpy at import: see fmus/interface.py).
 
-The shaper's `type` is an Enumeration whose items are 'none', 'impulses' and every shaper of the
+The shaper's `type` is a choice whose items are 'none', 'impulses' and every shaper of the
 registry (fmus/shaper/shapers.py SHAPERS, in registry order): the registry stays the one place a
 shaper is added. The command it shapes is the hub angle command, so command and reference are in rad.
 """
@@ -35,7 +35,7 @@ INTERFACE = Interface(
         real_output("reference", 1, "Shaped command: sum of A_i command(t - t_i) over the impulses (A_i, "
                                     "t_i); initial_command before the start time", "rad",
                     dependencies=["command"], initial_dependencies=("command",) + _DESIGN),
-        parameter("type", 2, "zvd", "Shaper (an Enumeration: a registered type, 'none' or 'impulses')",
+        parameter("type", 2, "zvd", "Shaper: a registered type, 'none' or 'impulses'",
                   enumeration=SHAPER_TYPE),
         parameter("n_modes", 3, 1, "Number of modes the shaper is designed for (wn1/zeta1 ..), "
                                    f"convolved; 1..{MAX_MODES}", min=1, max=MAX_MODES),
