@@ -105,7 +105,7 @@ int profile_parse_table(const char *text, double *times, double *values, size_t 
     return 0;
 }
 
-static int finite(ProfileReport report, void *context, const char *name, double v)
+static int require_finite(ProfileReport report, void *context, const char *name, double v)
 {
     char msg[MESSAGE_SIZE], r[PY_REPR_SIZE];
 
@@ -141,9 +141,9 @@ int profile_check_values(const Profile *p, ProfileReport report, void *context)
     char msg[MESSAGE_SIZE], r[PY_REPR_SIZE];
     int bad = 0;
 
-    bad += finite(report, context, "amplitude", p->amplitude);
-    bad += finite(report, context, "start_time", p->start_time);
-    bad += finite(report, context, "offset", p->offset);
+    bad += require_finite(report, context, "amplitude", p->amplitude);
+    bad += require_finite(report, context, "start_time", p->start_time);
+    bad += require_finite(report, context, "offset", p->offset);
     if ((p->kind == CommandProfile_ramp || p->kind == CommandProfile_smooth) &&
         !(isfinite(p->duration) && p->duration > 0.0)) {
         snprintf(msg, sizeof msg, "parameter 'duration' must be positive for a %s profile, got %s",

@@ -43,7 +43,7 @@ static int non_negative(SmcReport report, void *context, const char *name, doubl
     return 1;
 }
 
-static int finite(SmcReport report, void *context, const char *name, double v)
+static int require_finite(SmcReport report, void *context, const char *name, double v)
 {
     if (isfinite(v)) {
         return 0;
@@ -141,8 +141,8 @@ int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *cont
     law->saturates = p->torque_limit > 0.0;
     law->u_max = law->saturates ? p->torque_limit : INFINITY;
     if (p->mode == ControllerMode_pd) {
-        bad += finite(report, context, "kp", p->kp);
-        bad += finite(report, context, "kd", p->kd);
+        bad += require_finite(report, context, "kp", p->kp);
+        bad += require_finite(report, context, "kd", p->kd);
         law->kind = SMC_LAW_PD;
         law->kp = p->kp;
         law->kd = p->kd;
@@ -154,8 +154,8 @@ int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *cont
     nonlinear = p->coulomb_friction != 0.0 || p->eta != 0.0;
     law->kind = (p->law == SlidingModeLaw_continuous || nonlinear) ? SMC_LAW_CONTINUOUS : SMC_LAW_DISCRETE;
     bad += positive(report, context, "inertia", p->inertia);
-    bad += finite(report, context, "damping", p->damping);
-    bad += finite(report, context, "stiffness", p->stiffness);
+    bad += require_finite(report, context, "damping", p->damping);
+    bad += require_finite(report, context, "stiffness", p->stiffness);
     if (law->kind == SMC_LAW_CONTINUOUS) {
         bad += non_negative(report, context, "coulomb_friction", p->coulomb_friction);
     }
