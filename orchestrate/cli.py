@@ -19,6 +19,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     cli_tools.add_build_parser(sub)
     cli_design.add_design_parser(sub)
+    from .cli_identify import add_identify_parser
+    add_identify_parser(sub)
     cli_run.add_run_parser(sub)
     cli_run.add_compare_parser(sub)
     from .cli_rig import add_rig_parser

@@ -1,7 +1,14 @@
-"""`smsi design shaper|smc`: the paper's design math from the command line (table, or JSON with --json)."""
+"""`smsi design shaper|smc|auto`: the paper's design math from the command line (table, or JSON with --json).
+
+`design auto` is the paper's procedure on a configured scenario: the closed loop's lightly damped modes
+(orchestrate.recommend), the shaper for them and an .ssv that `smsi run SCENARIO --parameters F.ssv`
+applies. The mode and impulse tables are shared with `smsi identify` (orchestrate.cli_identify).
+"""
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 from .errors import SmsiError
 
@@ -30,6 +37,44 @@ def add_design_parser(sub) -> None:
     smc.add_argument("--sample-time", type=float, help="also compute Kd for this sample time (s)")
     smc.add_argument("--json", action="store_true", help="print JSON")
     smc.set_defaults(handler=_design_smc)
+
+    auto = dsub.add_parser(
+        "auto", help="closed-loop modes of a scenario as configured, and the shaper for them (.ssv)",
+        description="Find the closed loop's lightly damped modes (exact sampled-data model of our plant "
+                    "and controller, else an excitation run of the FMUs), design the shaper and write an "
+                    ".ssv that `smsi run SCENARIO --parameters F.ssv` applies.")
+    auto.add_argument("system", metavar="SCENARIO",
+                      help="bundled scenario name, .ssd file, folder with SystemStructure.ssd, or .ssp")
+    auto.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
+                      help="set a parameter as for smsi run (e.g. plant.tip_mass=0.05); repeatable")
+    auto.add_argument("--parameters", type=Path, metavar="F.ssv", help="parameter set, as for smsi run")
+    auto.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
+                      help="design for another FMU in component C (same connectors), as for smsi run")
+    add_shaper_options(auto)
+    auto.add_argument("--method", choices=("auto", "model", "simulation"), default="auto",
+                      help="modes from the linear model, from an excitation run, or the model when there "
+                           "is one (default)")
+    auto.add_argument("--digitise-period", type=float, metavar="S",
+                      help="put the impulses on this sample grid (default: the controller's sample time; "
+                           "0: off the grid)")
+    auto.add_argument("--out", type=Path, metavar="F.ssv",
+                      help="parameter file to write (default SCENARIO-TYPE.ssv in the current folder)")
+    auto.add_argument("--plot", type=Path, metavar="DIR", help="write shaper_vibration.png (and fit.png "
+                      "when the modes were identified from a run) into DIR")
+    auto.add_argument("--json", action="store_true", help="print JSON")
+    auto.set_defaults(handler=_design_auto)
+
+
+def add_shaper_options(p, type_option: str = "--type") -> None:
+    """The shaper type, and which modes to shape: --modes N or --max-zeta Z (shared with smsi identify)."""
+    if type_option == "--type":
+        p.add_argument("--type", default="zvd", help="shaper type from the registry (zv, zvd, zvdd, ei, ei2)")
+    pick = p.add_mutually_exclusive_group()
+    pick.add_argument("--modes", type=int, metavar="N",
+                      help="shape the N largest lightly damped modes (default: every one that is at least "
+                           "2 %% of the largest)")
+    pick.add_argument("--max-zeta", type=float, metavar="Z",
+                      help="damping ratio up to which a mode counts as lightly damped (default 0.1)")
 
 
 def _parse_mode(text: str) -> tuple[float, float]:
@@ -72,4 +117,95 @@ def _design_smc(args) -> int:
     except ValueError as error:
         raise SmsiError(f"design smc: {error}") from None
     print(json.dumps(report, indent=2) if args.json else format_table(report))
+    return 0
+
+
+# ------------------------------------------------------------------------------------- design auto
+
+def mode_json(m) -> dict:
+    d = {"wn": m.wn, "zeta": m.zeta}
+    if math.isfinite(m.amplitude):
+        d["amplitude"] = m.amplitude
+    if m.wn_std is not None:
+        d["wn_std"] = m.wn_std
+        d["zeta_std"] = m.zeta_std
+    return d
+
+
+def modes_table(modes, shaped=None, amplitude_label: str = "amplitude") -> str:
+    with_std = any(m.wn_std is not None for m in modes)
+    head = f"  {'wn (rad/s)':>14} {'zeta':>11}" + (f" {'wn_std':>10} {'zeta_std':>10}" if with_std else "") \
+        + f" {amplitude_label:>14}" + ("  shaped" if shaped is not None else "")
+    lines = [head]
+    for m in modes:
+        row = f"  {m.wn:14.7g} {m.zeta:11.4e}"
+        if with_std:
+            row += f" {m.wn_std:10.3g} {m.zeta_std:10.3g}" if m.wn_std is not None else " " * 22
+        row += f" {m.amplitude:14.4g}" if math.isfinite(m.amplitude) else f" {'':>14}"
+        if shaped is not None:
+            row += "  yes" if any(abs(m.wn - s.wn) <= 1e-12 * m.wn for s in shaped) else "  no"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def impulses_table(shaper) -> str:
+    lines = [f"  {'t (s)':>12} {'amplitude':>12}"]
+    lines += [f"  {t:12.6f} {a:12.6f}" for t, a in zip(shaper.times, shaper.amplitudes)]
+    return "\n".join(lines)
+
+
+def shaper_json(shaper) -> dict:
+    return {"times": [float(t) for t in shaper.times], "amplitudes": [float(a) for a in shaper.amplitudes],
+            "duration": float(shaper.duration)}
+
+
+def _design_auto(args) -> int:
+    from .auto_design import write_shaper_ssv
+    from .fmu_store import load_system
+    from .recommend import nearest, recommend
+
+    system = load_system(args.system)
+    rec = recommend(system, type=args.type, replace=args.replace or None, sets=args.sets,
+                    parameters=args.parameters, n_modes=args.modes, max_zeta=args.max_zeta,
+                    method=args.method, digitise_period=args.digitise_period)
+    out = args.out or Path(f"{rec.system}-{rec.type}.ssv")
+    ssv = write_shaper_ssv(out, rec.values, description=(
+        f"smsi design auto {rec.system}: {rec.type} shaper for {len(rec.modes)} closed-loop mode(s) "
+        f"({rec.method}); with the overrides it was designed for"))
+    plots = {}
+    if args.plot:
+        from .design_plots import plot_fit, plot_shaper_vibration
+        others = [m for m in rec.found if not any(abs(m.wn - s.wn) <= 1e-12 * m.wn for s in rec.modes)]
+        plots["shaper_vibration"] = plot_shaper_vibration(
+            rec.shaper, rec.modes, args.plot / "shaper_vibration.png", others=others,
+            title=f"{rec.system}: {rec.type} shaper, {len(rec.shaper)} impulses, {rec.shaper.duration:.4g} s")
+        if rec.identification is not None:
+            plots["fit"] = plot_fit(rec.identification, args.plot / "fit.png", title="excitation run", unit="m")
+    run_hint = f"smsi run {args.system} --parameters {ssv}" + "".join(f" --replace {r}" for r in args.replace)
+    if args.json:
+        report = {"system": rec.system, "method": rec.method, "source": rec.source,
+                  "modes": [mode_json(m) for m in rec.modes], "found_modes": [mode_json(m) for m in rec.found],
+                  "type": rec.type, **shaper_json(rec.shaper), "digitise_period": rec.digitise_period,
+                  "shaper_component": rec.shaper_component, "ssv": str(ssv), "parameters": rec.values,
+                  "notes": rec.notes, "plots": {k: str(p) for k, p in plots.items()}}
+        if rec.sample_time is not None:
+            report["sample_time"] = rec.sample_time
+            report["continuous_modes"] = [mode_json(m) for m in rec.continuous]
+        print(json.dumps(report, indent=2))
+        return 0
+    amp = "amp (m/rad)" if rec.method == "model" else "amplitude (m)"
+    print(f"{rec.system}: closed-loop modes from the {rec.method}: {rec.source}")
+    print(modes_table(rec.found, shaped=rec.modes, amplitude_label=amp))
+    if rec.continuous:
+        pairs = [(m, nearest(rec.continuous, m.wn)) for m in rec.modes]
+        print("  continuous-time design loop (no sampling): " + "; ".join(
+            f"{c.wn:.7g} rad/s zeta {c.zeta:.4e}" for _, c in pairs if c is not None))
+    for note in rec.notes:
+        print(f"  note: {note}")
+    digit = f", digitised onto {rec.digitise_period * 1e3:g} ms" if rec.digitise_period > 0 else ""
+    print(f"{rec.type} shaper, {len(rec.shaper)} impulses, {rec.shaper.duration:.6g} s{digit}:")
+    print(impulses_table(rec.shaper))
+    for p in plots.values():
+        print(f"wrote {p}")
+    print(f"wrote {ssv}: {run_hint}")
     return 0

@@ -1,4 +1,4 @@
-"""Modes (frequency, damping, amplitude) of a free response, by the matrix pencil method (pure numpy/scipy).
+"""Modes (frequency, damping, amplitude) of a free response, by the matrix pencil method (pure numpy).
 
     ident = identify_free_response(t, y)
     for m in ident.modes: m.wn, m.zeta, m.wn_std, m.zeta_std, m.amplitude
@@ -28,19 +28,22 @@ realisation algorithm on the free response):
 4. Poles: eigenvalues of pinv(V1) V2 from the shifted right singular vectors; residues by least squares
    on the Vandermonde matrix; s = log(z) / dt, wn = |s|, zeta = -Re(s) / |s|.
 5. A pole pair is a mode when it oscillates (at least MIN_CYCLES damped cycles in the window), lies in
-   the pass band, stands out of the noise: SNR = sqrt(energy of its term) / (residual rms) >= MIN_SNR,
-   and is a free response: each half of the window, identified on its own, has a pole within
-   SEGMENT_MATCH (1 %) of it. A free response is deterministic, so both halves show its modes; the
-   resonances a pencil fits to coloured noise, often with an SNR of 10-30, land at other frequencies in
-   each half (in a trial with low-passed white noise, 45 records, none survived). So a noise record
+   the pass band, stands out of the noise: SNR = sqrt(energy of its term) / (residual rms) >= MIN_SNR
+   (20: a steady sinusoid of amplitude 0.6 sigma over 2000 samples), and is a free response: each half
+   of the window, identified on its own, has a pole within SEGMENT_MATCH (1 %) of it. A free response
+   is deterministic, so both halves show its modes; the resonances a pencil fits to coloured noise land
+   at other frequencies in each half. Trial (low-passed white noise, 120 records of 3 and 5 s): the
+   half test alone let 9 through, all with SNR below 16; with both tests none. So a noise record
    yields no mode: never a shaper built on noise. The price: two modes must be resolvable in half the
    window (about 2 s for modes 4 % apart at 31 rad/s), and a mode that has died out in the second half
    is dropped (a note says so).
 6. Uncertainty: a moving-block bootstrap of the residual. BOOTSTRAP replicas fitted response +
    resampled residual blocks (block length N^(1/3), which keeps short-range correlation such as the
-   quantisation's) are identified again with the same L and M; each mode is matched to the nearest pole
+   quantisation's) are identified again with the same L and M (the top singular subspace by a few
+   subspace iterations from the original one, see _refit); each mode is matched to the nearest pole
    of each replica. ``wn_std`` and ``zeta_std`` are the standard deviations over the replicas: the scatter
-   the noise in this record causes in the estimate (one sigma). They do not include a bias from a
+   the noise in this record causes in the estimate (one sigma; over 40 noise draws the scatter of the
+   estimates was 0.85 to 1.12 times the mean reported std, see tests/test_modal_id.py). They do not include a bias from a
    model the data does not follow (a nonlinearity, a window that still holds forced response). A mode
    found in fewer than MIN_FOUND of the replicas is noise-like and dropped. The random generator is
    seeded, so the same record always gives the same numbers.
@@ -53,7 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 MIN_SAMPLES = 64
-TARGET_SAMPLES = 1000
+TARGET_SAMPLES = 2000
 QUIET_RATIO = 3.0
 ORDER_FLOOR = 4.0
 RELATIVE_FLOOR = 1e-9
@@ -61,9 +64,10 @@ MAX_ORDER = 40
 MIN_CYCLES = 2.0
 SEGMENT_MATCH = 0.01
 SEGMENT_FRACTION = 0.5
-MIN_SNR = 10.0
+MIN_SNR = 20.0
 BOOTSTRAP = 30
 MIN_FOUND = 0.8
+REFIT_ITERATIONS = 6
 FIR_TAPS_PER_FACTOR = 20
 PASS_FRACTION = 0.8     # FIR cutoff, fraction of the decimated Nyquist frequency
 BAND_FRACTION = 0.75    # modes are reported up to this fraction of the decimated Nyquist frequency
@@ -138,10 +142,14 @@ def noise_level(y: np.ndarray) -> float:
 
 
 def _lowpass(q: int) -> np.ndarray:
-    from scipy.signal import firwin
-
+    """Linear-phase FIR low-pass for decimation by q: Hamming-windowed sinc, cutoff PASS_FRACTION of the
+    decimated Nyquist frequency, unit gain at DC (scipy.signal.firwin's design, written out to spare
+    the import of scipy.signal)."""
     taps = FIR_TAPS_PER_FACTOR * q + 1
-    return firwin(taps, PASS_FRACTION / q)
+    fc = PASS_FRACTION / q                         # fraction of the original Nyquist frequency
+    m = np.arange(taps) - (taps - 1) / 2
+    b = fc * np.sinc(fc * m) * np.hamming(taps)
+    return b / b.sum()
 
 
 def _decimate(y: np.ndarray, q: int):
@@ -163,13 +171,19 @@ def _fir_gain(b: np.ndarray, z: np.ndarray, q: int) -> np.ndarray:
     return np.array([np.sum(b * zi ** (c - m)) for zi in zf])
 
 
+def _psd(y: np.ndarray, dt: float, seg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Averaged Hann-windowed periodogram over half-overlapping segments (Welch), one-sided."""
+    w = np.hanning(seg)
+    starts = range(0, y.size - seg + 1, max(1, seg // 2))
+    p = np.mean([np.abs(np.fft.rfft(w * y[s:s + seg])) ** 2 for s in starts], axis=0)
+    return np.fft.rfftfreq(seg, dt), p
+
+
 def _band_decimation(y: np.ndarray, dt: float) -> int:
     """The largest decimation factor that keeps the record's content (PSD within 60 dB of its peak and
     above its noise floor) at or below 0.4 of the decimated Nyquist frequency."""
-    from scipy.signal import welch
-
     n = y.size
-    f, p = welch(y - y.mean(), fs=1.0 / dt, nperseg=min(n, 1024))
+    f, p = _psd(y - y.mean(), dt, min(n, 1024))
     if p.size < 4 or not np.any(p > 0):
         return 1
     floor = np.median(p[p.size // 2:])
@@ -222,19 +236,25 @@ def _segments(n: int) -> list[tuple[int, int]]:
 
 
 def _fit(y: np.ndarray, L: int, max_order: int):
-    """Poles of the full fit: SVD of the Hankel matrix (exact also for noise-free records)."""
+    """Poles of the full fit: SVD of the Hankel matrix (exact also for noise-free records), the singular
+    values, the order and the kept right singular vectors ((L+1) x M)."""
     H = _hankel(y, L)
     _, s, Vh = np.linalg.svd(H, full_matrices=False)
     M = _order(s, max_order)
-    return _pencil_poles(Vh, M), s, M
+    return _pencil_poles(Vh, M), s, M, Vh[:M].T
 
 
-def _refit(y: np.ndarray, L: int, M: int) -> np.ndarray:
-    """Poles of a bootstrap replica with the order fixed: the top M right singular vectors from the Gram
-    matrix H^T H (4x faster than the SVD; squaring the condition number is harmless at noise level)."""
+def _refit(y: np.ndarray, L: int, V0: np.ndarray) -> np.ndarray:
+    """Poles of a bootstrap replica, with the order fixed: the top right singular subspace of its Hankel
+    matrix by subspace iteration started from the original fit's (V0, (L+1) x M). The replica's matrix
+    differs from the original by noise, and the order puts a gap of at least ORDER_FLOOR / 2 between
+    the last kept singular value and the noise, so each iteration shrinks the error by (1/2)^2 at worst:
+    REFIT_ITERATIONS make it negligible, at a small fraction of the cost of an SVD."""
     H = _hankel(y, L)
-    _, V = np.linalg.eigh(H.T @ H)                 # ascending eigenvalues
-    return _pencil_poles(V[:, ::-1].T, M)
+    V = V0
+    for _ in range(REFIT_ITERATIONS):
+        V, _ = np.linalg.qr(H.T @ (H @ V))
+    return _pencil_poles(V.T, V.shape[1])
 
 
 def _oscillatory(z: np.ndarray, dt: float) -> np.ndarray:
@@ -290,7 +310,7 @@ def identify_free_response(t, y, *, max_order: int = MAX_ORDER, bootstrap: int =
     L = N // 3
     max_order = int(min(max_order, L - 1))
 
-    z, sv, M = _fit(yd, L, max_order)
+    z, sv, M, V0 = _fit(yd, L, max_order)
     R0, fit, _, _ = _residues(yd, z)
     resid = yd - fit
     dof = max(1, N - 2 * M)
@@ -353,7 +373,7 @@ def identify_free_response(t, y, *, max_order: int = MAX_ORDER, bootstrap: int =
     for r in range(bootstrap):
         starts = rng.integers(0, N - blk + 1, size=int(math.ceil(N / blk)))
         e = np.concatenate([resid[a:a + blk] for a in starts])[:N]
-        zr = _refit(fit + e, L, M)
+        zr = _refit(fit + e, L, V0)
         sr = _s(zr[_oscillatory(zr, dtd)], dtd)
         if sr.size == 0:
             continue

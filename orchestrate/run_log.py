@@ -1,0 +1,116 @@
+"""Read a run's log back: results.csv or results.mcap, as {'time': array, 'component.variable': array}.
+
+    log = read_log("runs/smsi/results.mcap")
+    log.data["plant.tip_deflection"], log.parameters.get("shaper.digitise_period")
+
+results.csv: column ``time``, then one column per output (see sinks/csv_sink.py); the parameters come
+from the summary.json beside it, when there is one. results.mcap: one JSON channel per component (topic
+= component name, log_time = simulation time in ns, see sinks/mcap_sink.py) and the metadata record
+"parameters" (values as Python repr). A log from a failed run holds the points up to the failure.
+"""
+from __future__ import annotations
+
+import ast
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SmsiError
+
+
+@dataclass
+class RunLog:
+    path: Path
+    data: dict[str, np.ndarray]
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def signals(self) -> list[str]:
+        return [k for k in self.data if k != "time"]
+
+    def signal(self, name: str) -> np.ndarray:
+        if name not in self.data or name == "time":
+            raise SmsiError(f"{self.path}: no signal '{name}' in the log; known: {', '.join(self.signals)}")
+        return self.data[name]
+
+
+def read_log(path) -> RunLog:
+    path = Path(path)
+    if path.is_dir():
+        for name in ("results.mcap", "results.csv"):
+            if (path / name).is_file():
+                return read_log(path / name)
+        raise SmsiError(f"{path}: no results.mcap or results.csv in this folder")
+    if not path.is_file():
+        raise SmsiError(f"log not found: {path}")
+    if path.suffix.lower() == ".mcap":
+        return _read_mcap(path)
+    if path.suffix.lower() == ".csv":
+        return _read_csv(path)
+    raise SmsiError(f"{path}: not a results.csv or results.mcap log (by its extension)")
+
+
+def _read_csv(path: Path) -> RunLog:
+    from .plots import read_results
+
+    data = read_results(path)
+    if "time" not in data:
+        raise SmsiError(f"{path}: no 'time' column")
+    params = {}
+    summary = path.parent / "summary.json"
+    if summary.is_file():
+        try:
+            params = dict(json.loads(summary.read_text()).get("parameters") or {})
+        except (OSError, ValueError):
+            params = {}
+    return RunLog(path, data, params)
+
+
+def _literal(text: str):
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def _read_mcap(path: Path) -> RunLog:
+    from mcap.reader import make_reader
+
+    columns: dict[str, dict[str, list]] = {}
+    times: dict[str, list[int]] = {}
+    params: dict = {}
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            for _schema, channel, message in reader.iter_messages():
+                values = json.loads(message.data)
+                comp = channel.topic
+                times.setdefault(comp, []).append(message.log_time)
+                cols = columns.setdefault(comp, {})
+                for k, v in values.items():
+                    cols.setdefault(k, []).append(np.nan if v is None else float(v))
+        with open(path, "rb") as f:
+            for record in make_reader(f).iter_metadata():
+                if record.name == "parameters":
+                    params = {k: _literal(v) for k, v in record.metadata.items()}
+    except SmsiError:
+        raise
+    except Exception as e:   # the mcap package raises its own exception types for damaged files
+        raise SmsiError(f"{path}: cannot read the MCAP log: {' '.join(str(e).split())}") from None
+    if not times:
+        raise SmsiError(f"{path}: the MCAP log holds no messages")
+    ref = next(iter(times.values()))
+    data: dict[str, np.ndarray] = {"time": np.asarray(ref, dtype=np.int64) / 1e9}
+    for comp, cols in columns.items():
+        if times[comp] != ref:
+            raise SmsiError(f"{path}: channel '{comp}' is logged at other times than the others")
+        for k, v in cols.items():
+            if len(v) != len(ref):
+                raise SmsiError(f"{path}: '{comp}.{k}' is missing from some messages")
+            data[f"{comp}.{k}"] = np.asarray(v, dtype=float)
+    return RunLog(path, data, params)
+
+
+__all__ = ["RunLog", "read_log"]
