@@ -10,10 +10,10 @@ rest of workers x wall time (scheduling, transport, the tail where one worker wa
 CPU s/run is the workers' CPU time per run and CPU/wall the cores our workers kept busy: when other
 processes load the machine, wall time per run grows while CPU time per run does not, and the
 2-worker gain is bounded by the cores actually free (printed from /proc/loadavg before each study).
-An in-process serial run (no dask) is the baseline, and a last section measures what a run's sink
-costs (none / MetricsSink / MemorySink) on one instance set.
+An in-process serial run (no dask) is the baseline, and a last section measures the CPU time the
+metrics cost a run (MemorySink + compute_metrics against no sink) on one instance set.
 
-Usage: python bench/montecarlo_scaling.py [--samples N] [--rounds R] [--stop-time S] [--c-plant]
+Usage: python bench/montecarlo_scaling.py [--samples N] [--rounds R] [--stop-time S] [--c-plant] [--sinks-only]
 """
 from __future__ import annotations
 
@@ -64,31 +64,27 @@ def on_cluster(study, workers: int) -> tuple[float, dict]:
 
 
 def sink_costs(study, repeats: int = 9) -> dict[str, float]:
-    """Best time of one run with no sink, the MetricsSink studies use, and a full MemorySink."""
+    """Least CPU time (of the FMU thread: robust to other processes' load) of one run with no sink
+    and with the MemorySink studies use, runs interleaved."""
     from smsi.orchestrate.metrics import compute_metrics
     from smsi.orchestrate.sinks import MemorySink
-    from smsi.orchestrate.studies.runner import FMU_THREAD, MetricsSink, SampleRunner
+    from smsi.orchestrate.studies.runner import FMU_THREAD, SampleRunner
 
     task = study.task()
     values = study.sample_values([0])[0][1]
 
     def measure():
         runner = SampleRunner(task, study.fmu_bytes)
-        variant = next(iter(task.variants.values()))
-        params = runner.parameters(variant, values)
-        best = {"no sink": [], "MetricsSink": [], "MemorySink": []}
+        params = runner.parameters(next(iter(task.variants.values())), values)
+        best = {"no sink": [], "MemorySink + metrics": []}
         try:
             for _ in range(repeats):
-                for name in best:
-                    t0 = time.perf_counter()
-                    if name == "no sink":
-                        runner.simulation.run(params)
-                    else:
-                        sink = MetricsSink(list(runner.roles.values())) if name == "MetricsSink" else MemorySink()
-                        sink.open(runner.system, runner.facts)
-                        runner.simulation.run(params, sinks=[sink])
-                        compute_metrics(sink.arrays(), **runner.roles)
-                    best[name].append(time.perf_counter() - t0)
+                t0 = time.thread_time()
+                runner.simulation.run(params)
+                best["no sink"].append(time.thread_time() - t0)
+                t0 = time.thread_time()
+                runner.run(next(iter(task.variants.values())), values)
+                best["MemorySink + metrics"].append(time.thread_time() - t0)
         finally:
             runner.close()
         return {k: min(v) for k, v in best.items()}
@@ -102,6 +98,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--stop-time", type=float, default=None)
     parser.add_argument("--c-plant", action="store_true", help="run the C plant instead of the Python one")
+    parser.add_argument("--sinks-only", action="store_true", help="only the sink costs")
     args = parser.parse_args(argv)
     ensure_fmus()
     replace = {"plant": fmu_dir() / "plant_c.fmu"} if args.c_plant else None
@@ -111,6 +108,9 @@ def main(argv=None) -> int:
     task_bytes = len(pickle.dumps(study.task()))
     fmu_bytes = sum(len(b) for b in study.fmu_bytes.values())
 
+    if args.sinks_only:
+        print_sink_costs(study)
+        return 0
     serial = run_montecarlo(study, None, progress=False)
     base = account(serial)
     rows: dict[int, list] = {1: [], 2: []}
@@ -140,12 +140,15 @@ def main(argv=None) -> int:
               f"{med['other']:10.2f}{med['per_run']:8.3f}{med['cpu_per_run']:10.3f}{med['busy_cores']:9.2f}")
     print(f"scaling, 2 workers / 1 worker: {statistics.median(ratios):.2f}x "
           f"(per round: {', '.join(f'{r:.2f}' for r in ratios)})")
-    costs = sink_costs(study)
-    print("one run on one instance set, best of 9 interleaved: "
-          + ", ".join(f"{k} {v:.3f} s" for k, v in costs.items())
-          + f" (MetricsSink {costs['MetricsSink'] / costs['no sink'] - 1:+.1%}, "
-            f"MemorySink {costs['MemorySink'] / costs['no sink'] - 1:+.1%} vs no sink)")
+    print_sink_costs(study)
     return 0
+
+
+def print_sink_costs(study) -> None:
+    costs = sink_costs(study)
+    extra = costs["MemorySink + metrics"] / costs["no sink"] - 1
+    print("CPU time of one run on one instance set, least of 9 interleaved: "
+          + ", ".join(f"{k} {v:.3f} s" for k, v in costs.items()) + f" ({extra:+.1%} for the metrics)")
 
 
 if __name__ == "__main__":

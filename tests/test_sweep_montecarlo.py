@@ -1,8 +1,8 @@
 """`smsi sweep montecarlo` on a real dask cluster: a `dask scheduler` and two `dask worker` processes
 on loopback, started here (random ports, one thread each, no dashboards) and always stopped.
 
-The workers run in an empty folder without SMSI_FMU_DIR, so they can only run the FMU bytes they are
-sent. Results must equal an in-process serial run bit for bit (the CSV holds repr-exact floats), a
+Everything listens on 127.0.0.1 only (the HTTP routes too, on free ports). The workers run in an
+empty folder without SMSI_FMU_DIR, so they can only run the FMU bytes they are sent. Results must equal an in-process serial run bit for bit (the CSV holds repr-exact floats), a
 sample's metrics must be the numbers `smsi run` writes to summary.json, failing samples are reported
 while the rest finish, and killing a worker mid-study still completes it (dask reruns its batches).
 Short runs (stop time 1 s) and few samples keep this to well under a minute of simulation.
@@ -72,7 +72,7 @@ def dask_cluster(folder: Path, n_workers: int = 2):
         log = open(folder / "scheduler.log", "w")
         procs.append(subprocess.Popen(
             [sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-             "--scheduler-file", str(scheduler_file)],
+             "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)],
             cwd=folder, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True))
         deadline = time.monotonic() + START_TIMEOUT
         address = None
@@ -90,7 +90,8 @@ def dask_cluster(folder: Path, n_workers: int = 2):
             wlog = open(folder / f"{name}.log", "w")
             workers[name] = subprocess.Popen(
                 [sys.executable, "-m", "dask", "worker", address, "--name", name, "--nthreads", "1",
-                 "--no-dashboard", "--host", "127.0.0.1", "--local-directory", str(home)],
+                 "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--host", "127.0.0.1",
+                 "--local-directory", str(home)],
                 cwd=home, env=env, stdout=wlog, stderr=subprocess.STDOUT, start_new_session=True)
             procs.append(workers[name])
         client = Client(address, timeout=60)
@@ -269,7 +270,7 @@ def test_a_scheduler_without_workers_is_a_one_line_error(fmu_dir, tmp_path, caps
     from smsi.orchestrate.cli import main
 
     monkeypatch.setenv("SMSI_FMU_DIR", str(fmu_dir))
-    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+    with LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0") as empty:
         code = main(["sweep", "montecarlo", "--samples", "1", "--vary", "plant.tip_mass=0:1", "--out",
                      str(tmp_path / "o"), "--scheduler", empty.scheduler_address, "--connect-timeout", "1"])
     err = capsys.readouterr().err.strip().splitlines()

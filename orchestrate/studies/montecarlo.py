@@ -126,20 +126,15 @@ def _variation(system: System, mds: dict, text: str) -> vary_mod.Variation:
 
 
 def _label(system: System, mds: dict) -> str:
-    """The configured shaper type's name ('none' without a shaper component)."""
+    """The configured shaper type ('none' without a shaper component; an Enumeration's value is kept
+    as its item name by configure)."""
     if SHAPER not in system.components:
         return NO_SHAPER
     name = f"{SHAPER}.{SHAPER_TYPE}"
     try:
-        value = configured_value(system, mds, name, name)
-    except SmsiError:
+        return str(configured_value(system, mds, name, name))
+    except SmsiError:                    # a shaper FMU without a 'type' parameter
         return SHAPER
-    _, _, v = _variable(system, mds, name, name)
-    items = getattr(getattr(v, "declaredType", None), "items", None) or []
-    for item in items:                   # an Enumeration holds a code; the label is the item's name
-        if str(getattr(item, "value", None)) == str(value):
-            return str(item.name)
-    return str(value)
 
 
 def _variants(system: System, mds: dict, compare_shapers: Sequence[str] | None) -> dict[str, System]:
@@ -194,16 +189,16 @@ def prepare_montecarlo(system: System, *, samples: int, vary: Sequence[str], see
 
 
 def metric_names(system: System, mds: dict) -> list[str]:
-    """The metrics every completed run of `system` has (compute_metrics on its logged columns)."""
+    """The metrics every completed run of `system` has: compute_metrics on its logged columns."""
     import numpy as np
 
     from ..metrics import compute_metrics
     from ..plan import Plan
-    from .runner import metric_columns
+    from ..sinks import columns
 
-    roles = metric_columns(Plan(system, mds, make_schedule(system)).outputs)   # reads no FMU binary
-    probe = {"time": np.zeros(2), **{c: np.zeros(2) for c in roles.values() if c}}
-    return list(compute_metrics(probe, **roles))
+    plan = Plan(system, mds, make_schedule(system))           # reads no FMU binary
+    probe = {"time": np.zeros(2), **{c: np.zeros(2) for c in columns({"outputs": plan.outputs})}}
+    return list(compute_metrics(probe))
 
 
 def default_batch_size(runs_per_sample: int, samples: int, workers: int) -> int:

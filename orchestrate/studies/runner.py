@@ -14,9 +14,10 @@ fresh ones, so no state of a failed run can leak into another (a reset after fmi
 FMI 2 but is not what `smsi run` does, and results must equal `smsi run`'s). Anything else (a bug, a
 missing package on the worker) fails the task, and the driver reports it.
 
-Metrics are `metrics.compute_metrics` of the run's logged arrays, exactly as `smsi run` puts them in
-summary.json; only the columns it reads are kept (`MetricsSink`), which costs a few per cent of a run
-instead of the full MemorySink's ~10 % (bench/montecarlo_scaling.py measures both).
+Metrics are `metrics.compute_metrics` of the run's MemorySink arrays, exactly as run.py makes
+summary.json's. The arrays are needed whole (settling time, the residual peak over the second half),
+and keeping only the columns compute_metrics reads measured no cheaper: what a sink costs is mostly
+the loop's per-point copy of every logged output (bench/montecarlo_scaling.py, last line).
 
 Threads. Every FMU call of a process (instantiate, run, free) is made on one thread of its own
 (`FmuThread`), whichever dask thread runs the task, and batches queue for it: a process holds one
@@ -44,9 +45,9 @@ from ..configure import model_descriptions
 from ..errors import SmsiError
 from ..fmu_instance import check_value
 from ..loop import Simulation
-from ..metrics import COMMAND, HUB, TIP, TORQUE, compute_metrics, find_column
+from ..metrics import compute_metrics
 from ..plan import Plan
-from ..sinks import columns
+from ..sinks import MemorySink
 from ..system import System
 from ..timegrid import make_schedule
 from .fmu_files import local_path
@@ -81,52 +82,6 @@ def make_task(system: System, fmus: Mapping[str, str], variants: Mapping[str, Sy
     return StudyTask(key, structure, dict(fmus), params, tuple(names))
 
 
-def metric_columns(outputs: Mapping[str, Sequence[str]]) -> dict[str, str | None]:
-    """role -> the column compute_metrics reads for it among all logged outputs (None: absent)."""
-    every = dict.fromkeys(columns({"outputs": outputs}))
-    return {"hub": find_column(every, HUB), "tip": find_column(every, TIP),
-            "torque": find_column(every, TORQUE), "command": find_column(every, COMMAND)}
-
-
-class MetricsSink:
-    """Keeps the time and the columns compute_metrics reads, nothing else (a light MemorySink)."""
-
-    def __init__(self, wanted: Sequence[str]):
-        self.wanted = [w for w in dict.fromkeys(wanted) if w]
-        self.times: list[float] = []
-        self.cols: dict[str, list[float]] = {}
-        self._pick: list[tuple[str, list[tuple[int, Any]]]] = []
-
-    def open(self, system, meta) -> None:
-        self.times = []
-        self.cols = {}
-        self._pick = []
-        for comp, names in meta["outputs"].items():
-            picks = []
-            for i, n in enumerate(names):
-                full = f"{comp}.{n}"
-                if full in self.wanted:
-                    self.cols[full] = []
-                    picks.append((i, self.cols[full].append))
-            if picks:
-                self._pick.append((comp, picks))
-
-    def write(self, t, values_by_component) -> None:
-        self.times.append(t)
-        for comp, picks in self._pick:
-            values = values_by_component[comp]
-            for i, append in picks:
-                append(values[i])
-
-    def close(self) -> None:
-        pass
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        out = {"time": np.array(self.times, dtype=float)}
-        out.update({name: np.array(v, dtype=float) for name, v in self.cols.items()})
-        return out
-
-
 class SampleRunner:
     """One instantiated instance set of a task's system, run once per (sample, variant)."""
 
@@ -139,7 +94,6 @@ class SampleRunner:
         self.system = system
         self.plan = Plan(system, self.mds, make_schedule(system))
         self.facts = self.plan.facts()
-        self.roles = metric_columns(self.plan.outputs)
         self.variables = {c: {v.name: v for v in md.modelVariables} for c, md in self.mds.items()}
         self.simulation = Simulation(self.plan)
         try:
@@ -158,11 +112,12 @@ class SampleRunner:
         return params
 
     def run(self, variant: Parameters, values: Mapping[str, float]) -> dict:
-        """compute_metrics of one run (raises SmsiError when the run fails)."""
-        sink = MetricsSink(list(self.roles.values()))
+        """compute_metrics of one run, as run.py computes summary.json's (raises SmsiError when the
+        run fails)."""
+        sink = MemorySink()
         sink.open(self.system, self.facts)
         self.simulation.run(self.parameters(variant, values), sinks=[sink])
-        return compute_metrics(sink.arrays(), **self.roles)
+        return compute_metrics(sink.arrays())
 
     def close(self) -> None:
         release_pythonfmu_state(self.plan)
