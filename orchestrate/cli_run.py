@@ -1,6 +1,6 @@
 """`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
 
-    smsi run [NAME|PATH] --out DIR [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
+    smsi run [NAME|PATH] --out DIR [--native] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
              [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
              [--realtime [FACTOR]] [--strict SECONDS]
     smsi compare DIR1 DIR2 ... --out FILE.png
@@ -22,6 +22,9 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
                    help="run component C with another FMU (same connectors); repeatable")
+    p.add_argument("--native", action="store_true",
+                   help="run the native set: every project Python FMU replaced by its C twin (plant_c, "
+                        "controller_c, shaper_c, command_c); --replace entries win")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
                    help="set a parameter or input start value, parsed per its declared type; repeatable")
     p.add_argument("--parameters", type=Path, metavar="F.ssv",
@@ -61,7 +64,11 @@ def cmd_run(args) -> int:
         from .realtime import RealtimePacer
         pacer = RealtimePacer(args.realtime, strict=args.strict)
     with pacer.signals() if pacer is not None else contextlib.nullcontext():
-        result = run(args.system, args.out, replace=args.replace or None, sets=args.sets,
+        replace = args.replace or None
+        if args.native:
+            from .native import with_native
+            replace = with_native(args.system, args.replace)
+        result = run(args.system, args.out, replace=replace, sets=args.sets,
                      parameters=args.parameters, stop_time=args.stop_time, step=args.step,
                      algorithm=args.algorithm, log=not args.no_log, pacer=pacer)
     s = result.summary

@@ -8,7 +8,8 @@ from .errors import SmsiError
 
 
 def add_build_parser(sub) -> None:
-    p = sub.add_parser("build", help="build the FMUs (plant, plant_c, controller, shaper, command) into the "
+    p = sub.add_parser("build", help="build the FMUs (the Python set plant, controller, shaper, command, hil "
+                                    "and the native set plant_c, controller_c, shaper_c, command_c) into the "
                                     "per-user cache, $SMSI_FMU_DIR or --out")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: $SMSI_FMU_DIR, else the per-user cache the runs use)")
@@ -22,6 +23,8 @@ def add_pack_parser(sub) -> None:
     p.add_argument("system", help="scenario name, .ssd file, folder or .ssp")
     p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
                    help="pack component C with another FMU (same connectors and units); repeatable")
+    p.add_argument("--native", action="store_true",
+                   help="pack the native set: every project Python FMU replaced by its C twin (plant_c, ...)")
     p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
     p.set_defaults(handler=_pack)
 
@@ -60,7 +63,12 @@ def _pack(args) -> int:
     from .ssp_archive import pack
 
     with open_system(args.system) as system:
-        apply_replacements(system, args.replace, allow_dropping=False)   # the SSD is packed as written
+        replace = args.replace
+        if args.native:
+            from .configure import parse_replacements
+            from .native import native_replacements
+            replace = {**native_replacements(system), **parse_replacements(args.replace)}
+        apply_replacements(system, replace, allow_dropping=False)   # the SSD is packed as written
         ssd = system.archive_root / SSD_FILE_NAME if system.archive_root else system.source
         out = pack(ssd, {c.name: c.source for c in system.components.values()}, args.out)
     print(out)

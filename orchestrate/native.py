@@ -1,0 +1,70 @@
+"""The native set: each component that runs one of the project's Python FMUs, run on its C twin instead.
+
+``smsi run NAME --native`` and ``smsi pack NAME --native`` replace, through the ordinary replacement path
+(``configure.apply_replacements``: the same connector, type and unit checks as ``--replace``), every
+component whose FMU is a project Python FMU (model name = a part, author "smsi") by that part's native
+twin (fmus/c_fmu.py NATIVE_PARTS: plant -> plant_c, ...) from the project's FMU folder (built first if
+needed). A component already on a native FMU, or on a third-party FMU, is left as it is. A project
+Python FMU without a native twin (the hil adapter) is an error: --native promises a run without Python
+in any FMU. Explicit ``--replace`` entries win over --native for their component.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import SmsiError
+
+
+def twins() -> dict[str, str]:
+    """Python FMU model name -> its native twin's name (plant -> plant_c, ...)."""
+    from .build import C_PARTS, interface_of
+    from smsi.fmus.c_fmu import NATIVE_PARTS
+
+    return {interface_of(NATIVE_PARTS[name].part).model_identifier: name for name in C_PARTS}
+
+
+def native_replacements(system) -> dict[str, Path]:
+    """{component: native FMU} for every component of ``system`` that runs a project Python FMU.
+
+    SmsiError naming the component when a project Python FMU has no twin, when no component runs a
+    project FMU at all, or when the native FMUs cannot be built (no gcc).
+    """
+    from .build import PYTHON_PARTS
+    from .fmu_instance import read_model_description
+    from .fmu_store import C_PARTS, NO_GCC_MESSAGE, ensure_fmus
+
+    by_model = twins()
+    replace: dict[str, str] = {}
+    already = []
+    for name, comp in system.components.items():
+        md = read_model_description(comp.source, f"--native: component '{name}'")
+        if md.modelName in C_PARTS:
+            already.append(name)
+        elif md.author == "smsi" and md.modelName in PYTHON_PARTS:
+            if md.modelName not in by_model:
+                raise SmsiError(f"--native: component '{name}' runs the Python FMU '{md.modelName}', which has "
+                                f"no native twin (native: {', '.join(sorted(by_model.values()))})")
+            replace[name] = by_model[md.modelName]
+    if not replace and not already:
+        raise SmsiError(f"--native: no component of system '{system.name}' runs one of the project's FMUs "
+                        f"({', '.join(sorted(by_model))})")
+    directory = ensure_fmus()
+    out = {}
+    for name, native in replace.items():
+        path = Path(directory) / f"{native}.fmu"
+        if not path.is_file():
+            raise SmsiError(f"--native: component '{name}': {path} is missing "
+                            f"({NO_GCC_MESSAGE.removeprefix('smsi: ')})")
+        out[name] = path
+    return out
+
+
+def with_native(what, replace) -> dict[str, Path]:
+    """The replacements of a --native run of ``what`` (scenario, .ssd, folder, .ssp or System): the native
+    twins, overridden by the explicit ``replace`` entries (mapping or 'C=F.fmu' strings)."""
+    from .configure import parse_replacements
+    from .fmu_store import open_system
+
+    with open_system(what) as system:
+        native = native_replacements(system)
+    return {**native, **parse_replacements(replace)}
