@@ -118,6 +118,10 @@ def cmd_montecarlo(args) -> int:
     with dask_client(args.scheduler, args.workers, connect_timeout=args.connect_timeout) as client:
         result = run_montecarlo(study, client, batch_size=args.batch_size)
     data = write_outputs(result, args.out)
+    if result.interrupted:
+        print(f"smsi: the study was interrupted; the {len(result.records)} runs that completed are in {args.out}",
+              file=sys.stderr)
+        raise KeyboardInterrupt
     failures = result.failures
     if failures:
         print(f"smsi: {len(failures)} of {len(result.records)} runs failed (listed in {args.out / 'summary.json'})",

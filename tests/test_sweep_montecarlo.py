@@ -284,3 +284,16 @@ def test_progress_bar_only_when_asked_or_on_a_terminal(system, capsys):
     run_montecarlo(study, None, progress=True)
     err = capsys.readouterr().err
     assert "0/2" in err and "run/s" in err, err       # a bar counting the 2 runs
+
+
+def test_an_interrupted_study_keeps_what_completed(system, tmp_path):
+    study = prepare_montecarlo(system, samples=4, vary=["plant.tip_mass=0:0.05"], stop_time=0.05)
+
+    def interrupt(number, out):
+        if number == 1:
+            raise KeyboardInterrupt
+
+    result = run_montecarlo(study, None, batch_size=1, on_batch=interrupt)
+    assert result.interrupted and [r["index"] for r in result.records] == [0, 1]
+    data = write_outputs(result, tmp_path, plot=False)
+    assert data["interrupted"] and data["runs"] == 2 and len(read_table(tmp_path / "samples.csv")) == 2

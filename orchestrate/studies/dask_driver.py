@@ -62,7 +62,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     try:
         # loopback only; the scheduler's HTTP routes on a free port (None would still take 8787)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
     except Exception as e:  # noqa: BLE001  (whatever stops dask from starting: one line)
         raise SmsiError(f"cannot start a local dask cluster of {n} workers: {_one_line(e)}") from None
     try:

@@ -78,6 +78,7 @@ class MonteCarloResult:
     wall_time_s: float
     workers: int | None = None
     scheduler: str | None = None
+    interrupted: bool = False                    # stopped by KeyboardInterrupt: `records` is what completed
 
     @property
     def failures(self) -> list[dict]:
@@ -223,7 +224,8 @@ def run_montecarlo(study: MonteCarloStudy, client=None, *, batch_size: int | Non
     """Run every sample of `study` on `client` (a distributed.Client) or, with None, in this process.
 
     progress: None = a tqdm bar only when stderr is a terminal. on_batch(number, output) is called as
-    each batch completes (tests use it to act mid-study).
+    each batch completes (tests use it to act mid-study). A KeyboardInterrupt stops the study and
+    returns what completed, with `interrupted` set (the CLI writes it, then exits 130).
     """
     t0 = time.perf_counter()
     workers = None
@@ -241,6 +243,7 @@ def run_montecarlo(study: MonteCarloStudy, client=None, *, batch_size: int | Non
     task = study.task()
     bar = _progress_bar(study.runs, progress)
     outputs: list[dict | None] = [None] * len(batches)
+    interrupted = False
     try:
         if client is None:
             from .runner import close_cached
@@ -252,13 +255,17 @@ def run_montecarlo(study: MonteCarloStudy, client=None, *, batch_size: int | Non
         else:
             from .dask_driver import run_batches
             _collect(run_batches(client, task, study.fmu_bytes, batches), outputs, bar, on_batch)
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         if bar is not None:
             bar.close()
+    done = [out for out in outputs if out is not None]
     order = {label: k for k, label in enumerate(study.variants)}
-    records = sorted((r for out in outputs for r in out["records"]), key=lambda r: (r["index"], order[r["variant"]]))
-    timing = [dict(out["timing"], worker=out["worker"], pid=out["pid"], key=out.get("key")) for out in outputs]
-    return MonteCarloResult(study, samples, records, timing, time.perf_counter() - t0, workers, scheduler)
+    records = sorted((r for out in done for r in out["records"]), key=lambda r: (r["index"], order[r["variant"]]))
+    timing = [dict(out["timing"], worker=out["worker"], pid=out["pid"], key=out.get("key")) for out in done]
+    return MonteCarloResult(study, samples, records, timing, time.perf_counter() - t0, workers, scheduler,
+                            interrupted)
 
 
 def _collect(done, outputs: list, bar, on_batch) -> None:

@@ -91,6 +91,7 @@ def summary(result: MonteCarloResult) -> dict:
     return {
         "scenario": study.system.name, "source": str(study.system.source),
         "samples": study.samples, "seed": study.seed, "runs": len(result.records),
+        "interrupted": result.interrupted,
         "stop_time": study.system.stop_time,
         "vary": [v.describe() for v in study.variations],
         "shapers": list(study.variants),
