@@ -93,8 +93,9 @@ def is_ours(md, names: tuple[str, ...]) -> bool:
 def parameter(system: System, mds: dict, component: str, name: str) -> Any:
     """A parameter's value as the run will set it: the binding or override, else the FMU's start value.
 
-    Enumerations are returned as their item's name (an int binding is looked up in the declared type),
-    so code written for the String parameters and for their Enumeration successors reads the same.
+    A choice is returned as its item's name whether the FMU declares it a String, an Enumeration (items
+    in its declared type) or an Integer code (items in our VendorAnnotations), and whether the binding
+    gives the name or the code.
     """
     variables = _variables(mds[component])
     if name not in variables:
@@ -104,6 +105,12 @@ def parameter(system: System, mds: dict, component: str, name: str) -> Any:
     if v.type == "Real":
         return float(value)
     if v.type == "Integer":
+        choice = _choices(system, component).get(name)
+        if choice is not None:                      # a choice carried as its integer code
+            for item in choice.items:
+                if str(value) in (item.name, str(item.value)):
+                    return item.name
+            return str(value)
         return int(value)
     if v.type == "Boolean":
         return value if isinstance(value, bool) else str(value).strip().lower() in ("true", "1")
@@ -114,6 +121,12 @@ def parameter(system: System, mds: dict, component: str, name: str) -> Any:
                 return str(item.name)
         return str(value)
     return "" if value is None else str(value)
+
+
+def _choices(system: System, component: str) -> dict:
+    """The choice parameters our FMUs declare as Integers, with their items (our VendorAnnotations)."""
+    from .vendor_annotations import read
+    return read(system.components[component].source).choices
 
 
 def _has(mds: dict, component: str, name: str) -> bool:
