@@ -18,7 +18,6 @@ Components are found by their interface, not their names: the plant has input ``
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 

@@ -1,7 +1,7 @@
 """`smsi design auto` as a library call: a configured system's closed-loop modes, and the shaper for them.
 
     rec = recommend(load_system("smsi"), sets=["plant.tip_mass=0.05"], type="zvd")
-    rec.modes, rec.shaper.times, rec.ssv_values          # then write_shaper_ssv(...)
+    rec.modes, rec.shaper.times, rec.values              # then write_shaper_ssv(path, rec.values)
 
 The modes come from the exact sampled-data model of the loop (loop_model + closed_loop) when the plant
 and controller are ours and linear, otherwise from an excitation run of the FMUs (excitation +
@@ -9,9 +9,7 @@ modal_id); ``method`` forces one ('model' | 'simulation'). Errors are SmsiError 
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from .auto_design import Mode, ModeSelectionError, design_shaper, digitise_choice, select_modes, ssv_values
 from .errors import SmsiError
@@ -34,7 +32,7 @@ class Recommendation:
     digitise_period: float
     values: dict                      # 'component.variable' -> value for the .ssv (overrides + shaper)
     notes: list[str] = field(default_factory=list)
-    continuous: list[Mode] = field(default_factory=list)   # model path: the same loop without sampling
+    continuous: list[Mode] = field(default_factory=list)   # model path: the continuous-time design loop
     sample_time: float | None = None
     identification: object = None     # simulation path: the modal_id.Identification
 

@@ -5,7 +5,6 @@ Runs use the C plant (plant_c) where the plant is ours, 5 s scenarios at 1 ms, n
 from __future__ import annotations
 
 import json
-import math
 import shutil
 import subprocess
 import sys
@@ -312,3 +311,43 @@ def test_errors_as_a_user_meets_them(fmu_dir, tmp_path):
                          cwd=tmp_path)
     one_line_error((out.returncode, out.stdout, out.stderr), "unstable")
     assert "Traceback" not in out.stderr
+
+
+# ------------------------------------------------------------------------------------- mode selection
+
+def test_mode_selection_rules():
+    from smsi.orchestrate.auto_design import Mode, ModeSelectionError, select_modes
+
+    found = [Mode(31.0, 5e-4, 0.02), Mode(194.0, 8e-5, 1e-4), Mode(60.0, 0.3, 0.05), Mode(12.0, 0.02, 0.004)]
+    chosen, notes = select_modes(found)                       # 194 rad/s is 0.5 % of the largest; 60 is damped
+    assert [m.wn for m in chosen] == [12.0, 31.0] and "194" in notes[0]
+    chosen, _ = select_modes(found, n_modes=3)                # the largest three lightly damped, by frequency
+    assert [m.wn for m in chosen] == [12.0, 31.0, 194.0]
+    chosen, _ = select_modes(found, max_zeta=0.5)
+    assert [m.wn for m in chosen] == [12.0, 31.0, 60.0]
+    many = [Mode(10.0 * k, 1e-3, 1.0) for k in range(1, 7)]
+    chosen, notes = select_modes(many)
+    assert len(chosen) == 4 and "takes 4 modes" in notes[-1]
+    # a measured damping below zero within 2 sigma is zero; beyond it, the loop is unstable
+    chosen, notes = select_modes([Mode(31.0, -2e-5, 0.02, 0.01, 3e-5)])
+    assert chosen[0].zeta == 0.0 and "zero within its uncertainty" in notes[0]
+    with pytest.raises(ModeSelectionError, match="unstable"):
+        select_modes([Mode(31.0, -2e-4, 0.02, 0.01, 3e-5)])
+    with pytest.raises(ModeSelectionError, match="no lightly damped mode"):
+        select_modes([Mode(60.0, 0.3, 0.05)])
+
+
+def test_grid_choice_and_ssv_values():
+    from smsi.orchestrate.auto_design import Mode, digitise_choice, ssv_values
+
+    slow, fast = [Mode(31.0, 5e-4, 1.0)], [Mode(700.0, 1e-3, 1.0)]
+    period, note = digitise_choice(None, 0.005, slow, True, 0.0)            # onto the controller's grid
+    assert period == 0.005 and "5 ms sample grid" in note
+    assert digitise_choice(None, 0.005, slow, True, 0.005) == (0.005, None)
+    period, note = digitise_choice(None, 0.005, fast, True, 0.0)            # 700 rad/s > pi / 5 ms
+    assert period == 0.0 and "Nyquist" in note
+    assert digitise_choice(0.0, 0.005, slow, True, 0.005) == (0.0, None)     # asked: off the grid
+    values = ssv_values("shaper", "zvd", slow, extra={"plant.tip_mass": 0.1, "shaper.wn2": 9.0,
+                                                      "shaper.initial_command": 0.5})
+    assert values == {"plant.tip_mass": 0.1, "shaper.initial_command": 0.5, "shaper.type": "zvd",
+                      "shaper.n_modes": 1, "shaper.wn1": 31.0, "shaper.zeta1": 5e-4}
