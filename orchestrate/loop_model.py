@@ -33,7 +33,7 @@ SHAPER_PARAMETERS = {"type", "n_modes", "wn1", "zeta1"}
 
 # Our FMUs, by the model name the build gives them (and the author / tool it writes).
 OUR_PLANTS = ("plant", "plant_c")
-OUR_CONTROLLERS = ("controller",)
+OUR_CONTROLLERS = ("controller", "controller_c")
 # The plant's model choice: 'formulation' (an Enumeration) replaces the older String 'model'.
 FORMULATION_PARAMETERS = ("formulation", "model")
 
