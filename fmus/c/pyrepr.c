@@ -14,6 +14,12 @@ int py_isspace(char c)
     return c == ' ' || (c >= '\t' && c <= '\r') || (c >= '\x1c' && c <= '\x1f');
 }
 
+/* the white space float() strips (Py_ISSPACE): not the separators 0x1c-0x1f that str.strip() strips */
+static int float_space(char c)
+{
+    return c == ' ' || (c >= '\t' && c <= '\r');
+}
+
 static int is_digit(char c)
 {
     return c >= '0' && c <= '9';
@@ -193,10 +199,10 @@ int py_parse_float(const char *s, size_t n, char *clean, double *value)
     char *stop;
     double v;
 
-    while (i < end && py_isspace(s[i])) {
+    while (i < end && float_space(s[i])) {
         i++;
     }
-    while (end > i && py_isspace(s[end - 1])) {
+    while (end > i && float_space(s[end - 1])) {
         end--;
     }
     if (i < end && (s[i] == '+' || s[i] == '-')) {

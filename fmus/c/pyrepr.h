@@ -21,13 +21,14 @@ const char *py_repr_float(char *buf, double x);
    Truncated with "..." to fit size bytes.  Returns buf. */
 const char *py_repr_str(char *buf, size_t size, const char *s, size_t n);
 
-/* Python's float(text) for the n bytes at s: surrounding ASCII white space ignored, an optional sign,
+/* Python's float(text) for the n bytes at s: surrounding white space (" \t\n\v\f\r") ignored, an optional sign,
    then a decimal literal with optional '_' between digits ("1_000.5e-3", ".5", "5.") or inf, infinity,
    nan in any case.  Correctly rounded (strtod).  `scratch` must hold n + 3 bytes (the literal without
    its underscores is copied there).  Returns 0 and sets *value, or -1 if it is not a number. */
 int py_parse_float(const char *s, size_t n, char *scratch, double *value);
 
-/* Python's str.isspace() for an ASCII byte (" \t\n\v\f\r" and the separators 0x1c-0x1f) */
+/* Python's str.isspace() for an ASCII byte (" \t\n\v\f\r" and the separators 0x1c-0x1f), what
+   str.strip() strips; float() strips only the first six */
 int py_isspace(char c);
 
 #endif /* SMSI_PYREPR_H */

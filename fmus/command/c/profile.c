@@ -65,20 +65,20 @@ int profile_parse_table(const char *text, double *times, double *values, size_t 
         }
         a = start;
         b = end;
-        start = end + 1;
-        strip(text, &a, &b);
+        strip(text, &a, &b);                 /* blank check and messages: item.strip() */
         if (a == b) {
+            start = end + 1;
             continue;
         }
-        colon = b;
-        for (k = a; k < b; k++) {
+        colon = end;                         /* the item itself is split and parsed, unstripped */
+        for (k = start; k < end; k++) {
             if (text[k] == ':') {
                 colons++;
                 colon = k;
             }
         }
-        if (colons != 1 || py_parse_float(text + a, colon - a, scratch, &t) != 0 ||
-            py_parse_float(text + colon + 1, b - colon - 1, scratch, &v) != 0) {
+        if (colons != 1 || py_parse_float(text + start, colon - start, scratch, &t) != 0 ||
+            py_parse_float(text + colon + 1, end - colon - 1, scratch, &v) != 0) {
             entry_error(report, context, "parameter 'table': cannot read entry %s; " TABLE_FORMAT, text + a, b - a);
             return -1;
         }
@@ -96,6 +96,7 @@ int profile_parse_table(const char *text, double *times, double *values, size_t 
         times[count] = t;
         values[count] = v;
         count++;
+        start = end + 1;
     }
     if (count == 0) {
         say(report, context, "parameter 'table' is empty; " TABLE_FORMAT);

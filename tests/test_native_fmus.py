@@ -1,0 +1,438 @@
+"""The native set against the Python set: the same numbers, the same semantics, the same messages.
+
+* controller_c: the law of every mode and law of the Python twin on random inputs, at the sample time,
+  faster (sample-and-hold between instants) and slower (one update per host step), from t0 != 0; the PD
+  and continuous laws bit for bit, the discrete law within a few ulps (its gain Kd is designed in C by
+  the shared Pade expm and Ackermann's formula: within 1e-13 relative of design.discrete_gain, the paper's
+  [773.09, 240.54]); the sampling rules of notes/semantics.md, probed call by call.
+* command_c: every profile and table form bit for bit; the table parser's messages are profiles.py's.
+* fmus/c/pyrepr.c: Python's repr(float) and float() in C, against Python itself.
+* every bundled scenario on the native set (`smsi run --native`) against the Python set: see
+  test_bundled_scenarios_agree (the numbers and why the plant's modal coordinates need more than 1e-12).
+* fmpy validate: no problem in any of the FMUs smsi builds.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from smsi.fmus.c_fmu import SHARED_C_DIR
+from smsi.fmus.command.profiles import ProfileError, parse_table
+from smsi.fmus.controller import design
+from smsi.orchestrate.build import ALL_PARTS
+
+SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
+
+
+class Fmu:
+    """One FMU instance driven by name through fmpy, its log kept."""
+
+    _unzipped: dict = {}
+
+    def __init__(self, path: Path, t0: float = 0.0, **parameters):
+        self.md = read_model_description(str(path))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        folder = self._unzipped.setdefault(str(path), extract(str(path)))
+        self.messages: list[str] = []
+
+        def logger(component, instance, status, category, message):
+            self.messages.append(message.decode(errors="replace"))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = cb
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=folder,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="twin")
+        self.fmu.instantiate(loggingOn=False, callbacks=cb)
+        self.fmu.setupExperiment(startTime=t0)
+        self.fmu.enterInitializationMode()
+        self.set(**parameters)
+
+    def set(self, **values):
+        for name, value in values.items():
+            v = self.vars[name]
+            setter = {"Real": self.fmu.setReal, "String": self.fmu.setString}.get(v.type, self.fmu.setInteger)
+            setter([v.valueReference], [value])
+
+    def get(self, *names):
+        return [self.fmu.getReal([self.vars[n].valueReference])[0] for n in names]
+
+    def close(self):
+        self.fmu.freeInstance()
+
+
+def twins(fmu_dir, part, t0=0.0, **parameters):
+    return Fmu(fmu_dir / f"{part}.fmu", t0, **parameters), Fmu(fmu_dir / f"{part}_c.fmu", t0, **parameters)
+
+
+# ---------------------------------------------------------------------------------------- controller
+
+CONTROLLER_CASES = {
+    "smc-discrete": {},
+    "smc-continuous": {"law": 2},
+    "pd": {"mode": 2},
+    "pd-saturated": {"mode": 2, "torque_limit": 40.0},
+    "smc-saturated": {"torque_limit": 100.0},
+    "coulomb-eta-layer": {"coulomb_friction": 3.0, "eta": 2.0, "phi": 0.05},
+    "eta-sign": {"eta": 2.0, "phi": 0.0},
+    "stiffness": {"stiffness": 2.0, "damping": -0.3},
+    "fast-sample": {"sample_time": 0.001, "lambda1": 20.0, "eps1": 0.0},
+}
+#: The discrete law's torque: Kd from the C design against scipy's (a few ulps), and numpy's FMA in K @ e.
+DISCRETE_RTOL = 1e-13
+
+
+def drive(pair, inputs, h, steps, t0=0.0, skip_inputs=()):
+    """The same calls on both: at each point set the inputs (unless skipped), read twice, doStep."""
+    out = [[], []]
+    for f, rec in zip(pair, out):
+        f.set(reference=inputs[0][0], hub_angle=inputs[0][1], hub_rate=inputs[0][2])
+        rec.append(f.get("torque", "sigma"))
+        f.fmu.exitInitializationMode()
+        t = t0
+        for k in range(steps):
+            if k not in skip_inputs:
+                r, a, w = inputs[k + 1]
+                f.set(reference=r, hub_angle=a, hub_rate=w)
+            first = f.get("torque", "sigma")
+            assert f.get("torque", "sigma") == first          # reading twice gives the same value
+            rec.append(first)
+            f.fmu.doStep(t, h)
+            t = t0 + (k + 1) * h
+        rec.append(f.get("torque", "sigma"))
+        f.close()
+    return np.array(out[0]), np.array(out[1])
+
+
+@pytest.mark.parametrize("case", CONTROLLER_CASES)
+@pytest.mark.parametrize("rate", ["at-T", "T/5", "2T", "t0"])
+def test_controller_c_runs_the_python_law(fmu_dir, case, rate):
+    params = CONTROLLER_CASES[case]
+    T = params.get("sample_time", 0.005)
+    h, t0 = {"at-T": (T, 0.0), "T/5": (T / 5, 0.0), "2T": (2 * T, 0.0), "t0": (T, 0.3)}[rate]
+    rng = np.random.default_rng(len(case) * 7 + len(rate))
+    inputs = rng.normal(size=(202, 3)) * [1.0, 1.0, 4.0]
+    py, c = drive(twins(fmu_dir, "controller", t0, **params), inputs, h, 200, t0,
+                  skip_inputs=set(range(3, 200, 7)))
+    assert np.all(np.isfinite(c)) and len(np.unique(c[:, 0])) > 1
+    if "discrete" in case or case in ("smc-saturated", "stiffness", "fast-sample"):
+        scale = np.max(np.abs(py), axis=0)
+        assert np.all(np.abs(c - py) <= DISCRETE_RTOL * scale), np.max(np.abs(c - py) / scale, axis=0)
+        np.testing.assert_array_equal(c[:, 1], py[:, 1])                  # sigma = S e: the same bits
+    else:
+        np.testing.assert_array_equal(c, py)
+
+
+def test_sampling_rules_probed_call_by_call(fmu_dir):
+    """notes/semantics.md, on controller_c (and the same calls on the Python twin): host step T/5."""
+    T, h = 0.005, 0.001
+    pair = twins(fmu_dir, "controller", mode=2, kp=10.0, kd=0.0)     # u = -10 (angle - reference)
+    for f in pair:
+        f.set(hub_angle=1.0)
+        assert f.get("torque") == [-10.0]                      # initialisation: follows the inputs
+        f.fmu.exitInitializationMode()
+        assert f.get("torque") == [-10.0]                      # not latched, still due at t0
+        f.fmu.doStep(0.0, h)                                   # latches -10 at t0
+        f.set(hub_angle=2.0)
+        assert f.get("torque") == [-10.0]                      # between instants: held
+        for k in range(1, 4):
+            f.fmu.doStep(k * h, h)
+        f.fmu.doStep(4 * h, h)                                 # now at t = T: a sample is due
+        assert f.get("torque") == [-10.0]                      # no input set since that doStep: held
+        f.set(hub_rate=0.0)
+        assert f.get("torque") == [-20.0]                      # an input set: the law of the inputs now
+        f.set(hub_angle=3.0)
+        assert f.get("torque") == [-30.0]                      # still not latched
+        f.fmu.doStep(5 * h, h)                                 # latches -30 at t = T
+        f.set(hub_angle=4.0)
+        assert f.get("torque") == [-30.0]
+        f.fmu.doStep(6 * h, 3 * T)                             # spans instants: one update, at its start?
+        f.set(hub_angle=5.0)                                   # t = 6h + 3T: due (k = 4 > 1)
+        assert f.get("torque") == [-50.0]
+        f.close()
+
+
+def test_decimal_steps_update_on_every_instant(fmu_dir):
+    """0.003 * k is not exact in binary: with T = 0.003 and a host step of 0.001, the torque still
+    updates at every third point (k(t) has a 1e-9 T tolerance)."""
+    for name in ("controller", "controller_c"):
+        f = Fmu(fmu_dir / f"{name}.fmu", 0.0, mode=2, kp=1.0, kd=0.0, sample_time=0.003)
+        f.fmu.exitInitializationMode()
+        updates, last = 0, None
+        for k in range(300):
+            f.set(hub_angle=float(k))
+            u = f.get("torque")[0]
+            f.fmu.doStep(k * 0.001, 0.001)
+            if u != last:
+                updates, last = updates + 1, u
+        f.close()
+        assert updates == 100, name
+
+
+GRID = [(1 / 0.0528, 0.0599 / 0.0528, 0.0, 7.2919, 5.7825, 0.005)] + [
+    (m, c, k, lam, eps, T) for m in (0.5, 300.0) for c in (0.0, 1.13, 20.0) for k in (0.0, 5.0)
+    for lam, eps in ((7.2919, 5.7825), (3.0, 3.0), (40.0, 0.5)) for T in (0.001, 0.02)]
+
+
+def _kd_of(f: Fmu, m, c, k, lam, eps, T):
+    """Kd of controller_c, read through its torque: u = -Kd e, e = [1, 0] then [0, 1] (init mode);
+    the instance is reset and reused."""
+    f.fmu.reset()
+    f.fmu.setupExperiment(startTime=0.0)
+    f.fmu.enterInitializationMode()
+    f.set(inertia=m, damping=c, stiffness=k, lambda1=lam, eps1=eps, sample_time=T, hub_angle=1.0)
+    k0 = -f.get("torque")[0]
+    f.set(hub_angle=0.0, hub_rate=1.0)
+    k1 = -f.get("torque")[0]
+    return np.array([k0, k1])
+
+
+def test_discrete_gain_is_designed_in_c_as_design_py_does(fmu_dir):
+    """Both solve an ill-conditioned problem (Ackermann through the controllability matrix Wc, cond(Wc)
+    up to 2e3 on this grid) by different roundings: they agree to 1e-14 cond(Wc) (measured 6.2e-15
+    cond(Wc), i.e. <= 1.2e-11, at lambda1 = eps1 where eigvals perturbs the repeated pole by 1e-8 and
+    the C design, which places the exact poles, is the closer one to a 50-digit reference)."""
+    f = Fmu(fmu_dir / "controller_c.fmu")
+    for m, c, k, lam, eps, T in GRID:
+        A, B = design.linear_model_from_mck([[m]], [[c]], [[k]])
+        K = design.equivalent_gain(A, B, design.surface_from_poles([-lam]), eps)
+        want = design.discrete_gain(A, B, design.closed_loop_poles(A, B, K), T)[0]
+        Phi, Gamma = design.zoh_discretize(A, B, T)
+        cond = np.linalg.cond(np.column_stack([Gamma[:, 0], Phi @ Gamma[:, 0]]))
+        got = _kd_of(f, m, c, k, lam, eps, T)
+        rel = float(np.max(np.abs(got - want) / np.abs(want)))
+        assert rel <= 1e-14 * cond, (m, c, k, lam, eps, T, rel, cond)
+    paper = _kd_of(f, *GRID[0])
+    f.close()
+    np.testing.assert_allclose(paper, [773.09, 240.54], atol=0.006)        # eq. (23), as design.py's test
+
+
+def test_controller_c_messages_name_its_parameters(fmu_dir):
+    f = Fmu(fmu_dir / "controller_c.fmu", lambda1=-1.0, eps1=float("nan"))
+    with pytest.raises(FMICallException):
+        f.fmu.exitInitializationMode()
+    assert "parameter 'lambda1' must be positive and finite, got -1.0" in f.messages
+    assert "parameter 'eps1' must be non-negative and finite, got nan" in f.messages
+    with pytest.raises(FMICallException):
+        f.fmu.doStep(0.0, 0.005)
+    assert f.messages[-1].endswith("failed earlier: parameter 'lambda1' must be positive and finite, got -1.0")
+    f.close()
+    f = Fmu(fmu_dir / "controller_c.fmu")
+    f.fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        f.set(eps1=1.0)
+    assert f.messages[-1] == "parameter 'eps1' is fixed: it can only be set before fmi2ExitInitializationMode"
+    with pytest.raises(FMICallException):
+        f.set(hub_rate=float("inf"))
+    assert f.messages[-1] == "input 'hub_rate' must be finite, got inf"
+    f.set(hub_angle=1e308, reference=-1e308)                   # the error is e = inf: a non-finite output
+    with pytest.raises(FMICallException):
+        f.get("torque")
+    assert f.messages[-1] == "output 'torque' is not finite (-inf) at t=0.0"
+    with pytest.raises(FMICallException):
+        f.fmu.doStep(0.0, 0.005)                              # refused: quotes the first error
+    assert "failed earlier: output 'torque' is not finite (-inf) at t=0.0" in f.messages[-1]
+    f.close()
+
+
+# ------------------------------------------------------------------------------------------- command
+
+COMMAND_CASES = [
+    {"start_time": 0.2}, {"start_time": 0.0123, "offset": 0.25}, {"profile": 2, "start_time": 0.1, "duration": 0.37},
+    {"profile": 3, "start_time": 0.05, "duration": 0.3, "amplitude": -2.5, "offset": 1.0},
+    {"profile": 4, "table": "0:0; 0.1:1.5, 0.2:-0.5; 0.3:2"},
+    {"profile": 4, "interpolation": 2, "table": "0.05:0; 0.1:1.5, 0.2:-0.5; 0.3:2;"},
+    {"profile": 4, "interpolation": 2, "table": " 1_0e-2 : 2 ;.2:1.;\t3E-1:-1_0.5  ,,"},
+]
+
+
+@pytest.mark.parametrize("case", range(len(COMMAND_CASES)))
+def test_command_c_is_the_python_command_bit_for_bit(fmu_dir, case):
+    out = []
+    for name in ("command", "command_c"):
+        f = Fmu(fmu_dir / f"{name}.fmu", **COMMAND_CASES[case])
+        rec = [f.get("command")[0]]
+        f.fmu.exitInitializationMode()
+        t, h = 0.0, 0.001
+        for k in range(500):
+            rec.append(f.get("command")[0])
+            f.fmu.doStep(t, h)
+            t += h                                 # accumulated, as some hosts do
+        rec.append(f.get("command")[0])
+        f.close()
+        out.append(rec)
+    assert [x.hex() for x in out[1]] == [x.hex() for x in out[0]]
+    assert len(set(out[1])) > 1
+
+
+TABLES = ["", " ; ,", "\x1c;\x1f", "0:1\x1c", "0:1; 0:2", "0:1; 1:2; 0.5:3", "0:a", "a:0", "0:1:2", "0", "0:inf", "nan:1", "1e400:1",
+          "0:1; x", "0x10:1", "1__0:1", "_1:2", "1_:2", "0: 1 ; 1 :2", "it's:1", "0:1\t;\n2:3", "1.5e-7:1; 1.5e-7:2",
+          "1e20:1; 1e20:2", "0.1:1; 0.1:2"]
+
+
+@pytest.mark.parametrize("text", TABLES)
+def test_command_c_reads_tables_as_profiles_py(fmu_dir, text):
+    try:
+        times, values = parse_table(text)
+        want = None
+    except ProfileError as error:
+        want = str(error)
+    if want is not None:
+        f = Fmu(fmu_dir / "command_c.fmu", profile=4, table=text)
+        with pytest.raises(FMICallException):
+            f.fmu.exitInitializationMode()
+        assert f.messages[0] == want
+        f.close()
+        return
+    for t, v in zip(times, values):          # each point read back: an experiment starting there
+        f = Fmu(fmu_dir / "command_c.fmu", t, profile=4, table=text)
+        f.fmu.exitInitializationMode()
+        assert f.get("command") == [v]
+        f.close()
+
+
+# ---------------------------------------------------------------------------------------- pyrepr.c
+
+@pytest.fixture(scope="module")
+def pyrepr(tmp_path_factory):
+    so = tmp_path_factory.mktemp("pyrepr") / "pyrepr.so"
+    res = subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror",
+                          str(SHARED_C_DIR / "pyrepr.c"), "-o", str(so), "-lm"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    lib = ctypes.CDLL(str(so))
+    lib.py_repr_float.argtypes = [ctypes.c_char_p, ctypes.c_double]
+    lib.py_repr_float.restype = ctypes.c_char_p
+    lib.py_parse_float.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.c_char_p, ctypes.POINTER(ctypes.c_double)]
+    lib.py_repr_str.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.c_char_p, ctypes.c_size_t]
+    lib.py_repr_str.restype = ctypes.c_char_p
+    return lib
+
+
+def test_pyrepr_writes_floats_as_python(pyrepr):
+    rng = np.random.default_rng(3)
+    values = [0.0, -0.0, 1.0, -1.5, 0.1, 0.25, 1e-5, 1e-4, 0.0001234, 1e15, 1e16, 9999999999999998.0,
+              123456789012345678.0, 5e-324, 1.7976931348623157e308, 2.0 ** -1074, math.pi, 1 / 3, 0.005, 0.003 * 5,
+              float("inf"), float("-inf"), float("nan"), 31.072004364063318, 1.5707963267948966]
+    values += [struct.unpack("d", struct.pack("Q", int(b)))[0] for b in rng.integers(0, 2 ** 63, 3000, dtype=np.uint64)]
+    values += list(10.0 ** rng.uniform(-8, 20, 2000)) + list(np.round(rng.uniform(-100, 100, 1000), 3))
+    buf = ctypes.create_string_buffer(32)
+    bad = [(v, pyrepr.py_repr_float(buf, v).decode()) for v in values
+           if pyrepr.py_repr_float(buf, v).decode() != repr(float(v))]
+    assert bad == []
+
+
+def test_pyrepr_reads_floats_as_python(pyrepr):
+    texts = ["1", " 1.5 ", "-2.", ".5", "1e5", "1E-5", "+3", "1_000", "1_000.000_1e1_0", "inf", "-Infinity", "nan",
+             "+NaN", "1e400", "-1e-400", "0x10", "1__0", "_1", "1_", "1._5", "1e", "e5", ".", "", " ", "1 2",
+             "1e+", "--1", "in", "infinit", "1,5", "1e5_", "0.1", "4.35", "\t7\n", "\x1c8\x1f", "9\x0b", "\x1c8"]
+    #: Python also takes non-ASCII digits and white space; the C twin reads ASCII only (documented)
+    ascii_only = ["\u0661", "\u00a01", "1\u2003"]
+    scratch = ctypes.create_string_buffer(64)
+    for text in texts:
+        try:
+            want = float(text)
+        except ValueError:
+            want = None
+        raw = text.encode()
+        out = ctypes.c_double()
+        rc = pyrepr.py_parse_float(raw, len(raw), scratch, ctypes.byref(out))
+        if want is None:
+            assert rc == -1, text
+        else:
+            assert rc == 0, text
+            assert out.value == want or (math.isnan(want) and math.isnan(out.value)), text
+    for text in ascii_only:
+        float(text)
+        raw = text.encode()
+        assert pyrepr.py_parse_float(raw, len(raw), ctypes.create_string_buffer(len(raw) + 3),
+                                     ctypes.byref(ctypes.c_double())) == -1, repr(text)
+
+
+def test_pyrepr_quotes_strings_as_python(pyrepr):
+    buf = ctypes.create_string_buffer(256)
+    for s in ["a:b", "it's", 'say "x"', "both ' and \"", "tab\there", "back\\slash", "nl\n", "\x01\x7f", ""]:
+        raw = s.encode()
+        assert pyrepr.py_repr_str(buf, 256, raw, len(raw)).decode() == repr(s), s
+
+
+# ---------------------------------------------------------------------------------- whole scenarios
+
+@pytest.fixture(scope="module")
+def scenario_runs(fmu_dir, tmp_path_factory):
+    """Each bundled scenario on the Python set and on the native set (as smsi run --native does)."""
+    from smsi.orchestrate.native import with_native
+    from smsi.orchestrate.run import run
+
+    out = {}
+    for name in SCENARIOS:
+        d = tmp_path_factory.mktemp(name)
+        python = run(name, d / "python", plots=False)
+        native = run(name, d / "native", replace=with_native(name, None), plots=False)
+        out[name] = (python, native)
+    return out
+
+
+#: Signals of the plant's modal coordinates: tiny (q2 spans 1.5e-4) and fed by the whole state, so the
+#: plant twins' ulp-level differences (scipy's expm and numpy's BLAS against fmus/c/linalg.c's expm and
+#: plain loops, about 1e-14 absolute: tests/test_plant_c.py) are up to 8e-11 of their range.
+PLANT_SMALL = ("plant.q", "plant.tip_deflection")
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_bundled_scenarios_agree(scenario_runs, name):
+    python, native = scenario_runs[name]
+    assert set(native.summary["fmus"]) == set(python.summary["fmus"])
+    assert all(Path(r["path"]).stem.endswith("_c") for r in native.summary["fmus"].values())
+    a, b = python.data, native.data
+    for key in a:
+        x, y = np.asarray(a[key]), np.asarray(b[key])
+        scale = max(float(np.ptp(x)), 1e-300)
+        rel = float(np.max(np.abs(x - y))) / scale
+        if key.startswith("command.") or key.startswith("shaper."):
+            assert rel == 0.0, key                            # bit for bit: pure functions of time
+        elif key.startswith(PLANT_SMALL):
+            assert rel <= 2e-10, (key, rel)
+        else:
+            assert rel <= 1e-12, (key, rel)
+    for metric, value in python.summary["metrics"].items():
+        if isinstance(value, float):
+            assert native.summary["metrics"][metric] == pytest.approx(value, rel=1e-9, abs=1e-12), metric
+
+
+def test_native_runs_are_deterministic(fmu_dir, tmp_path):
+    from smsi.orchestrate.native import with_native
+    from smsi.orchestrate.run import run
+
+    replace = with_native("smsi", None)
+    a = run("smsi", tmp_path / "a", replace=replace, plots=False, stop_time=1.0).data
+    b = run("smsi", tmp_path / "b", replace=replace, plots=False, stop_time=1.0).data
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+# ----------------------------------------------------------------------------------- fmpy validate
+
+@pytest.mark.parametrize("part", ALL_PARTS)
+def test_fmpy_validate_finds_no_problem(fmu_dir, part):
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(fmu_dir / f"{part}.fmu")) == []
+
+
+def test_fmpy_validate_cli_on_the_native_set(fmu_dir):
+    from smsi.fmus.c_fmu import NATIVE_PARTS
+    for name in NATIVE_PARTS:
+        res = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmu_dir / f"{name}.fmu")],
+                             capture_output=True, text=True)
+        assert res.returncode == 0 and "No problems found" in res.stdout, name + res.stdout + res.stderr
