@@ -23,11 +23,13 @@ def twins() -> dict[str, str]:
     return {interface_of(NATIVE_PARTS[name].part).model_identifier: name for name in C_PARTS}
 
 
-def native_replacements(system) -> dict[str, Path]:
+def native_replacements(system, fmu_dir=None) -> dict[str, Path]:
     """{component: native FMU} for every component of ``system`` that runs a project Python FMU.
 
-    SmsiError naming the component when a project Python FMU has no twin, when no component runs a
-    project FMU at all, or when the native FMUs cannot be built (no gcc).
+    The native FMUs come from ``fmu_dir`` if given (as they are), else from the project's FMU folder
+    (fmu_store.ensure_fmus: built there first if missing). SmsiError naming the component when a
+    project Python FMU has no twin, when no component runs a project FMU at all, or when a native FMU is
+    missing (no gcc).
     """
     from .build import PYTHON_PARTS
     from .fmu_instance import read_model_description
@@ -48,7 +50,7 @@ def native_replacements(system) -> dict[str, Path]:
     if not replace and not already:
         raise SmsiError(f"--native: no component of system '{system.name}' runs one of the project's FMUs "
                         f"({', '.join(sorted(by_model))})")
-    directory = ensure_fmus()
+    directory = Path(fmu_dir) if fmu_dir is not None else ensure_fmus()
     out = {}
     for name, native in replace.items():
         path = Path(directory) / f"{native}.fmu"
@@ -59,12 +61,13 @@ def native_replacements(system) -> dict[str, Path]:
     return out
 
 
-def with_native(what, replace) -> dict[str, Path]:
+def with_native(what, replace=None, fmu_dir=None) -> dict[str, Path]:
     """The replacements of a --native run of ``what`` (scenario, .ssd, folder, .ssp or System): the native
-    twins, overridden by the explicit ``replace`` entries (mapping or 'C=F.fmu' strings)."""
+    twins, overridden by the explicit ``replace`` entries (mapping or 'C=F.fmu' strings). ``fmu_dir``:
+    the folder of the project's FMUs (both sets) to use instead of the default (library callers, tests)."""
     from .configure import parse_replacements
     from .fmu_store import open_system
 
-    with open_system(what) as system:
-        native = native_replacements(system)
+    with open_system(what, None if fmu_dir is None else [fmu_dir]) as system:
+        native = native_replacements(system, fmu_dir)
     return {**native, **parse_replacements(replace)}

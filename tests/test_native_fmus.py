@@ -379,8 +379,9 @@ def scenario_runs(fmu_dir, tmp_path_factory):
     out = {}
     for name in SCENARIOS:
         d = tmp_path_factory.mktemp(name)
-        python = run(name, d / "python", plots=False)
-        native = run(name, d / "native", replace=with_native(name, None), plots=False)
+        python = run(name, d / "python", plots=False, fmu_dirs=[fmu_dir])
+        native = run(name, d / "native", replace=with_native(name, fmu_dir=fmu_dir), plots=False,
+                     fmu_dirs=[fmu_dir])
         out[name] = (python, native)
     return out
 
@@ -392,10 +393,11 @@ PLANT_SMALL = ("plant.q", "plant.tip_deflection")
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_bundled_scenarios_agree(scenario_runs, name):
+def test_bundled_scenarios_agree(fmu_dir, scenario_runs, name):
     python, native = scenario_runs[name]
     assert set(native.summary["fmus"]) == set(python.summary["fmus"])
     assert all(Path(r["path"]).stem.endswith("_c") for r in native.summary["fmus"].values())
+    assert all(Path(r["path"]).parent == fmu_dir for r in native.summary["fmus"].values())
     a, b = python.data, native.data
     for key in a:
         x, y = np.asarray(a[key]), np.asarray(b[key])
@@ -416,9 +418,9 @@ def test_native_runs_are_deterministic(fmu_dir, tmp_path):
     from smsi.orchestrate.native import with_native
     from smsi.orchestrate.run import run
 
-    replace = with_native("smsi", None)
-    a = run("smsi", tmp_path / "a", replace=replace, plots=False, stop_time=1.0).data
-    b = run("smsi", tmp_path / "b", replace=replace, plots=False, stop_time=1.0).data
+    replace = with_native("smsi", fmu_dir=fmu_dir)
+    a = run("smsi", tmp_path / "a", replace=replace, plots=False, stop_time=1.0, fmu_dirs=[fmu_dir]).data
+    b = run("smsi", tmp_path / "b", replace=replace, plots=False, stop_time=1.0, fmu_dirs=[fmu_dir]).data
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
