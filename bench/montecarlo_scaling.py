@@ -66,8 +66,6 @@ def on_cluster(study, workers: int) -> tuple[float, dict]:
 def sink_costs(study, repeats: int = 9) -> dict[str, float]:
     """Least CPU time (of the FMU thread: robust to other processes' load) of one run with no sink
     and with the MemorySink studies use, runs interleaved."""
-    from smsi.orchestrate.metrics import compute_metrics
-    from smsi.orchestrate.sinks import MemorySink
     from smsi.orchestrate.studies.runner import FMU_THREAD, SampleRunner
 
     task = study.task()

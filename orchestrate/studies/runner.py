@@ -39,8 +39,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
-import numpy as np
-
 from ..configure import model_descriptions
 from ..errors import SmsiError
 from ..fmu_instance import check_value
