@@ -9,7 +9,9 @@
 #if defined(__clang__)
 #pragma STDC FP_CONTRACT OFF
 #elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
+/* no contraction; and no SLP vectorising, whose complex-multiply patterns (GCC 12, -march with FMA)
+   emit fused multiply-add-subtract even with contraction off */
+#pragma GCC optimize("fp-contract=off", "no-tree-slp-vectorize")
 #elif defined(_MSC_VER)
 #pragma fp_contract(off)
 #endif
