@@ -242,6 +242,7 @@ def test_controller_c_messages_name_its_parameters(fmu_dir):
     with pytest.raises(FMICallException):
         f.get("torque")
     assert f.messages[-1] == "output 'torque' is not finite (-inf) at t=0.0"
+    assert f.get("torque") == [0.0]                           # after the failure: the last value given
     with pytest.raises(FMICallException):
         f.fmu.doStep(0.0, 0.005)                              # refused: quotes the first error
     assert "failed earlier: output 'torque' is not finite (-inf) at t=0.0" in f.messages[-1]

@@ -52,7 +52,8 @@ typedef struct ModelInstance {
     FmuState state;
     double start_time;
     double time;
-    int failed;                          /* set by fmu_fail: every later fmi2DoStep is refused */
+    int failed;                          /* the instance failed (fmu_fail, or a failed model call):
+                                            every later fmi2DoStep is refused */
     char first_error[FMU_MESSAGE_SIZE];  /* the error that failed the instance (quoted by fmi2DoStep) */
     char call_error[FMU_MESSAGE_SIZE];   /* the first error logged during the current model call */
     FmuBlock blocks;                     /* list head of the model's fmu_alloc blocks */

@@ -22,6 +22,7 @@ typedef struct {
     char *table;       /* parameter 'table' (fmu_alloc; NULL reads as "") */
     double *times, *values;
     int built;         /* the profile was checked and its table parsed (fmi2ExitInitializationMode) */
+    double given;      /* the last value a read gave (what reads give after a failure) */
 } ModelData;
 
 #endif /* COMMAND_C_CONFIG_H */

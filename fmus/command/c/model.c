@@ -1,7 +1,8 @@
 /*
  * model.c -- the FMI side of the C command generator `command_c`: start values, building the profile
  * from the parameters in fmi2ExitInitializationMode (the table text parsed in C), the output
- * command = offset + profile(t) at the FMU's current time, get/set by value reference.
+ * command = offset + profile(t) at the FMU's current time (after a failure: the last value a read gave,
+ * 0 before any, nothing computed), get/set by value reference.
  */
 #include <math.h>
 #include <stdio.h>
@@ -107,6 +108,10 @@ static fmi2Status command(ModelInstance *comp, fmi2Real *value)
     ModelData *m = &comp->data;
     char v[PY_REPR_SIZE], when[PY_REPR_SIZE];
 
+    if (comp->failed) {                  /* after a failure: the last value given, nothing computed */
+        *value = m->given;
+        return fmi2OK;
+    }
     if (m->built) {
         *value = profile_value(&m->p, comp->time);
     } else if (fmu_initializing(comp)) {
@@ -126,8 +131,10 @@ static fmi2Status command(ModelInstance *comp, fmi2Real *value)
     if (!isfinite(*value)) {
         fmu_fail(comp, "output 'command' is not finite (%s) at t=%s", py_repr_float(v, *value),
                  py_repr_float(when, comp->time));
+        *value = m->given;
         return fmi2Error;
     }
+    m->given = *value;
     return fmi2OK;
 }
 

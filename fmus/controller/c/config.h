@@ -30,6 +30,7 @@ typedef struct {
     /* sampling: t_k = t0 + k T, k(t) = floor((t - t0) / T + 1e-9) */
     double last_k;              /* index of the last sample latched, -1 before any */
     double held_torque, held_sigma;
+    double given[2];            /* the last torque and sigma each read gave (what reads give after a failure) */
 } ModelData;
 
 #endif /* CONTROLLER_C_CONFIG_H */

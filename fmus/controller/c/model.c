@@ -10,7 +10,8 @@
  *     computes the law from the current inputs (not latched: reading twice gives the same value);
  *     otherwise the read returns the held value (the last sample's; 0 before the first);
  *   - fmi2DoStep(t, h) first latches (if a sample is due: held = law(current inputs), last_k = k(t)),
- *     then the time becomes t + h.  fmi2ExitInitializationMode does not latch.
+ *     then the time becomes t + h.  fmi2ExitInitializationMode does not latch;
+ *   - after a failure a read gives the last value it gave (0 before any), computing nothing.
  */
 #include <math.h>
 #include <stdio.h>
@@ -133,8 +134,12 @@ static fmi2Status output(ModelInstance *comp, int which, fmi2Real *value)
     const char *name = which == 0 ? "torque" : "sigma";
     double u, sigma;
 
+    if (comp->failed) {                  /* after a failure: the last value given, nothing computed */
+        *value = m->given[which];
+        return fmi2OK;
+    }
     if (!(m->inputs_set && sample_due(comp))) {
-        *value = which == 0 ? m->held_torque : m->held_sigma;
+        *value = m->given[which] = which == 0 ? m->held_torque : m->held_sigma;
         return fmi2OK;
     }
     if (m->built) {
@@ -147,10 +152,11 @@ static fmi2Status output(ModelInstance *comp, int which, fmi2Real *value)
         }
         smc_evaluate(&law, m->reference, m->hub_angle, m->hub_rate, &u, &sigma);
     }
-    *value = which == 0 ? u : sigma;
-    if (!isfinite(*value)) {
-        return not_finite(comp, name, *value, comp->time, 1);
+    if (!isfinite(which == 0 ? u : sigma)) {
+        *value = m->given[which];
+        return not_finite(comp, name, which == 0 ? u : sigma, comp->time, 1);
     }
+    *value = m->given[which] = which == 0 ? u : sigma;
     return fmi2OK;
 }
 
