@@ -1,4 +1,5 @@
-"""Build the FMUs: the four Python FMUs with pythonfmu, and the C-source plant.
+"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil) and the native set
+(their C twins, fmus/c_fmu.py NATIVE_PARTS: plant_c, controller_c, shaper_c, command_c) with gcc.
 
 Each Python FMU bundles its part's pure-math modules and interface declaration under a private package
 name (smsi_<part>_lib, laid out as fmus/: fmu_support.py and interface.py beside <part>/), so the FMU
