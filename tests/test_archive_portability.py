@@ -138,7 +138,7 @@ def test_declared_names_survive_omsimulators_python_api():
     last name alone (InstantiatedModel.getValue), so the command's output 'command' is read fine
     (checked on OMSimulator 3.0: getValue(CRef('smsi', 'command', 'command')) = pi/2)."""
     from smsi.orchestrate.build import interface_of
-    for part in PARTS:
+    for part in PARTS + ("hil",):                   # the C twins share these declarations
         for v in interface_of(part).variables:
             if v.causality != "output":
                 assert not set(v.name.split(".")) & {"model", "root", part}, (part, v.name)
@@ -315,3 +315,14 @@ def test_the_generator_writes_no_string():
         mod._connector_type(impulses)
     assert mod.identifier("smsi-sampled") == "smsi_sampled"
     assert math.isclose(mod.BASE_STEP, 0.001)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_native_archives_follow_every_rule_too(fmu_dir, tmp_path, name):
+    """`smsi pack NAME --native`: the archive OMSimulator's command line runs without libpython."""
+    from smsi.orchestrate.native import with_native
+    replace = with_native(name, fmu_dir=fmu_dir)
+    archive = pack(scenario_path(name), replace, tmp_path / f"{name}-native.ssp", fmu_dirs=[fmu_dir])
+    sources = {c.get("source") for c in ssd_of(archive).iter(f"{{{NS_SSD}}}Component")}
+    assert sources and all(s.endswith("_c.fmu") for s in sources), sources
+    assert archive_problems(archive) == []
