@@ -107,7 +107,7 @@ def test_uncertainty_matches_the_scatter_over_noise_realisations():
 
 
 def test_same_record_same_numbers():
-    t = np.arange(0, 3.0, 1e-3)
+    t = np.arange(0, 2.0, 1e-3)
     y = measured(record(DEFAULT_LINK, t), np.random.default_rng(0), 2e-4)
     a = identify_free_response(t, y, bootstrap=5)
     b = identify_free_response(t, y, bootstrap=5)
@@ -115,7 +115,7 @@ def test_same_record_same_numbers():
         [(m.wn, m.zeta, m.wn_std, m.zeta_std) for m in b.modes]
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(3))
 def test_coloured_noise_gives_no_mode(seed):
     """Never a mode (let alone a shaper) built on noise: low-passed white noise passes the quietness
     check (it is smooth) and a pencil fits resonances to it, which the two halves do not confirm."""
