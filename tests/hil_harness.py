@@ -23,6 +23,23 @@ from pathlib import Path
 import numpy as np
 
 KEY = "hil test key"
+# Real-time priority for the runs whose physics needs real time (SCHED_FIFO, as a HIL bench would run):
+# on a shared, loaded machine an ordinary process waits whole timeslices for a core and the closed loop
+# is then paced late. Granted where the tests may (root or CAP_SYS_NICE); otherwise ordinary scheduling.
+RT_PRIORITY = int(os.environ.get("SMSI_TEST_RT_PRIORITY", "10"))
+
+
+def _realtime_priority() -> None:
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except (PermissionError, OSError, AttributeError):
+        pass
+
+
+def realtime_priority_available() -> bool:
+    probe = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+                           capture_output=True, text=True, preexec_fn=_realtime_priority)
+    return probe.stdout.strip() == str(getattr(os, "SCHED_FIFO", -1))
 
 
 def env_for(fmu_dir) -> dict:
@@ -39,14 +56,14 @@ def smsi_cmd(*args) -> list[str]:
 class Rig:
     """`smsi rig --port 0 ...` in a subprocess; .port, .events(), .trace(); stopped on exit."""
 
-    def __init__(self, tmp: Path, *options, key: str | None = KEY, env=None, name="rig"):
+    def __init__(self, tmp: Path, *options, key: str | None = KEY, env=None, name="rig", realtime=False):
         self.events_path = tmp / f"{name}_events.jsonl"
         self.trace_path = tmp / f"{name}_trace.csv"
         args = ["rig", "--port", 0, "--events", self.events_path, "--trace", self.trace_path, *options]
         if key is not None:
             args += ["--key", key]
         self.proc = subprocess.Popen(smsi_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=env)
+                                     text=True, env=env, preexec_fn=_realtime_priority if realtime else None)
         line = self.proc.stdout.readline()
         if "listening on" not in line:
             self.stop()
@@ -105,8 +122,9 @@ def hil_args(fmu_dir, port, *, key=KEY, timeout=0.02, max_missed=10, extra=()) -
     return args + list(extra)
 
 
-def run_smsi(args, env, timeout=120) -> subprocess.CompletedProcess:
-    return subprocess.run(smsi_cmd(*args), capture_output=True, text=True, env=env, timeout=timeout)
+def run_smsi(args, env, timeout=120, realtime=False) -> subprocess.CompletedProcess:
+    return subprocess.run(smsi_cmd(*args), capture_output=True, text=True, env=env, timeout=timeout,
+                          preexec_fn=_realtime_priority if realtime else None)
 
 
 @contextlib.contextmanager

@@ -6,7 +6,10 @@ is one the controller sent, in order, never older than the watchdog time (check_
 a fatal fault is one line on stderr and exit status 2; results.csv, results.mcap and summary.json
 hold every point up to the failure.
 
-Runs are 1-2 s of simulated time. The only time limits asserted are physical: the rig's torque is zero
+Runs are 1-2 s of simulated time. The two closed-loop comparisons (ideal sensors against the simulation,
+the tenfold residual cut) run the rig and smsi with SCHED_FIFO priority where the tests may set it
+(hil_harness.RT_PRIORITY), as a HIL bench runs them: on a shared, loaded machine ordinary scheduling
+leaves the loop paced tens of ms late. The only time limits asserted are physical: the rig's torque is zero
 within its watchdog time (plus one tick and a 20 ms allowance for a loaded machine) after the last
 valid command, and the hub follows the simulation within the latency's effect computed from the
 delays each run measured (hil_harness.latency_bound).
@@ -27,9 +30,9 @@ WATCHDOG = 0.05                 # s, the rig's default
 TICK = 0.001
 
 
-def run_hil(fmu_dir, out, port, scenario="smsi", stop=1.0, extra=(), **options):
+def run_hil(fmu_dir, out, port, scenario="smsi", stop=1.0, extra=(), realtime=False, **options):
     return h.run_smsi(["run", scenario, "--out", out, "--stop-time", stop,
-                       *h.hil_args(fmu_dir, port, extra=extra, **options)], h.env_for(fmu_dir))
+                       *h.hil_args(fmu_dir, port, extra=extra, **options)], h.env_for(fmu_dir), realtime=realtime)
 
 
 def one_error_line(done, *fragments):
@@ -94,8 +97,8 @@ def test_ideal_sensors_give_the_simulations_hub_trajectory(fmu_dir, tmp_path):
     an idle machine for a 3.5 ms delay; the paper's slew peaks at 3.7 rad/s). Why: the rig runs the
     plant FMU's own model (checked exactly here by replaying its torques through plant.fmu), so the
     only difference is when the controller sees the measurement and when its torque lands."""
-    with h.Rig(tmp_path, "--ideal", "--watchdog", 200) as rig:
-        done = run_hil(fmu_dir, tmp_path / "hil", rig.port, stop=1.5)
+    with h.Rig(tmp_path, "--ideal", "--watchdog", 200, realtime=True) as rig:
+        done = run_hil(fmu_dir, tmp_path / "hil", rig.port, stop=1.5, realtime=True)
         assert done.returncode == 0, done.stderr
     sim = tmp_path / "sim"
     assert h.run_smsi(["run", "smsi", "--out", sim, "--stop-time", 1.5], h.env_for(fmu_dir)).returncode == 0
@@ -116,11 +119,12 @@ def tenfold(fmu_dir, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("tenfold")
     residual = {}
     for scenario in ("sm", "smsi"):
-        with h.Rig(tmp, "--watchdog", 200, name=scenario) as rig:             # realistic sensors (defaults)
-            done = run_hil(fmu_dir, tmp / scenario, rig.port, scenario=scenario, stop=2.0)
+        with h.Rig(tmp, "--watchdog", 200, name=scenario, realtime=True) as rig:   # realistic sensors
+            done = run_hil(fmu_dir, tmp / scenario, rig.port, scenario=scenario, stop=2.0, realtime=True)
             assert done.returncode == 0, done.stderr
-        residual[scenario] = (h.summary(tmp / scenario)["metrics"]["tip_residual_peak"], rig.trace(),
-                              h.read_csv(tmp / scenario / "results.csv"))
+        s = h.summary(tmp / scenario)
+        residual[scenario] = (s["metrics"]["tip_residual_peak"], rig.trace(), h.read_csv(tmp / scenario / "results.csv"),
+                              s["timing"])
     return residual
 
 
@@ -130,17 +134,19 @@ def test_realistic_sensors_smsi_still_cuts_the_residual_vibration_tenfold(tenfol
     least ten times less tip vibration in the second half of the run, as measured by the rig's camera
     and as the rig's true state says."""
     sm, smsi = tenfold["sm"][0], tenfold["smsi"][0]
-    assert sm >= 10 * smsi, (sm, smsi)
+    paced = {name: (t["lateness_p99"], t["lateness_max"]) for name, (*_, t) in tenfold.items()}
+    why = f"residuals {sm:.4g} / {smsi:.4g} m, lateness p99/max {paced}, SCHED_FIFO {h.realtime_priority_available()}"
+    assert sm >= 10 * smsi, why
     true = {}
-    for name, (_, trace, _) in tenfold.items():
+    for name, (_, trace, *_) in tenfold.items():
         second_half = trace["rig_time"] > trace["rig_time"][-1] / 2
         true[name] = np.abs(trace["tip_deflection"][second_half]).max()
-    assert true["sm"] >= 10 * true["smsi"], true
+    assert true["sm"] >= 10 * true["smsi"], (true, why)
     assert np.any(tenfold["sm"][1]["status"].astype(int) & p.STATUS_SATURATED)       # the clipping happened
 
 
 def test_realistic_sensors_are_what_the_log_shows(tenfold):
-    _, trace, rows = tenfold["smsi"]
+    _, trace, rows, _ = tenfold["smsi"]
     quantum = 2 * np.pi / 4000
     counts = rows["plant.hub_angle"] / quantum
     assert np.allclose(counts, np.round(counts), atol=1e-6)                       # encoder counts
@@ -162,9 +168,13 @@ def test_twenty_percent_loss_is_bridged_and_nothing_stale_is_applied(fmu_dir, tm
     s = h.summary(tmp_path / "hil")
     link = s["timing"]["datagrams"]["plant"]
     exchanges = s["steps"]
-    lost = link["adapter"]["lost"] / exchanges                 # an exchange fails if either way is lost
-    assert 0.25 < lost < 0.47, lost                             # 1 - 0.8^2 = 0.36 (binomial, n ~ 1000)
-    assert 0.1 < link["rig"]["lost"] / exchanges < 0.3          # the commands lost on the way: 0.2
+    assert 0.15 < proxy.dropped["up"] / len(proxy.captured["up"]) < 0.25          # the proxy's 20 %, each way
+    assert 0.15 < proxy.dropped["down"] / len(proxy.captured["down"]) < 0.25
+    # an exchange fails if its command or its reply was dropped (disjoint: no command, no reply); a
+    # loaded machine adds timeouts; the handshake and the BYE are the only datagrams that are no exchange
+    assert link["adapter"]["lost"] >= proxy.dropped["up"] + proxy.dropped["down"] - 4
+    assert link["adapter"]["lost"] < exchanges
+    assert link["rig"]["lost"] > 0.1 * exchanges                # commands that never arrived in order
     rows = h.read_csv(tmp_path / "hil" / "results.csv")
     assert rows["plant.missed_replies"].max() >= 2             # bridged, by holding the last measurement
     h.check_applied_torques(rig.trace(), rows, 0.2)
@@ -261,7 +271,7 @@ def test_rig_killed_mid_run(fmu_dir, tmp_path):
     with h.Rig(tmp_path, "--ideal") as rig:
         with h.popen_smsi(["run", "smsi", "--out", tmp_path / "hil", "--stop-time", 3,
                            *h.hil_args(fmu_dir, rig.port, timeout=0.01, max_missed=3)], h.env_for(fmu_dir)) as run:
-            wait_for(lambda: any(e["event"] == "session" for e in rig.events()), what="the session")
+            wait_for(lambda: any(e["event"] == "active" for e in rig.events()), what="the first command")
             time.sleep(0.5)
             rig.kill()
             _, run.err = run.communicate(timeout=60)
@@ -274,7 +284,7 @@ def test_rig_stopped_mid_run_reports_a_shutdown_fault(fmu_dir, tmp_path):
     with h.Rig(tmp_path, "--ideal") as rig:
         with h.popen_smsi(["run", "smsi", "--out", tmp_path / "hil", "--stop-time", 3,
                            *h.hil_args(fmu_dir, rig.port)], h.env_for(fmu_dir)) as run:
-            wait_for(lambda: any(e["event"] == "session" for e in rig.events()), what="the session")
+            wait_for(lambda: any(e["event"] == "active" for e in rig.events()), what="the first command")
             time.sleep(0.3)
             rig.stop(signal.SIGTERM)
             _, run.err = run.communicate(timeout=60)
@@ -289,7 +299,7 @@ def test_orchestrator_killed_mid_run_the_rig_zeroes_the_torque_within_its_watchd
     with h.Rig(tmp_path, "--ideal") as rig:
         with h.popen_smsi(["run", "smsi", "--out", tmp_path / "hil", "--stop-time", 3,
                            *h.hil_args(fmu_dir, rig.port)], h.env_for(fmu_dir)) as run:
-            wait_for(lambda: any(e["event"] == "session" for e in rig.events()), what="the session")
+            wait_for(lambda: any(e["event"] == "active" for e in rig.events()), what="the first command")
             time.sleep(0.5)
             killed = time.monotonic_ns()
             run.kill()
@@ -313,7 +323,7 @@ def test_orchestrator_stopped_mid_run_says_bye(fmu_dir, tmp_path):
     with h.Rig(tmp_path, "--ideal") as rig:
         with h.popen_smsi(["run", "smsi", "--out", tmp_path / "hil", "--stop-time", 3,
                            *h.hil_args(fmu_dir, rig.port)], h.env_for(fmu_dir)) as run:
-            wait_for(lambda: any(e["event"] == "session" for e in rig.events()), what="the session")
+            wait_for(lambda: any(e["event"] == "active" for e in rig.events()), what="the first command")
             time.sleep(0.4)
             run.send_signal(signal.SIGTERM)
             _, run.err = run.communicate(timeout=60)

@@ -11,7 +11,8 @@ amplifier), one exact zero-order-hold step of the plant model (the plant FMU's m
 parameters), the limit switches, the sensors (sensors.py). A granted session homes the arm: the state
 restarts at rest at theta0, rig time 0 and the sensors' noise from its seed.
 
-What it writes, besides answering: `events` (JSON Lines: listening, session, fault, bye, stop, with
+What it writes, besides answering: `events` (JSON Lines: listening, session, active (its first command),
+fault, bye, stop, with
 the monotonic clock in ns, comparable across processes on one machine) and `trace` (CSV, one row per
 tick: the session number, what was commanded, what was applied, the true and the measured state).
 """
@@ -113,6 +114,7 @@ class RigEmulator:
         self.stopping = False
         self.ticks = 0                   # since the session started
         self.sessions = 0                # sessions granted so far (the trace's `session` column)
+        self._armed = 0                  # the last session that applied a command
         self.overruns = 0                # ticks run late, more than one tick after their deadline
         self._events = open(config.events, "a", encoding="utf-8") if config.events else None
         self._trace = open(config.trace, "w", encoding="utf-8") if config.trace else None
@@ -212,6 +214,9 @@ class RigEmulator:
                                 peer=f"{address[0]}:{address[1]}", fault=p.FAULT_NAMES[link.fault])
                 if action in ("session", "command", "bye"):
                     self.peer = address
+                if action == "command" and self._armed != self.sessions:
+                    self._armed = self.sessions
+                    self._event("active", session=self.sessions)      # the first command: watchdog armed
                 self._send(link.reply(), address)
                 if action == "bye":
                     self._event("bye", counters=link.counters.as_dict())
