@@ -187,7 +187,10 @@ def _design_auto(args) -> int:
                   "modes": [mode_json(m) for m in rec.modes], "found_modes": [mode_json(m) for m in rec.found],
                   "type": rec.type, **shaper_json(rec.shaper), "digitise_period": rec.digitise_period,
                   "shaper_component": rec.shaper_component, "ssv": str(ssv), "parameters": rec.values,
-                  "notes": rec.notes, "plots": {k: str(p) for k, p in plots.items()}}
+                  "notes": rec.notes, "plots": {k: str(p) for k, p in plots.items()},
+                  "amplitude_meaning": ("tip deflection (m) per unit step of the reference (rad)"
+                                        if rec.method == "model" else
+                                        "tip deflection (m) at the start of the identified window")}
         if rec.sample_time is not None:
             report["sample_time"] = rec.sample_time
             report["continuous_modes"] = [mode_json(m) for m in rec.continuous]
