@@ -32,9 +32,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _bare_optional_values(argv: list[str]) -> list[str]:
+    """`--realtime smsi` means real time at factor 1 for the scenario `smsi`, not the factor 'smsi':
+    an option with an optional number takes the next word only when it is a number."""
+    out = []
+    for i, word in enumerate(argv):
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if word == "--realtime" and nxt is not None and not nxt.startswith("-"):
+            try:
+                float(nxt)
+            except ValueError:
+                word = "--realtime=1"
+        out.append(word)
+    return out
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_bare_optional_values(list(sys.argv[1:] if argv is None else argv)))
     try:
         return int(args.handler(args) or 0)
     except SmsiError as error:
