@@ -1,12 +1,14 @@
 """Orchestrator cost per macro step against a hand-written loop making the same FMI calls.
 
 System: the `smsi` scenario with the C plant swapped in (so FMU work is small and the master's own
-overhead shows), no logging. The hand loop sets the same parameters, then per 1 ms tick makes exactly
+overhead shows), or with `--native` the whole native set (plant_c, controller_c, shaper_c, command_c);
+no logging. The hand loop sets the same parameters, then per 1 ms tick makes exactly
 the calls the Gauss-Seidel schedule needs, on preallocated ctypes arrays with the raw fmi2 function
 pointers: read every declared output of the due components, set the connected inputs in dependency
 order (command -> shaper -> controller -> plant), doStep the due ones (the controller every 5 ticks).
 Rounds alternate master / hand loop in one process and the ratio is taken per round, because this
-machine is shared and absolute times drift. Usage: python bench/master_overhead.py [--rounds N]
+machine is shared and absolute times drift. Usage: python bench/master_overhead.py [--rounds N] [--native]
+(bench/native_speed.py reuses HandLoop for issue 8's figures.)
 """
 from __future__ import annotations
 
@@ -22,12 +24,14 @@ from smsi.orchestrate.fmu_instance import FmuInstance  # noqa: E402
 from smsi.orchestrate.fmu_store import ensure_fmus, fmu_dir, load_system  # noqa: E402
 from smsi.orchestrate.configure import configure  # noqa: E402
 from smsi.orchestrate.master import run_master  # noqa: E402
+from smsi.orchestrate.native import with_native  # noqa: E402
 
 
-def configured_system(stop_time):
+def configured_system(stop_time, native: bool = False):
+    """The `smsi` scenario with plant_c (or, native, every component on its C twin), configured."""
     ensure_fmus()
-    system = load_system("smsi")
-    system, _ = configure(system, replace={"plant": fmu_dir() / "plant_c.fmu"}, stop_time=stop_time)
+    replace = with_native("smsi", fmu_dir=fmu_dir()) if native else {"plant": fmu_dir() / "plant_c.fmu"}
+    system, _ = configure(load_system("smsi"), replace=replace, stop_time=stop_time)
     return system
 
 
@@ -59,45 +63,62 @@ class Raw:
         self.step = self.inst.raw("fmi2DoStep")
 
 
+class HandLoop:
+    """The hand-written loop's instances, set up and initialised; `run()` runs every tick once."""
+
+    def __init__(self, system):
+        self.start, self.base = system.start_time, system.step
+        self.n_steps = int(round((system.stop_time - self.start) / self.base))
+        self.every = int(round(system.components["controller"].period / self.base))
+        self.fmus = {name: Raw(c, self.start) for name, c in system.components.items()}
+
+    def run(self) -> float:
+        """Seconds per 1 ms tick."""
+        start, base, n_steps, every = self.start, self.base, self.n_steps, self.every
+        fmus = self.fmus
+        cmd, sh, ctl, pl = fmus["command"], fmus["shaper"], fmus["controller"], fmus["plant"]
+        i_cmd = cmd.out_index["command"]
+        i_ref = sh.out_index["reference"]
+        i_hub, i_rate = pl.out_index["hub_angle"], pl.out_index["hub_rate"]
+        i_tq = ctl.out_index["torque"]
+        c_ref, c_hub, c_rate = ctl.in_index["reference"], ctl.in_index["hub_angle"], ctl.in_index["hub_rate"]
+        t0 = time.perf_counter()
+        for k in range(n_steps + 1):
+            t = start + k * base
+            due_ctl = k % every == 0
+            cmd.get(cmd.c, cmd.out_vr, cmd.n_out, cmd.out_buf)
+            pl.get(pl.c, pl.out_vr, pl.n_out, pl.out_buf)
+            sh.in_buf[0] = cmd.out_buf[i_cmd]
+            sh.set(sh.c, sh.in_vr, sh.n_in, sh.in_buf)
+            sh.get(sh.c, sh.out_vr, sh.n_out, sh.out_buf)
+            if due_ctl:
+                ctl.in_buf[c_ref] = sh.out_buf[i_ref]
+                ctl.in_buf[c_hub] = pl.out_buf[i_hub]
+                ctl.in_buf[c_rate] = pl.out_buf[i_rate]
+                ctl.set(ctl.c, ctl.in_vr, ctl.n_in, ctl.in_buf)
+                ctl.get(ctl.c, ctl.out_vr, ctl.n_out, ctl.out_buf)
+            pl.in_buf[0] = ctl.out_buf[i_tq]
+            pl.set(pl.c, pl.in_vr, pl.n_in, pl.in_buf)
+            if k == n_steps:
+                break
+            cmd.step(cmd.c, t, base, 1)
+            sh.step(sh.c, t, base, 1)
+            pl.step(pl.c, t, base, 1)
+            if due_ctl:
+                ctl.step(ctl.c, t, base * every, 1)
+        return (time.perf_counter() - t0) / n_steps
+
+    def close(self) -> None:
+        for f in self.fmus.values():
+            f.inst.close()
+
+
 def hand_loop(system) -> float:
-    start, base = system.start_time, system.step
-    n_steps = int(round((system.stop_time - start) / base))
-    fmus = {name: Raw(c, start) for name, c in system.components.items()}
-    cmd, sh, ctl, pl = fmus["command"], fmus["shaper"], fmus["controller"], fmus["plant"]
-    every = int(round(system.components["controller"].period / base))
-    i_cmd = cmd.out_index["command"]
-    i_ref = sh.out_index["reference"]
-    i_hub, i_rate = pl.out_index["hub_angle"], pl.out_index["hub_rate"]
-    i_tq = ctl.out_index["torque"]
-    c_ref, c_hub, c_rate = ctl.in_index["reference"], ctl.in_index["hub_angle"], ctl.in_index["hub_rate"]
-    t0 = time.perf_counter()
-    for k in range(n_steps + 1):
-        t = start + k * base
-        due_ctl = k % every == 0
-        cmd.get(cmd.c, cmd.out_vr, cmd.n_out, cmd.out_buf)
-        pl.get(pl.c, pl.out_vr, pl.n_out, pl.out_buf)
-        sh.in_buf[0] = cmd.out_buf[i_cmd]
-        sh.set(sh.c, sh.in_vr, sh.n_in, sh.in_buf)
-        sh.get(sh.c, sh.out_vr, sh.n_out, sh.out_buf)
-        if due_ctl:
-            ctl.in_buf[c_ref] = sh.out_buf[i_ref]
-            ctl.in_buf[c_hub] = pl.out_buf[i_hub]
-            ctl.in_buf[c_rate] = pl.out_buf[i_rate]
-            ctl.set(ctl.c, ctl.in_vr, ctl.n_in, ctl.in_buf)
-            ctl.get(ctl.c, ctl.out_vr, ctl.n_out, ctl.out_buf)
-        pl.in_buf[0] = ctl.out_buf[i_tq]
-        pl.set(pl.c, pl.in_vr, pl.n_in, pl.in_buf)
-        if k == n_steps:
-            break
-        cmd.step(cmd.c, t, base, 1)
-        sh.step(sh.c, t, base, 1)
-        pl.step(pl.c, t, base, 1)
-        if due_ctl:
-            ctl.step(ctl.c, t, base * every, 1)
-    elapsed = time.perf_counter() - t0
-    for f in fmus.values():
-        f.inst.close()
-    return elapsed / n_steps
+    loop = HandLoop(system)
+    try:
+        return loop.run()
+    finally:
+        loop.close()
 
 
 def master_loop(system) -> float:
@@ -109,8 +130,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--stop-time", type=float, default=2.0)
+    parser.add_argument("--native", action="store_true", help="every component on its native twin")
     args = parser.parse_args(argv)
-    system = configured_system(args.stop_time)
+    system = configured_system(args.stop_time, args.native)
     master_loop(system), hand_loop(system)      # warm up (imports, first builds of the ZOH matrices)
     rows = []
     for _ in range(args.rounds):
@@ -120,7 +142,8 @@ def main(argv=None) -> int:
     h = min(r[1] for r in rows)
     ratio = statistics.median(r[2] for r in rows)
     macro = 5
-    print(f"smsi with the C plant, {args.stop_time:g} s at 1 ms, no logging; best of {args.rounds} rounds")
+    what = "the native set" if args.native else "the C plant"
+    print(f"smsi with {what}, {args.stop_time:g} s at 1 ms, no logging; best of {args.rounds} rounds")
     print(f"{'':<26}{'per 1 ms tick':>14}{'per 5 ms macro step':>22}")
     print(f"{'hand-written raw loop':<26}{h * 1e6:11.1f} us{h * macro * 1e6:19.1f} us")
     print(f"{'orchestrator (run_master)':<26}{m * 1e6:11.1f} us{m * macro * 1e6:19.1f} us")
