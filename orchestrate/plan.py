@@ -56,8 +56,8 @@ class Node:
             if status > 1:
                 self.inst.check(status, f"get outputs ({', '.join(g.names)})", t)
             if g.type == "Real":
-                s = sum(g.buf)           # NaN or inf anywhere makes s - s NaN: one C-level pass
-                if s - s != 0.0:
+                s = sum(g.buf[:])        # NaN or inf anywhere makes s - s NaN; a slice is a C-level
+                if s - s != 0.0:         # copy, where iterating the ctypes array costs 4x as much
                     self._non_finite(g, t)
 
     def _non_finite(self, g, t: float) -> None:
