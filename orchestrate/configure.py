@@ -287,4 +287,40 @@ def configure(system: System, *, replace=None, sets: Iterable[str] = (), paramet
     if algorithm is not None:
         system.algorithm = algorithm
     system.algorithm = normalise_algorithm(system.algorithm)
+    check_sample_periods(system, mds)
     return system, mds
+
+
+def check_sample_periods(system: System, mds: dict) -> None:
+    """A component whose FMU declares a sample period (our VendorAnnotations: the controller's
+    sample_time) must be stepped at a period that divides it. Otherwise its samples fall between
+    communication points and it updates late, at the first point after each instant (README, "The
+    sampled controller"): slower than designed, never silently. An invalid time grid or sample time is
+    left to the master and the FMU, which name it."""
+    from . import vendor_annotations
+    from .timegrid import fmt_seconds, make_schedule, multiple_of
+
+    declared = {name: vendor_annotations.read(c.source).sample_period for name, c in system.components.items()}
+    declared = {name: parameter for name, parameter in declared.items() if parameter is not None}
+    if not declared:
+        return
+    try:
+        schedule = make_schedule(system)
+    except SystemDescriptionError:
+        return
+    for name, parameter in declared.items():
+        v = next((x for x in mds[name].modelVariables if x.name == parameter), None)
+        value = system.components[name].parameters.get(parameter, None if v is None else v.start)
+        try:
+            sample = float(value)
+        except (TypeError, ValueError):
+            continue
+        period = schedule.step_size(name)
+        if not (sample > 0 and sample < float("inf")) or multiple_of(sample, period) is not None:
+            continue
+        late = (f"only every {fmt_seconds(period)} s" if sample < period else
+                "at irregular intervals, at the first communication point after each sample instant")
+        raise SmsiError(f"{system.source}: component '{name}': {parameter} {fmt_seconds(sample)} s is not a "
+                        f"multiple of its communication period {fmt_seconds(period)} s (the {name} would "
+                        f"update {late}); make {parameter} a multiple of {fmt_seconds(period)} s or give "
+                        f"'{name}' a period that divides it")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 import shutil
 import weakref
 from collections import deque
@@ -70,6 +71,16 @@ def _make_logger(owner: "FmuInstance"):
         except Exception:  # never let an exception cross the C boundary
             pass
     return logger
+
+
+# pythonfmu 0.7 reports a Python FMU's error as fmi2Fatal with this prefix before the FMU's message
+# (fmus/fmu_support.py); an error line quotes the message alone.
+_PYTHONFMU_FATAL = re.compile(r"^Fatal py exception encountered: \[[^\]]*\] PyObject_CallMethod\s+")
+
+
+def fmu_message(text: str) -> str:
+    """A logged message as an error line quotes it: one line, pythonfmu's prefix dropped."""
+    return _one_line(_PYTHONFMU_FATAL.sub("", text))
 
 
 def fmt_time(t: float) -> str:
@@ -295,10 +306,10 @@ class FmuInstance:
     def last_message(self) -> str:
         for status, _, text in reversed(self.messages):
             if status >= WARNING and text:
-                return _one_line(text)
+                return fmu_message(text)
         for _, _, text in reversed(self.messages):
             if text:
-                return _one_line(text)
+                return fmu_message(text)
         return ""
 
     def bind(self, groups: Iterable[PortGroup]) -> None:
@@ -385,8 +396,8 @@ class FmuInstance:
         self.initialized = True
 
     def exit_initialization_mode(self) -> None:
-        """Also fails when the FMU logged an error but returned fmi2OK: pythonfmu FMUs cannot return
-        fmi2Error from this call without crashing the host (see fmus/fmu_support.py), so ours log it."""
+        """Also fails when the FMU logged an error but returned fmi2OK (a Python FMU that logs its
+        errors, as the hil adapter does: pythonfmu cannot return fmi2Error, see fmus/fmu_support.py)."""
         before = self.errors_logged
         self.check(self.raw("fmi2ExitInitializationMode")(self.component), "exitInitializationMode")
         if self.errors_logged > before:

@@ -65,18 +65,21 @@ def test_plant_fmu_bad_parameter_is_an_error_naming_it(fmu_dir, parameter, value
 
 
 def assert_refused(fmu, name_in_message, outputs=()):
-    """A bad parameter: an fmi2Error log message naming it, finite outputs, and no step possible.
-
-    pythonfmu cannot return fmi2Error from exitInitializationMode without raising, and raising corrupts
-    the host interpreter (see fmus/fmu_support.py); so the error is logged and doStep is refused.
-    """
-    fmu.fmu.exitInitializationMode()
+    """A bad parameter: exitInitializationMode fails with the message naming it (fmi2Fatal: the one
+    failure status pythonfmu 0.7 can return, see fmus/fmu_support.py), then every doStep is refused
+    quoting it, and the outputs still read, finite."""
+    with pytest.raises(FMICallException) as raised:
+        fmu.fmu.exitInitializationMode()
+    assert raised.value.status == 4
     assert any(name_in_message in m for m in fmu.messages), fmu.messages
+    first = fmu.messages[-1].split("\n")[-1]
     for name in outputs:
         assert math.isfinite(fmu.get(name))
-    with pytest.raises(FMICallException) as raised:
-        fmu.fmu.doStep(0.0, 0.001)
-    assert raised.value.status >= 2       # fmi2Discard from pythonfmu: the step did not happen
+    for _ in range(2):
+        with pytest.raises(FMICallException) as raised:
+            fmu.fmu.doStep(0.0, 0.001)
+        assert raised.value.status == 4
+        assert fmu.messages[-1].endswith(f"fmi2DoStep: refused: the instance failed earlier: {first}"), fmu.messages
 
 
 # ------------------------------------------------------------------------------------- controller

@@ -36,6 +36,7 @@ INTERFACE = Interface(
     description="Sampled sliding-mode (eqs. 13, 22, 23) or PD controller of the hub angle, zero-order hold "
                 "output, direct feedthrough at the sample instants",
     default_experiment=DefaultExperiment(0.0, 5.0, 0.005),
+    sample_period="sample_time",
     variables=(
         real_input("reference", 0, "Hub angle reference r", "rad"),
         real_input("hub_angle", 1, "Measured hub angle theta", "rad"),

@@ -12,6 +12,10 @@ Laws: :class:`SlidingModeLaw` (eq. 13, general nonlinear form, with an optional 
 term and saturation), :class:`LinearStateFeedback` (eqs. 22 and 23), :class:`PDLaw` (Figs. 3-7), and
 :class:`SampledController`, the zero-order hold that runs any of them at a fixed sample time.
 
+The sampling rule is here once: :func:`sample_index` gives the index k of the latest sample instant
+t0 + k T at or before t (integers, 1e-9 T tolerance); :class:`SampleHold` is the controller FMU's
+bookkeeping of which sample it took last (README, "The sampled controller").
+
 Only numpy is needed here (design.py imports scipy lazily, inside design functions). This package is
 copied into an FMU under another name: use relative imports only.
 """
@@ -42,6 +46,9 @@ __all__ = [
     "pd_gains_for_mode",
     "default_pd_law",
     "SampledController",
+    "SampleHold",
+    "sample_index",
+    "SAMPLE_TOL",
     "DEFAULT_PD_WD",
     "DEFAULT_PD_ZETA",
     "DEFAULT_PD_WN",
@@ -309,6 +316,43 @@ def default_pd_law(u_max=math.inf) -> PDLaw:
 
 # ----------------------------------------------------------------------------------------- sampling
 
+#: A time within SAMPLE_TOL sample periods before a sample instant counts as on it (decimal steps such
+#: as 0.003 * 5 are not exact in binary).
+SAMPLE_TOL = 1e-9
+
+
+def sample_index(t: float, t0: float, sample_time: float) -> int:
+    """k(t) = floor((t - t0) / T + SAMPLE_TOL): the index of the latest sample instant t0 + k T at or
+    before t. Computed from t each time, never accumulated."""
+    return math.floor((t - t0) / sample_time + SAMPLE_TOL)
+
+
+class SampleHold:
+    """Which samples a sampled FMU output has taken: the hold rule of the controller FMU.
+
+    A sample is *due* at a communication point t when k(t) (:func:`sample_index`) is beyond the index
+    of the last sample taken (-1 before any), so the output is updated at the first communication point
+    at or after each sample instant, once, whatever the host's step: a step spanning several instants
+    updates once, at its start point. ``take(t)`` records the sample taken at t.
+    """
+
+    def __init__(self, sample_time, t0: float = 0.0):
+        self.sample_time = check_sample_time(sample_time)
+        self.t0 = float(t0)
+        if not math.isfinite(self.t0):
+            raise DesignError(f"parameter 't0' must be finite, got {t0!r}")
+        self.last_index = -1
+
+    def index(self, t: float) -> int:
+        return sample_index(t, self.t0, self.sample_time)
+
+    def due(self, t: float) -> bool:
+        return self.index(t) > self.last_index
+
+    def take(self, t: float) -> None:
+        self.last_index = self.index(t)
+
+
 class SampledController:
     """Zero-order hold of a law at sample instants t_k = t0 + k T.
 
@@ -319,8 +363,6 @@ class SampledController:
     past a sample instant recomputes at its next call with the state it then passes. Before t0 the output
     is zero. ``reset()`` forgets the held values (the next call recomputes).
     """
-
-    _TOL = 1e-9
 
     def __init__(self, law, sample_time, t0: float = 0.0):
         if not callable(law):
@@ -341,7 +383,7 @@ class SampledController:
 
     def sample_index(self, t: float) -> int:
         """The index k of the latest sample instant t_k <= t (within 1e-9 T)."""
-        return math.floor((t - self.t0) / self.sample_time + self._TOL)
+        return sample_index(t, self.t0, self.sample_time)
 
     def sample_instant(self, k: int) -> float:
         return self.t0 + k * self.sample_time

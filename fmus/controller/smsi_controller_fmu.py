@@ -1,17 +1,26 @@
 """FMI 2.0 co-simulation wrapper of the sampled controller (sliding mode or PD).
 
-Runs at its own `sample_time` whatever step the master uses: at each sample instant t_k the output is
-computed from the inputs at t_k (direct feedthrough, no computation delay, as the discrete design
-assumes) and then held (zero-order hold) until the next instant. Between instants the output ignores
-the inputs. If the master's step spans several instants, the inputs are taken as held from the
-step's start (the master cannot tell us more); the orchestrator's scenarios step it at sample_time.
+Runs at its own `sample_time` whatever step the host uses (README, "The sampled controller"): the
+output is updated at the first communication point at or after each sample instant t0 + k T, from the
+inputs there (direct feedthrough, no computation delay, as the discrete design assumes), and held until
+the next update; between updates it ignores the inputs. The rule is laws.SampleHold:
+
+* a sample is due at the FMU's time t when its index k(t) is beyond the last sample taken;
+* reading torque/sigma while a sample is due and an input has been set since the last doStep computes
+  the law from the current inputs (not latched); otherwise the read gives the held value (0 before the
+  first sample), never one computed from an earlier point's inputs;
+* doStep(t, h) first latches (if a sample is due at t: held = law(inputs), sample taken), then the time
+  becomes t + h. exitInitializationMode designs the law and does not latch.
+
+A host step spanning several instants updates once, at its start point (the host cannot tell us more);
+smsi run refuses a communication period that does not divide sample_time (orchestrate/configure.py).
 """
 import math
 
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from smsi_controller_lib.fmu_support import check_finite, choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_controller_lib.fmu_support import check_finite, choice, fail, fmi_call, register_interface
 from smsi_controller_lib.controller import design, laws
 from smsi_controller_lib.controller.interface import INTERFACE
 
@@ -22,12 +31,18 @@ class controller(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        register_interface(self, INTERFACE, {"torque": lambda: self._output()[0], "sigma": lambda: self._output()[1]})
-        self._t0 = 0.0
-        self._time = 0.0
+        register_interface(self, INTERFACE, {"torque": lambda: self._output()[0], "sigma": lambda: self._output()[1]},
+                           on_input=self._input_set)
+        self._t0 = self._time = 0.0
         self._law = None
-        self._held = (0.0, 0.0)
+        self._hold = None            # laws.SampleHold, from exitInitializationMode on
+        self._held = (0.0, 0.0)      # torque, sigma of the last sample
+        self._inputs_set = False     # an input set since the last doStep
 
+    def _input_set(self, name):
+        self._inputs_set = True
+
+    @fmi_call
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._t0 = self._time = start_time
 
@@ -58,32 +73,33 @@ class controller(Fmi2Slave):
         except ValueError as error:   # DesignError, SingularSBError: one line naming the parameter
             fail(str(error))
 
-    def _is_sample_instant(self, t: float) -> bool:
-        k = round((t - self._t0) / self.sample_time)
-        return abs(t - self._t0 - k * self.sample_time) <= 1e-9 * self.sample_time
-
     def _compute(self) -> tuple[float, float]:
         law = self._law or self._build_law()
-        with np.errstate(all="ignore"):   # an overflow is reported by check_finite, not as a warning
+        with np.errstate(all="ignore"):   # an overflow is reported as a non-finite output, not as a warning
             u, sigma = law([self.hub_angle, self.hub_rate], [self.reference, 0.0])
         return float(u[0]), float(sigma[0])
 
+    def _due(self, t: float) -> bool:
+        """A sample is due at t (always before the law is designed: initialisation, t = t0)."""
+        return self._hold is None or self._hold.due(t)
+
     def _output(self):
-        """At a sample instant the output follows the inputs just set; otherwise it holds."""
-        if self._is_sample_instant(self._time):
+        if self._inputs_set and self._due(self._time):
             return self._compute()
         return self._held
 
-    @guarded(None)
+    @fmi_call
     def exit_initialization_mode(self):
         self._law = self._build_law()
+        self._hold = laws.SampleHold(self.sample_time, self._t0)
 
-    @guarded(False)
+    @fmi_call(step=True)
     def do_step(self, current_time, step_size):
-        if refuse_if_failed(self):
-            return False
-        if self._is_sample_instant(current_time):
-            self._held = self._compute()
-            check_finite({"torque": self._held[0], "sigma": self._held[1]}, f"at t={current_time}")
+        if self._hold.due(current_time):
+            held = self._compute()
+            check_finite({"torque": held[0], "sigma": held[1]}, f"at t={current_time!r}")
+            self._held = held
+            self._hold.take(current_time)
         self._time = current_time + step_size
+        self._inputs_set = False
         return True

@@ -1,16 +1,23 @@
 """FMI 2.0 co-simulation wrapper of the flexible-link plant (physical assumed modes, eq. 20 or eq. 24).
 
 Steps by exact zero-order hold (matrix exponential cached per step size): the `torque` input set before
-doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct feedthrough).
+doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct feedthrough). Before
+exitInitializationMode builds the model, the outputs are those of the initial state [theta0, 0, ...]
+(hub_angle = theta0, tip_arc = length * theta0, the rest 0), as in plant_c; a bad parameter is reported
+by exitInitializationMode, naming it (fmus/fmu_support.py says how errors reach the host).
 """
+import math
+
 import numpy as np
 from pythonfmu import Fmi2Slave
 
-from smsi_plant_lib.fmu_support import choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_plant_lib.fmu_support import check_finite, choice, fail, fmi_call, register_interface
 from smsi_plant_lib.plant.interface import INTERFACE
 from smsi_plant_lib.plant.models import OUTPUT_NAMES, build_model
 from smsi_plant_lib.plant.params import MAX_MODES, ParameterError, PhysicalParams
 from smsi_plant_lib.plant.zoh import ZohStepper
+
+_HUB_ANGLE, _TIP_ARC = OUTPUT_NAMES.index("hub_angle"), OUTPUT_NAMES.index("tip_arc")
 
 
 class plant(Fmi2Slave):
@@ -22,8 +29,14 @@ class plant(Fmi2Slave):
         register_interface(self, INTERFACE,
                            {name: (lambda i=i: float(self._outputs()[i])) for i, name in enumerate(OUTPUT_NAMES)})
         self._model = None
+        self._stepper = None
         self._x = None
-        self._y = np.zeros(len(OUTPUT_NAMES))
+        self._y = None
+        self._time = 0.0
+
+    @fmi_call
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._time = start_time
 
     def _build(self):
         try:
@@ -36,30 +49,34 @@ class plant(Fmi2Slave):
             model = build_model(choice(self, "formulation"), params)
         except ParameterError as error:
             fail(str(error))
+        if not math.isfinite(self.theta0):
+            fail(f"parameter 'theta0' must be finite, got {self.theta0!r}")
         x = np.zeros(model.A.shape[0])
         x[0] = self.theta0
         return model, x
 
     def _outputs(self):
-        if self._model is None:   # initialisation: parameters (theta0, formulation) may still change
-            model, x = self._build()
-            return model.C @ x
-        return self._y
+        if self._y is not None:
+            return self._y
+        y = [0.0] * len(OUTPUT_NAMES)        # initialisation: the initial state, the model not built yet
+        y[_HUB_ANGLE] = self.theta0
+        y[_TIP_ARC] = self.length * self.theta0
+        return y
 
-    @guarded(None)
+    @fmi_call
     def exit_initialization_mode(self):
         self._model, self._x = self._build()
         self._stepper = ZohStepper(self._model.A, self._model.B)
         self._y = self._model.C @ self._x
 
-    @guarded(False)
+    @fmi_call(step=True)
     def do_step(self, current_time, step_size):
-        if refuse_if_failed(self):
-            return False
         with np.errstate(all="ignore"):   # an overflow is reported below, not as a warning
             x = self._stepper.step(self._x, self.torque, step_size)
+            y = self._model.C @ x
+        t = current_time + step_size
+        check_finite(dict(zip(OUTPUT_NAMES, map(float, y))), f"at t={t!r}")
         if not np.all(np.isfinite(x)):
-            fail(f"state is not finite after the step at t={current_time} (torque={self.torque!r})")
-        self._x = x
-        self._y = self._model.C @ x
+            fail(f"the state is not finite at t={t!r} (torque={self.torque!r})")
+        self._x, self._y, self._time = x, y, t
         return True

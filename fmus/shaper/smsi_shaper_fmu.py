@@ -2,10 +2,12 @@
 
 The shaper is a parameter (type and modes, or an explicit impulse list), optionally digitised onto a
 controller's sample grid. `reference` has direct feedthrough from `command` (the first impulse is at t=0).
+Errors reach the host as fmus/fmu_support.py says: a bad parameter from exitInitializationMode, a
+non-finite command from its setter, a non-finite reference from its getter, each naming the variable.
 """
 from pythonfmu import Fmi2Slave
 
-from smsi_shaper_lib.fmu_support import check_finite, choice, fail, guarded, refuse_if_failed, register_interface
+from smsi_shaper_lib.fmu_support import choice, fail, fmi_call, register_interface
 from smsi_shaper_lib.shaper import digitise, shapers
 from smsi_shaper_lib.shaper.interface import INTERFACE, MAX_MODES
 from smsi_shaper_lib.shaper.online import OnlineShaper
@@ -21,6 +23,7 @@ class shaper(Fmi2Slave):
         self._t0 = self._time = 0.0
         self._online = None
 
+    @fmi_call
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._t0 = self._time = start_time
 
@@ -46,7 +49,7 @@ class shaper(Fmi2Slave):
         except ValueError as error:   # ShaperError and friends: one line naming the parameter
             fail(str(error))
 
-    @guarded(None)
+    @fmi_call
     def exit_initialization_mode(self):
         self._online = self._design()
 
@@ -54,11 +57,8 @@ class shaper(Fmi2Slave):
         online = self._online or self._design()
         return online.value(self._time, self.command)
 
-    @guarded(False)
+    @fmi_call(step=True)
     def do_step(self, current_time, step_size):
-        if refuse_if_failed(self):
-            return False
-        self._online.record(current_time, self.command)
+        self._online.record(current_time, self.command)     # a finite command: its setter refuses others
         self._time = current_time + step_size
-        check_finite({"command": self.command}, f"at t={current_time}")
         return True
