@@ -75,8 +75,10 @@ class plant(Fmi2Slave):
             x = self._stepper.step(self._x, self.torque, step_size)
             y = self._model.C @ x
         t = current_time + step_size
-        check_finite(dict(zip(OUTPUT_NAMES, map(float, y))), f"at t={t!r}")
-        if not np.all(np.isfinite(x)):
-            fail(f"the state is not finite at t={t!r} (torque={self.torque!r})")
+        total = float(y.sum()) + float(x.sum())
+        if total - total != 0.0:        # something is not finite (or the sums overflow): say what
+            check_finite(dict(zip(OUTPUT_NAMES, map(float, y))), f"at t={t!r}")
+            if not np.all(np.isfinite(x)):
+                fail(f"the state is not finite at t={t!r} (torque={self.torque!r})")
         self._x, self._y, self._time = x, y, t
         return True
