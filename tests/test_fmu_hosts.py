@@ -179,6 +179,13 @@ def test_non_finite_outputs_and_inputs_are_errors_naming_them(fmu_dir):
         with pytest.raises(FMICallException):
             c.fmu.doStep(0.0, 0.005)
         assert "refused: the instance failed earlier: output 'torque' is not finite (inf)" in c.messages[-1]
+    with driven_fmu(fmu_dir / "plant.fmu", formulation="printed-eq24") as p:     # an unstable model, driven hard
+        p.set(torque=1e300)
+        with pytest.raises(FMICallException) as raised:
+            p.fmu.doStep(0.0, 1.0)
+        assert raised.value.status == FATAL
+        assert p.messages[-1].endswith("output 'hub_angle' is not finite (nan) at t=1.0"), p.messages
+        assert p.get("hub_angle") == 0.0                         # the last value it gave: nothing computed
     for fmu in ("plant", "plant_c"):
         with driven_fmu(fmu_dir / f"{fmu}.fmu") as p:
             with pytest.raises(FMICallException) as raised:

@@ -74,8 +74,8 @@ class plant(Fmi2Slave):
         with np.errstate(all="ignore"):   # an overflow is reported below, not as a warning
             x = self._stepper.step(self._x, self.torque, step_size)
             y = self._model.C @ x
+            total = float(y.sum()) + float(x.sum())
         t = current_time + step_size
-        total = float(y.sum()) + float(x.sum())
         if total - total != 0.0:        # something is not finite (or the sums overflow): say what
             check_finite(dict(zip(OUTPUT_NAMES, map(float, y))), f"at t={t!r}")
             if not np.all(np.isfinite(x)):
