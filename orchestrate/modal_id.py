@@ -68,6 +68,7 @@ MIN_SNR = 20.0
 BOOTSTRAP = 30
 MIN_FOUND = 0.8
 REFIT_ITERATIONS = 6
+NOTE_ZETA = 0.1        # dropped poles more damped than this are not worth a note
 FIR_TAPS_PER_FACTOR = 20
 PASS_FRACTION = 0.8     # FIR cutoff, fraction of the decimated Nyquist frequency
 BAND_FRACTION = 0.75    # modes are reported up to this fraction of the decimated Nyquist frequency
@@ -351,7 +352,7 @@ def identify_free_response(t, y, *, max_order: int = MAX_ORDER, bootstrap: int =
         gaps = [float(np.min(np.abs(sp - c[1]))) / abs(c[1]) if sp.size else math.inf for sp in seen]
         if max(gaps) <= SEGMENT_MATCH:
             confirmed.append(c)
-        else:
+        elif -c[1].real / abs(c[1]) <= NOTE_ZETA:         # heavily damped noise poles go unmentioned
             left = math.exp(c[1].real * window)
             hint = (f"; it has decayed to {left:.1%} by the window's end, a shorter window (--to) may keep it"
                     if left < 0.1 else "")
@@ -384,8 +385,9 @@ def identify_free_response(t, y, *, max_order: int = MAX_ORDER, bootstrap: int =
         got = got[np.isfinite(got)]
         found = got.size / bootstrap if bootstrap else 1.0
         if bootstrap and found < MIN_FOUND:
-            notes.append(f"dropped a pole at {abs(si):.4g} rad/s: found in only {found:.0%} of the "
-                         f"bootstrap replicas")
+            if -si.real / abs(si) <= NOTE_ZETA:
+                notes.append(f"dropped a pole at {abs(si):.4g} rad/s: found in only {found:.0%} of the "
+                             f"bootstrap replicas")
             continue
         wn_r, zeta_r = np.abs(got), -got.real / np.abs(got)
         modes.append(IdentifiedMode(
