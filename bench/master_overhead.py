@@ -6,6 +6,9 @@ no logging. The hand loop sets the same parameters, then per 1 ms tick makes exa
 the calls the Gauss-Seidel schedule needs, on preallocated ctypes arrays with the raw fmi2 function
 pointers: read every declared output of the due components, set the connected inputs in dependency
 order (command -> shaper -> controller -> plant), doStep the due ones (the controller every 5 ticks).
+The hand loop calls the functions as the orchestrator does (through fmpy's argtypes), or with
+`direct=True` as bench/direct_calls.py's prototype does (no argtypes, ctypes arguments of the exact C
+types), so a ratio is always the master's own bookkeeping.
 Rounds alternate master / hand loop in one process and the ratio is taken per round, because this
 machine is shared and absolute times drift. Usage: python bench/master_overhead.py [--rounds N] [--native]
 (bench/native_speed.py reuses HandLoop for issue 8's figures.)
@@ -27,6 +30,14 @@ from smsi.orchestrate.master import run_master  # noqa: E402
 from smsi.orchestrate.native import with_native  # noqa: E402
 
 
+DIRECT = ctypes.CFUNCTYPE(ctypes.c_int)
+
+
+def _direct(fn):
+    """`fn` without its argtypes (bench/direct_calls.py)."""
+    return DIRECT(ctypes.cast(fn, ctypes.c_void_p).value)
+
+
 def configured_system(stop_time, native: bool = False):
     """The `smsi` scenario with plant_c (or, native, every component on its C twin), configured."""
     ensure_fmus()
@@ -38,7 +49,7 @@ def configured_system(stop_time, native: bool = False):
 class Raw:
     """One FMU set up through FmuInstance, then driven by raw calls on preallocated arrays."""
 
-    def __init__(self, component, start):
+    def __init__(self, component, start, component_step, direct=False):
         self.inst = FmuInstance(component.name, component.source)
         self.inst.instantiate(logging_on=False)
         self.inst.setup_experiment(start)
@@ -53,24 +64,32 @@ class Raw:
         self.in_index = {n: i for i, n in enumerate(ins)}
         self.out_vr = (ctypes.c_uint * len(outs))(*[var[n].valueReference for n in outs])
         self.out_buf = (ctypes.c_double * len(outs))()
-        self.n_out = len(outs)
+        self.n_out = ctypes.c_size_t(len(outs)) if direct else len(outs)
         self.in_vr = (ctypes.c_uint * max(len(ins), 1))(*[var[n].valueReference for n in ins])
         self.in_buf = (ctypes.c_double * max(len(ins), 1))()
-        self.n_in = len(ins)
+        self.n_in = ctypes.c_size_t(len(ins)) if direct else len(ins)
         self.c = self.inst.component
-        self.get = self.inst.raw("fmi2GetReal")
-        self.set = self.inst.raw("fmi2SetReal")
-        self.step = self.inst.raw("fmi2DoStep")
+        call = _direct if direct else (lambda fn: fn)
+        self.get = call(self.inst.raw("fmi2GetReal"))
+        self.set = call(self.inst.raw("fmi2SetReal"))
+        self.step = call(self.inst.raw("fmi2DoStep"))
+        self.h = ctypes.c_double(component_step) if direct else component_step
 
 
 class HandLoop:
     """The hand-written loop's instances, set up and initialised; `run()` runs every tick once."""
 
-    def __init__(self, system):
+    def __init__(self, system, direct: bool = False):
+        self.direct = direct
         self.start, self.base = system.start_time, system.step
         self.n_steps = int(round((system.stop_time - self.start) / self.base))
-        self.every = int(round(system.components["controller"].period / self.base))
-        self.fmus = {name: Raw(c, self.start) for name, c in system.components.items()}
+        self.every = self._ticks(system.components["controller"])
+        self.fmus = {name: Raw(c, self.start, self.base * self._ticks(c), direct)
+                     for name, c in system.components.items()}
+
+    def _ticks(self, component) -> int:
+        """Its period in base steps (h = base * ticks, as timegrid.Schedule.step_size)."""
+        return 1 if component.period is None else int(round(component.period / self.base))
 
     def run(self) -> float:
         """Seconds per 1 ms tick."""
@@ -82,6 +101,8 @@ class HandLoop:
         i_hub, i_rate = pl.out_index["hub_angle"], pl.out_index["hub_rate"]
         i_tq = ctl.out_index["torque"]
         c_ref, c_hub, c_rate = ctl.in_index["reference"], ctl.in_index["hub_angle"], ctl.in_index["hub_rate"]
+        c_double, direct = ctypes.c_double, self.direct
+        true = ctypes.c_int(1) if direct else 1
         t0 = time.perf_counter()
         for k in range(n_steps + 1):
             t = start + k * base
@@ -101,11 +122,12 @@ class HandLoop:
             pl.set(pl.c, pl.in_vr, pl.n_in, pl.in_buf)
             if k == n_steps:
                 break
-            cmd.step(cmd.c, t, base, 1)
-            sh.step(sh.c, t, base, 1)
-            pl.step(pl.c, t, base, 1)
+            t_arg = c_double(t) if direct else t
+            cmd.step(cmd.c, t_arg, cmd.h, true)
+            sh.step(sh.c, t_arg, sh.h, true)
+            pl.step(pl.c, t_arg, pl.h, true)
             if due_ctl:
-                ctl.step(ctl.c, t, base * every, 1)
+                ctl.step(ctl.c, t_arg, ctl.h, true)
         return (time.perf_counter() - t0) / n_steps
 
     def close(self) -> None:
@@ -148,7 +170,8 @@ def main(argv=None) -> int:
     print(f"{'hand-written raw loop':<26}{h * 1e6:11.1f} us{h * macro * 1e6:19.1f} us")
     print(f"{'orchestrator (run_master)':<26}{m * 1e6:11.1f} us{m * macro * 1e6:19.1f} us")
     print(f"{'ratio of the best rounds':<26}{m / h:12.2f} x   (target <= 1.3)")
-    print(f"{'median per-round ratio':<26}{ratio:12.2f} x   (per-round {min(r[2] for r in rows):.2f} .. {max(r[2] for r in rows):.2f})")
+    low, high = min(r[2] for r in rows), max(r[2] for r in rows)
+    print(f"{'median per-round ratio':<26}{ratio:12.2f} x   (per-round {low:.2f} .. {high:.2f})")
     return 0
 
 

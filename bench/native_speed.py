@@ -1,16 +1,19 @@
 """Issue 8's speed figures: the orchestrator's loop on the native set against today's C-plant variant,
 against a hand-written raw loop making the same calls, and against a compiled inner loop (prototype).
 
-The `smsi` scenario at a 1 ms base step, the controller every 5 ms, no logging; four loops:
-  c-plant    the orchestrator (loop.Simulation.run): Python command, shaper and controller + plant_c
-  native     the orchestrator: plant_c, controller_c, shaper_c, command_c
-  hand       a hand-written raw ctypes loop, the same calls, native (bench/master_overhead.py HandLoop)
-  compiled   bench/compiled_loop.c run over the orchestrator's own plan and instances, native
-Before anything is timed the compiled loop is checked against Simulation.run: every logged value and
-time bit-identical (native set, gauss-seidel and jacobi; the C-plant variant), and a run failing part
-way gives the same error and the same points/steps.
+The `smsi` scenario at a 1 ms base step, the controller every 5 ms, no logging; six loops:
+  c-plant        the orchestrator (loop.Simulation.run): Python command, shaper, controller + plant_c
+  native         the orchestrator: plant_c, controller_c, shaper_c, command_c
+  hand           a hand-written raw ctypes loop, the same calls, native (bench/master_overhead.py)
+  native-direct  the orchestrator, native, calling the FMUs without argtypes (bench/direct_calls.py)
+  hand-direct    the hand loop calling them the same way
+  compiled       bench/compiled_loop.c run over the orchestrator's own plan and instances, native
+Before anything is timed, the loops are checked against Simulation.run: the compiled loop's and the
+direct calls' logged values and times bit-identical (native set, gauss-seidel and jacobi; the
+C-plant variant for the compiled loop), a run failing part way the same error and points/steps, and
+both hand loops ending on the orchestrator's last values.
 
-Wall time (default): the four loops run once per round in one process, the order rotated each round;
+Wall time (default): the loops run once per round in one process, the order rotated each round;
 per tick, best round and median, and the ratios taken per round (this machine is shared and noisy).
 --callgrind: instructions per tick, repeatable whatever the load. Each loop runs in its own valgrind
 process, instrumented only around the runs measured (callgrind_marks.c); per tick = the difference
@@ -18,12 +21,13 @@ between a 1500-tick and a 500-tick run, so setup and initialisation cancel. Spli
 instructions execute: inside the FMUs (inclusive of what they call), ctypes + libffi, the interpreter.
 --profile: py-spy samples of the orchestrator's native loop by line of loop.py / plan.py (needs
 py-spy on PATH: pip install py-spy).
-Usage: python bench/native_speed.py [--rounds N] [--stop-time S] [--callgrind] [--profile]
+Usage: python bench/native_speed.py [--rounds N] [--stop-time S] [--callgrind] [--profile] [--no-wall]
 """
 from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import ctypes
 import linecache
 import os
@@ -41,6 +45,7 @@ BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH.parent))
 sys.path.insert(0, str(BENCH))
 from compiled_loop import CompiledLoop, build_shared, load_compiled_loop  # noqa: E402
+from direct_calls import direct_calls  # noqa: E402
 from master_overhead import HandLoop  # noqa: E402
 from smsi.orchestrate.configure import configure  # noqa: E402
 from smsi.orchestrate.errors import SimulationError  # noqa: E402
@@ -55,8 +60,13 @@ VARIANTS = {
     "c-plant": "orchestrator, Python FMUs + plant_c (today)",
     "native": "orchestrator, native set",
     "hand": "hand-written raw loop, native set",
+    "native-direct": "orchestrator, native, direct calls",
+    "hand-direct": "hand-written loop, native, direct calls",
     "compiled": "compiled loop prototype, native set",
 }
+RATIOS = (("c-plant", "native", "native set speed-up"), ("native", "hand", "target <= 1.3"),
+          ("native-direct", "hand-direct", "same, direct calls"), ("native", "native-direct", "direct calls' gain"),
+          ("native", "compiled", "compiled loop's gain"), ("hand", "compiled", ""))
 # A run failing part way: the command steps to 1e306 rad at 0.5 s, the controller's torque overflows.
 FAILING_SETS = ["command.amplitude=1e306", "command.start_time=0.5"]
 CALLGRIND_TICKS = (500, 1500)
@@ -71,10 +81,12 @@ def replacements(variant: str, fmus: Path) -> dict:
 class Orchestrated:
     """One configured `smsi` system, its Plan and a Simulation of it (instances reused across rounds)."""
 
-    def __init__(self, replace: dict, stop_time: float, algorithm: str | None = None, sets=()):
+    def __init__(self, replace: dict, stop_time: float, algorithm: str | None = None, sets=(),
+                 direct: bool = False):
         self.system, mds = configure(load_system("smsi"), replace=replace, stop_time=stop_time,
                                      algorithm=algorithm, sets=list(sets))
-        self.plan = Plan(self.system, mds, make_schedule(self.system))
+        with direct_calls() if direct else contextlib.nullcontext():
+            self.plan = Plan(self.system, mds, make_schedule(self.system))
         self.params = {name: comp.parameters for name, comp in self.system.components.items()}
         self.sim = Simulation(self.plan, logging_on=False)
 
@@ -91,20 +103,22 @@ class Orchestrated:
 
 
 class Loops:
-    """The four loops for one run length, set up once; `per_tick(variant)` runs one of them once."""
+    """The loops for one run length, set up once; `per_tick(variant)` runs one of them once."""
 
     def __init__(self, fmus: Path, lib, stop_time: float):
-        self.c_plant = Orchestrated(replacements("c-plant", fmus), stop_time)
-        self.native = Orchestrated(replacements("native", fmus), stop_time)
-        self.compiled = CompiledLoop(self.native.sim, lib)
-        self.hand_system = self.native.system
-        self.n_steps = self.native.plan.schedule.n_steps
+        native = replacements("native", fmus)
+        self.orchestrated = {"c-plant": Orchestrated(replacements("c-plant", fmus), stop_time),
+                             "native": Orchestrated(native, stop_time),
+                             "native-direct": Orchestrated(native, stop_time, direct=True)}
+        self.compiled = CompiledLoop(self.orchestrated["native"].sim, lib)
+        self.hand_system = self.orchestrated["native"].system
+        self.n_steps = self.orchestrated["native"].plan.schedule.n_steps
 
     def per_tick(self, variant: str, around=None) -> float:
         """Seconds per tick of one run; `around` (a context manager factory) wraps the run itself."""
         around = around or _nothing
-        if variant == "hand":
-            loop = HandLoop(self.hand_system)
+        if variant.startswith("hand"):
+            loop = HandLoop(self.hand_system, direct=variant == "hand-direct")
             try:
                 with around(variant):
                     return loop.run()
@@ -112,17 +126,17 @@ class Loops:
                 loop.close()
         with around(variant):
             if variant == "compiled":
-                self.compiled.run(self.native.params)
-                sim = self.native.sim
+                self.compiled.run(self.orchestrated["native"].params)
+                sim = self.orchestrated["native"].sim
             else:
-                o = self.c_plant if variant == "c-plant" else self.native
+                o = self.orchestrated[variant]
                 o.sim.run(o.params)
                 sim = o.sim
         return sim.loop_time_s / sim.steps
 
     def close(self) -> None:
-        self.c_plant.close()
-        self.native.close()
+        for o in self.orchestrated.values():
+            o.close()
 
 
 class _nothing:
@@ -136,36 +150,67 @@ class _nothing:
         return False
 
 
+def _outcome(o: Orchestrated, runner) -> tuple:
+    try:
+        runner(o.params)
+        return ("no error", o.sim.points, o.sim.steps)
+    except SimulationError as e:
+        return (str(e), o.sim.points, o.sim.steps)
+
+
 def verify(fmus: Path, lib, stop_time: float) -> list[str]:
-    """Assert the compiled loop gives Simulation.run's results bit for bit, and its errors; what was checked."""
+    """Assert every loop computes what Simulation.run computes (module docstring); what was checked."""
     checked = []
-    cases = [("native", "gauss-seidel"), ("native", "jacobi"), ("c-plant", "gauss-seidel")]
-    for variant, algorithm in cases:
+    cases = [("native", "gauss-seidel", True), ("native", "jacobi", True), ("c-plant", "gauss-seidel", False)]
+    for variant, algorithm, with_direct in cases:
         o = Orchestrated(replacements(variant, fmus), stop_time, algorithm)
+        d = Orchestrated(replacements(variant, fmus), stop_time, algorithm, direct=True) if with_direct else None
         try:
             python = o.logged_run(o.sim.run)
-            compiled = o.logged_run(CompiledLoop(o.sim, lib).run)
-            if python != compiled:
+            if o.logged_run(CompiledLoop(o.sim, lib).run) != python:
                 raise AssertionError(f"compiled loop differs from Simulation.run ({variant}, {algorithm})")
+            if d is not None and d.logged_run(d.sim.run) != python:
+                raise AssertionError(f"direct calls differ from Simulation.run ({variant}, {algorithm})")
             checked.append(f"{variant} {algorithm}: {len(python[0]) // 8} points x "
-                           f"{len(python[1]) // len(python[0])} values bit-identical")
+                           f"{len(python[1]) // len(python[0])} values bit-identical (compiled loop"
+                           f"{', direct calls' if d is not None else ''})")
+            if variant == "native" and algorithm == "gauss-seidel":
+                checked.append(_check_hand_loops(o, python))
         finally:
             o.close()
+            if d is not None:
+                d.close()
     o = Orchestrated(replacements("native", fmus), 1.0, sets=FAILING_SETS)
+    d = Orchestrated(replacements("native", fmus), 1.0, sets=FAILING_SETS, direct=True)
     try:
-        outcomes = []
-        for runner in (o.sim.run, CompiledLoop(o.sim, lib).run):
-            try:
-                runner(o.params)
-                outcomes.append(("no error", o.sim.points, o.sim.steps))
-            except SimulationError as e:
-                outcomes.append((str(e), o.sim.points, o.sim.steps))
-        if outcomes[0] != outcomes[1] or outcomes[0][0] == "no error":
-            raise AssertionError(f"compiled loop's failure differs: {outcomes[0]} vs {outcomes[1]}")
-        checked.append(f"failing run ({' '.join(FAILING_SETS)}): same error after {outcomes[0][1]} points")
+        outcomes = [_outcome(o, o.sim.run), _outcome(o, CompiledLoop(o.sim, lib).run), _outcome(d, d.sim.run)]
+        if outcomes[0][0] == "no error" or any(x != outcomes[0] for x in outcomes):
+            raise AssertionError(f"failures differ (Simulation.run, compiled, direct): {outcomes}")
+        checked.append(f"failing run ({' '.join(FAILING_SETS)}): the same error after {outcomes[0][1]} points "
+                       f"(compiled loop, direct calls)")
     finally:
         o.close()
+        d.close()
     return checked
+
+
+def _check_hand_loops(o: Orchestrated, logged: tuple[bytes, bytes]) -> str:
+    """Both hand loops end on the orchestrator's last logged values, bit for bit."""
+    outputs = o.plan.outputs
+    width = sum(len(v) for v in outputs.values())
+    last = array("d")
+    last.frombytes(logged[1][-8 * width:])
+    for direct in (False, True):
+        loop = HandLoop(o.system, direct=direct)
+        try:
+            loop.run()
+            hand = array("d", [loop.fmus[c].out_buf[loop.fmus[c].out_index[v]] for c, names in outputs.items()
+                               for v in names])
+        finally:
+            loop.close()
+        if hand.tobytes() != last.tobytes():
+            raise AssertionError(f"the hand loop (direct={direct}) ends elsewhere than Simulation.run")
+    return f"both hand loops end on Simulation.run's last {width} values, bit for bit"
 
 
 def wall(args, fmus: Path, lib) -> None:
@@ -183,17 +228,14 @@ def wall(args, fmus: Path, lib) -> None:
     n = loops.n_steps
     print(f"\nwall time per 1 ms tick: smsi, {args.stop_time:g} s ({n} ticks), no logging; {args.rounds} rounds, "
           f"interleaved, order rotated")
-    print(f"{'loop':<46}{'best':>10}{'median':>10}")
+    print(f"{'loop':<52}{'best':>10}{'median':>10}")
     for v in names:
-        print(f"{VARIANTS[v]:<46}{min(times[v]) * 1e6:8.2f} us{statistics.median(times[v]) * 1e6:8.2f} us")
-    print(f"{'ratio':<46}{'best rounds':>12}{'median per round':>18}{'range':>16}")
-    for a, b, note in (("c-plant", "native", "native set speed-up"),
-                       ("native", "hand", "target <= 1.3"),
-                       ("native", "compiled", "compiled loop's gain"),
-                       ("hand", "compiled", "")):
+        print(f"{VARIANTS[v]:<52}{min(times[v]) * 1e6:8.2f} us{statistics.median(times[v]) * 1e6:8.2f} us")
+    print(f"{'ratio':<52}{'best rounds':>12}{'median per round':>18}{'range':>16}")
+    for a, b, note in RATIOS:
         per_round = [x / y for x, y in zip(times[a], times[b])]
         label = f"{a} / {b}" + (f" ({note})" if note else "")
-        print(f"{label:<46}{min(times[a]) / min(times[b]):11.2f}x{statistics.median(per_round):17.2f}x"
+        print(f"{label:<52}{min(times[a]) / min(times[b]):11.2f}x{statistics.median(per_round):17.2f}x"
               f"{min(per_round):9.2f}..{max(per_round):.2f}x")
 
 
@@ -346,10 +388,12 @@ def callgrind(args, fmus: Path, lib, marks, scratch: Path) -> None:
     print(f"{'loop':<46}{'total':>9}{'in FMUs':>9}{'ctypes+ffi':>11}{'interpreter':>12}")
     for v, row in per_tick.items():
         print(f"{VARIANTS[v]:<46}{row['total']:9.0f}{row['fmu']:9.0f}{row['ctypes']:11.0f}{row['rest']:12.0f}")
-    for a, b in (("c-plant", "native"), ("native", "hand"), ("native", "compiled"), ("hand", "compiled")):
-        print(f"  {a} / {b}: {per_tick[a]['total'] / per_tick[b]['total']:.2f}x instructions")
+    for a, b, note in RATIOS:
+        print(f"  {a} / {b}: {per_tick[a]['total'] / per_tick[b]['total']:.2f}x instructions"
+              + (f" ({note})" if note else ""))
     print("  'in FMUs': the FMUs' exported functions inclusive (a Python FMU's interpreter work included);"
-          " 'interpreter': the rest (libpython, libc, libm)")
+          " 'interpreter': the rest (libpython, libc, libm). Called through libffi, an FMU's fmi2* entry"
+          " code is credited to libffi (the compiled loop shows the FMUs' whole cost)")
     for v in ("native", "hand"):
         top = sorted(per_tick[v]["functions"].items(), key=lambda kv: -kv[1])[:args.top]
         print(f"  {v}: top functions by own instructions per tick: "
@@ -416,6 +460,7 @@ def main(argv=None) -> int:
     parser.add_argument("--callgrind", action="store_true", help="also count instructions per tick")
     parser.add_argument("--profile", action="store_true", help="also sample the native loop with py-spy")
     parser.add_argument("--profile-seconds", type=float, default=8.0)
+    parser.add_argument("--no-wall", action="store_true", help="skip the wall-time rounds")
     parser.add_argument("--top", type=int, default=8, help="functions / lines listed")
     parser.add_argument("--callgrind-child", choices=list(VARIANTS), help=argparse.SUPPRESS)
     parser.add_argument("--profile-child", type=float, help=argparse.SUPPRESS)
@@ -433,7 +478,8 @@ def main(argv=None) -> int:
             return 0
         for line in verify(fmus, lib, args.stop_time):
             print(f"checked: {line}")
-        wall(args, fmus, lib)
+        if not args.no_wall:
+            wall(args, fmus, lib)
         if args.callgrind:
             callgrind(args, fmus, lib, marks, scratch)
         if args.profile:
