@@ -8,9 +8,9 @@ c_doubles and an fmi2Boolean), ctypes passes them as they are, to the same effec
 
 `DirectNode` is plan.Node making its calls that way; inside `direct_calls()` a Plan is built with
 DirectNodes. It is not in orchestrate/plan.py: in this checkout the change makes
-tests/test_hil_fmu.py::test_bad_parameters_fail_initialisation_in_one_line abort at exit in about a
-third of its runs (glibc "corrupted double-linked list" in a library destructor after the run's own
-error was reported) by moving heap blocks around, while memcheck reports the same errors with and
+tests/test_hil_fmu.py::test_bad_parameters_fail_initialisation_in_one_line abort at exit in 7 of 16
+runs (glibc "corrupted double-linked list" in a library destructor after the run's own error was
+reported; 0 of 32 without it) by moving heap blocks around, while memcheck reports the same errors with and
 without it (among them pythonfmu's finalizePythonInterpreter reading freed memory at exit): a latent
 fault of the Python FMUs' exit path, to be fixed there first.
 """
