@@ -116,7 +116,7 @@ class Loops:
 
     def per_tick(self, variant: str, around=None) -> float:
         """Seconds per tick of one run; `around` (a context manager factory) wraps the run itself."""
-        around = around or _nothing
+        around = around or (lambda _: contextlib.nullcontext())
         if variant.startswith("hand"):
             loop = HandLoop(self.hand_system, direct=variant == "hand-direct")
             try:
@@ -137,17 +137,6 @@ class Loops:
     def close(self) -> None:
         for o in self.orchestrated.values():
             o.close()
-
-
-class _nothing:
-    def __init__(self, _):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _outcome(o: Orchestrated, runner) -> tuple:
