@@ -1,7 +1,7 @@
 """`smsi design shaper|smc|auto`: the paper's design math from the command line (table, or JSON with --json).
 
 `design auto` is the paper's procedure on a configured scenario: the closed loop's lightly damped modes
-(orchestrate.recommend), the shaper for them and an .ssv that `smsi run SCENARIO --parameters F.ssv`
+(orchestrate.design.recommend), the shaper for them and an .ssv that `smsi run SCENARIO --parameters F.ssv`
 applies. The mode and impulse tables are shared with `smsi identify` (orchestrate.cli_identify).
 """
 from __future__ import annotations
@@ -160,9 +160,9 @@ def shaper_json(shaper) -> dict:
 
 
 def _design_auto(args) -> int:
-    from .auto_design import write_shaper_ssv
+    from .design.auto_design import write_shaper_ssv
     from .fmu_store import load_system
-    from .recommend import nearest, recommend
+    from .design.recommend import nearest, recommend
 
     system = load_system(args.system)
     rec = recommend(system, type=args.type, replace=args.replace or None, sets=args.sets,
@@ -174,7 +174,7 @@ def _design_auto(args) -> int:
         f"({rec.method}); with the overrides it was designed for"))
     plots = {}
     if args.plot:
-        from .design_plots import plot_fit, plot_shaper_vibration
+        from .design.plots import plot_fit, plot_shaper_vibration
         others = [m for m in rec.found if not any(abs(m.wn - s.wn) <= 1e-12 * m.wn for s in rec.modes)]
         plots["shaper_vibration"] = plot_shaper_vibration(
             rec.shaper, rec.modes, args.plot / "shaper_vibration.png", others=others,

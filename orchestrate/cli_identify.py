@@ -6,8 +6,8 @@
 
 The log is one `smsi run` wrote (or a rig's, in the same format). The window starts, unless --from says
 otherwise, where the reference the controller follows (shaper.reference, else command.command) last
-changes: from there on the loop runs free. The math is orchestrate.modal_id; the shaper and .ssv are
-orchestrate.auto_design's, as for `smsi design auto`.
+changes: from there on the loop runs free. The math is orchestrate.design.modal_id; the shaper and .ssv are
+orchestrate.design.auto_design's, as for `smsi design auto`.
 """
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def add_identify_parser(sub) -> None:
 
 def _window(log, t: np.ndarray, t_from, t_to) -> tuple[float, float, str]:
     from .metrics import find_column
-    from .modal_id import free_response_start
+    from .design.modal_id import free_response_start
 
     how = "given"
     if t_from is None:
@@ -95,10 +95,10 @@ def _logged_grid(params: dict) -> float | None:
 
 
 def cmd_identify(args) -> int:
-    from .auto_design import (Mode, ModeSelectionError, design_shaper, digitise_choice, select_modes,
+    from .design.auto_design import (Mode, ModeSelectionError, design_shaper, digitise_choice, select_modes,
                               ssv_values, write_shaper_ssv)
     from .cli_design import impulses_table, mode_json, modes_table, shaper_json
-    from .modal_id import IdentificationError, identify_free_response
+    from .design.modal_id import IdentificationError, identify_free_response
     from .run_log import read_log
 
     if not args.shaper:
@@ -154,7 +154,7 @@ def cmd_identify(args) -> int:
         report.update({"type": type_, "shaped": [mode_json(m) for m in chosen], **shaper_json(design),
                        "digitise_period": float(period), "ssv": str(ssv), "parameters": values})
     if args.plot:
-        from .design_plots import plot_fit, plot_shaper_vibration
+        from .design.plots import plot_fit, plot_shaper_vibration
         plots["fit"] = plot_fit(ident, args.plot / "fit.png", title=args.signal)
         if design is not None:
             others = [m for m in found if not any(abs(m.wn - s.wn) <= 1e-12 * m.wn for s in chosen)]

@@ -59,7 +59,7 @@ def sampled_default_mode():
     from smsi.fmus.plant.calibrate import sliding_mode_gain
     from smsi.fmus.controller import design
     from smsi.fmus.plant.models import physical
-    from smsi.orchestrate.closed_loop import sampled_loop_modes
+    from smsi.orchestrate.design.closed_loop import sampled_loop_modes
 
     A, B = design.rigid_eq20()[:2]
     Kd = design.discrete_gain(A, B, design.closed_loop_poles(A, B, sliding_mode_gain().reshape(1, 2)), 0.005)
@@ -120,8 +120,8 @@ PLANTS = [
 @pytest.mark.parametrize("sets", PLANTS, ids=["+".join(s.split(".")[1] for s in p) for p in PLANTS])
 def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
     """Any plant a user sets: the recommended shaper cuts tip_residual_peak at least tenfold."""
-    from smsi.orchestrate.auto_design import write_shaper_ssv
-    from smsi.orchestrate.recommend import recommend
+    from smsi.orchestrate.design.auto_design import write_shaper_ssv
+    from smsi.orchestrate.design.recommend import recommend
     from smsi.orchestrate.scenarios import scenario_path
     from smsi.orchestrate.ssd import read_ssd
 
@@ -140,7 +140,7 @@ def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
 
 def test_modes_from_an_excitation_run_equal_the_model(fmu_dir):
     """--method simulation (what a third-party FMU gets) finds the sampled model's modes."""
-    from smsi.orchestrate.recommend import recommend
+    from smsi.orchestrate.design.recommend import recommend
     from smsi.orchestrate.scenarios import scenario_path
     from smsi.orchestrate.ssd import read_ssd
 
@@ -173,7 +173,7 @@ def test_third_party_plant_fmu(cli, fmu_dir, vendor_fmu, tmp_path):
     vendor's own linear model in our sampled loop, and the shaper cuts its residual tenfold."""
     from fixtures.vendor_link import PARAMETERS, linear_model
     from smsi.fmus.controller import design
-    from smsi.orchestrate.closed_loop import sampled_loop_modes
+    from smsi.orchestrate.design.closed_loop import sampled_loop_modes
 
     code, out, _ = cli("design", "auto", "smsi", "--replace", f"plant={vendor_fmu}", "--json",
                        "--out", tmp_path / "v.ssv")
@@ -316,7 +316,7 @@ def test_errors_as_a_user_meets_them(fmu_dir, tmp_path):
 # ------------------------------------------------------------------------------------- mode selection
 
 def test_mode_selection_rules():
-    from smsi.orchestrate.auto_design import Mode, ModeSelectionError, select_modes
+    from smsi.orchestrate.design.auto_design import Mode, ModeSelectionError, select_modes
 
     found = [Mode(31.0, 5e-4, 0.02), Mode(194.0, 8e-5, 1e-4), Mode(60.0, 0.3, 0.05), Mode(12.0, 0.02, 0.004)]
     chosen, notes = select_modes(found)                       # 194 rad/s is 0.5 % of the largest; 60 is damped
@@ -338,7 +338,7 @@ def test_mode_selection_rules():
 
 
 def test_grid_choice_and_ssv_values():
-    from smsi.orchestrate.auto_design import Mode, digitise_choice, ssv_values
+    from smsi.orchestrate.design.auto_design import Mode, digitise_choice, ssv_values
 
     slow, fast = [Mode(31.0, 5e-4, 1.0)], [Mode(700.0, 1e-3, 1.0)]
     period, note = digitise_choice(None, 0.005, slow, True, 0.0)            # onto the controller's grid

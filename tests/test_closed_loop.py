@@ -1,4 +1,4 @@
-"""Closed-loop modes of the sampled loop (orchestrate.closed_loop), checked against the calibration, an
+"""Closed-loop modes of the sampled loop (orchestrate.design.closed_loop), checked against the calibration, an
 independent monodromy computation and analytic second-order results."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from reference_loop import discrete_gain_ackermann, zoh
 
-from smsi.orchestrate.closed_loop import continuous_loop_modes, sampled_loop_modes
+from smsi.orchestrate.design.closed_loop import continuous_loop_modes, sampled_loop_modes
 
 T = 0.005
 A20 = np.array([[0.0, 1.0], [0.0, -0.0599]])
@@ -87,7 +87,7 @@ def test_sampled_mode_is_what_a_simulated_free_response_shows():
     """The exact sampled loop (reference_loop, plain numpy) after a step, identified: its damping is
     the sampled model's (5.42e-4), not the continuous loop's 5.30e-4."""
     from reference_loop import closed_loop
-    from smsi.orchestrate.modal_id import identify_free_response
+    from smsi.orchestrate.design.modal_id import identify_free_response
 
     p = plant()
     K, Kd = gains()

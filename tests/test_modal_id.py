@@ -1,4 +1,4 @@
-"""Modal identification of free responses (orchestrate.modal_id) on records with known modes.
+"""Modal identification of free responses (orchestrate.design.modal_id) on records with known modes.
 
 The acceptance of the issue: frequency within 0.5 %, damping within 20 %, also with measurement noise
 and encoder-like quantisation, two modes closer than the Fourier resolution of the window included.
@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from smsi.orchestrate.modal_id import (NoModeError, TooQuietError, TooShortError, IdentificationError,
+from smsi.orchestrate.design.modal_id import (NoModeError, TooQuietError, TooShortError, IdentificationError,
                                        free_response_start, identify_free_response, modal_response)
 
 

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from .closed_loop import LoopModes, continuous_loop_modes, sampled_loop_modes
-from .errors import SmsiError
-from .system import System
+from ..errors import SmsiError
+from ..system import System
 
 PLANT_INTERFACE = ({"torque"}, {"hub_angle", "hub_rate", "tip_deflection"})
 CONTROLLER_INTERFACE = ({"reference", "hub_angle", "hub_rate"}, {"torque"})
@@ -124,7 +124,7 @@ def parameter(system: System, mds: dict, component: str, name: str) -> Any:
 
 def _choices(system: System, component: str) -> dict:
     """The choice parameters our FMUs declare as Integers, with their items (our VendorAnnotations)."""
-    from .vendor_annotations import read
+    from ..vendor_annotations import read
     return read(system.components[component].source).choices
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from smsi.fmus.shaper import shapers
 from smsi.fmus.shaper.digitise import digitise_design
 
-from .ssv import write_ssv
+from ..ssv import write_ssv
 
 LIGHT_DAMPING = 0.1
 SIGNIFICANT = 0.02

@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .auto_design import Mode, ModeSelectionError, design_shaper, digitise_choice, select_modes, ssv_values
-from .errors import SmsiError
+from ..errors import SmsiError
 from .loop_model import NoLinearModel, find_controller, find_plant, find_shaper, linear_loop, parameter
-from .system import System
+from ..system import System
 
 METHODS = ("auto", "model", "simulation")
 
@@ -39,7 +39,7 @@ class Recommendation:
 
 def _overrides(configured: System, mds: dict, sets, parameters) -> dict:
     """The values the user's --parameters file and --set gave, as the configured system holds them."""
-    from .configure import read_parameter_file
+    from ..configure import read_parameter_file
 
     names = list(read_parameter_file(parameters)) if parameters is not None else []
     names += [s.split("=", 1)[0].strip() for s in sets]
@@ -72,7 +72,7 @@ def recommend(system: System, *, type: str = "zvd", replace=None, sets=(), param
     grid (Murphy-Watanabe, exact at each mode) when the shaper can; 0 designs them off the grid."""
     from smsi.fmus.shaper.shapers import ShaperError, shaper_def
 
-    from .configure import configure
+    from ..configure import configure
 
     if method not in METHODS:
         raise SmsiError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")

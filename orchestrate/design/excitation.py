@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SmsiError
+from ..errors import SmsiError
 from .modal_id import Identification, IdentificationError, free_response_start, identify_free_response
-from .system import System
+from ..system import System
 
 TIP = "tip_deflection"
 
@@ -31,7 +31,7 @@ def identify_by_simulation(system: System, *, plant: str, controller: str, shape
                            replace=None, sets=(), parameters=None, stop_time: float | None = None) -> Excitation:
     """Run `system` (overrides as for smsi run) with the shaper passed through and identify the plant's
     tip deflection after the reference settles. SmsiError with one line when nothing can be found."""
-    from .run import run
+    from ..run import run
 
     extra = [f"{shaper}.type=none"] if shaper else []
     with tempfile.TemporaryDirectory(prefix="smsi-excite-") as tmp:
