@@ -132,7 +132,7 @@ def build_python_fmu(part: str, out: Path) -> Path:
     return out
 
 
-def build_all(out_dir="build/fmus", parts=ALL_PARTS, validate: bool = True) -> dict[str, Path]:
+def build_all(out_dir, parts=ALL_PARTS, validate: bool = True) -> dict[str, Path]:
     """Build every FMU into out_dir/<part>.fmu and (by default) check each with fmpy's validator."""
     out_dir = Path(out_dir)
     built = {}
