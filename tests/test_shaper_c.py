@@ -3,21 +3,21 @@
 * The design math (shaper_math.c, built here into a small library and called through ctypes) against
   fmus/shaper/shapers.py and digitise.py: every registry type, zeta 0, tiny and near 1, very low and
   very high wn, 2-4 modes with equal and close frequencies (merging), digitised with impulses on, just
-  before and just after grid points, explicit impulse text; the same impulses or the same error text.
-  Tolerance 4e-15 relative (about 18 ulp) for times and amplitudes: the C repeats the Python's
-  operations one for one, except that numpy's own SIMD exp and power (K of the ZV^n family, the
-  digitising split) and OpenBLAS's FMA kernel (the ei2 cubic) round differently from the C library in
-  about 5 % of the cases, by an ulp; the operations after them are sums and products of same-sign
-  numbers, so an ulp stays a few ulp (measured: at most 9e-16 of each time, 2e-15 of the largest
-  amplitude).  With those numpy and BLAS kernels switched off (a subprocess) the Python and the C give
-  the same bits, which is tested too.
+  before and just after grid points, explicit impulse text; the same impulses bit for bit, or the same
+  error text.  The C repeats the Python's operations one for one, and the Python's scalars are the C
+  library's (math.exp, math.pow, math.sin, plain float loops: never numpy's SIMD exp and power nor a
+  BLAS product, which round differently by an ulp in about 5 % of the cases on a CPU with AVX-512), so
+  the bits do not depend on the CPU: the Python design with numpy's SIMD and OpenBLAS's optimised
+  kernels switched off (a subprocess) gives the same bits again.  The registry's limits (where a mode's
+  shaper exists: the EI's solvable branch, ei2's zeta <= 0.3) agree too.
 * The EI solve: the same bits as shapers._ei_solve, and within 4e-15 of an independent solution of the
   EI constraints (scipy's hybr on complex numpy, the previous implementation).
 * The online shaper (shaper_online.c) against online.OnlineShaper: the same bits for variable steps and
   points within the time tolerance; its memory bound and its errors.
-* The FMU: fmpy validate, fmpy compile, the same reference as shaper.fmu for every type and the
-  same error messages, the FMI semantics of notes/semantics.md; the bundled scenarios with a shaper,
-  run with shaper_c in place of shaper.fmu, agree with the Python runs to 1e-12 relative.
+* The FMU: fmpy validate, fmpy compile, the same reference as shaper.fmu for every type, bit for bit,
+  and the same error messages (`parameter 'NAME' must ...`, naming the FMU's parameter), the FMI
+  semantics of notes/semantics.md; the bundled scenarios with a shaper, run with shaper_c in place of
+  shaper.fmu, give the Python runs' bits.
 """
 from __future__ import annotations
 
@@ -55,7 +55,6 @@ digitise = importlib.import_module("smsi.fmus.shaper.digitise")   # the package 
 
 REPO = Path(__file__).resolve().parent.parent
 C_DIR = REPO / "fmus" / "shaper" / "c"
-RTOL = 4e-15          # see the module docstring
 FMI_ERROR = 3
 TYPES = shapers.known_types()
 
@@ -85,9 +84,13 @@ class COnline(ctypes.Structure):   # shaper_online.h OnlineShaper
                 ("min_spacing", ctypes.c_double), ("memory", CMemory)]
 
 
+LIMITS = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.POINTER(ctypes.c_char_p),
+                          ctypes.c_char_p, ctypes.c_size_t)
+
+
 class CDef(ctypes.Structure):
     _fields_ = [("name", ctypes.c_char_p), ("function", ctypes.c_void_p), ("takes_vtol", ctypes.c_int),
-                ("takes_exact", ctypes.c_int)]
+                ("takes_exact", ctypes.c_int), ("limits", LIMITS)]
 
 
 ERR = 512
@@ -121,6 +124,15 @@ class ShaperMath:
             e = self.lib.shaper_type(i).contents
             out.append((e.name.decode(), bool(e.takes_vtol), bool(e.takes_exact)))
         return out
+
+    def limits(self, kind: str, zeta: float, vtol: float):
+        """The registry entry's limits for one mode: None, or (argument, requirement)."""
+        entry = next(self.lib.shaper_type(i).contents for i in range(self.lib.shaper_type_count())
+                     if self.lib.shaper_type(i).contents.name.decode() == kind)
+        argument, requirement = ctypes.c_char_p(), ctypes.create_string_buffer(ERR)
+        if entry.limits(zeta, vtol, ctypes.byref(argument), requirement, ERR) == 0:
+            return None
+        return argument.value.decode(), requirement.value.decode()
 
     @staticmethod
     def _arrays(s: CShaper):
@@ -222,16 +234,16 @@ def py_from_text(text):
     return np.array(s.times), np.array(s.amplitudes)
 
 
-def assert_same(py, c, rtol=RTOL, what=""):
-    """The same error text, or the same number of impulses, each time within rtol of the Python's and
-    each amplitude within rtol of the largest (ei2's fits give mixed signs at large zeta, whose small
-    amplitudes carry the cancellation's error)."""
+def bits(values) -> list[str]:
+    return [float(v).hex() for v in values]
+
+
+def assert_same(py, c, what=""):
+    """The same error text, or the same impulses bit for bit (times and amplitudes)."""
     if isinstance(py, str) or isinstance(c, str):
         assert py == c, what
         return
-    assert len(py[0]) == len(c[0]), (what, py, c)
-    np.testing.assert_allclose(c[0], py[0], rtol=rtol, atol=0, err_msg=f"times {what}")
-    np.testing.assert_allclose(c[1], py[1], rtol=0, atol=rtol * np.max(np.abs(py[1])), err_msg=f"amplitudes {what}")
+    assert (bits(c[0]), bits(c[1])) == (bits(py[0]), bits(py[1])), what
 
 
 # ---------------------------------------------------------------------------------------- the cases
@@ -312,7 +324,7 @@ def test_c_registry_is_the_python_registry(cmath):
 @pytest.mark.parametrize("kind", TYPES)
 def test_single_mode_designs_agree(cmath, kind):
     """Every (wn, zeta) of WNS x ZETAS: zeta 0, subnormal-small, near 1 (K underflows to 0: one
-    impulse left), wn from 1e-6 to 1e8 rad/s; the same impulses within RTOL or the same error."""
+    impulse left), wn from 1e-6 to 1e8 rad/s; the same impulses bit for bit or the same error."""
     for _, modes, period, options in (c for c in single_mode_cases() if c[0] == kind):
         assert_same(py_design(kind, modes, period, **options), cmath.design(kind, modes, period, **options),
                     what=f"{kind} {modes}")
@@ -379,10 +391,11 @@ json.dump(out, sys.stdout)
 """
 
 
-def test_designs_are_bit_identical_without_numpy_simd(cmath):
-    """With numpy's AVX-512 exp/power and OpenBLAS's optimised kernels off (NO_SIMD_ENV: numpy then calls
-    the C library, BLAS sums in order), the Python design gives exactly the C's bits for every case above:
-    the C is the same arithmetic; what RTOL allows is only the SIMD kernels' rounding."""
+def test_python_designs_do_not_depend_on_numpys_cpu_features(cmath):
+    """With numpy's AVX-512 code paths and OpenBLAS's optimised kernels off (NO_SIMD_ENV, a subprocess),
+    the Python design gives the same bits as with them on (this process) and as the C, for every case
+    above: its scalars never go through numpy's SIMD exp/power or a BLAS product (which do differ by an
+    ulp on a CPU with AVX-512), so the bits are the C library's on any CPU."""
     if platform.machine() not in ("x86_64", "AMD64"):
         pytest.skip("the SIMD switches named are x86-64 ones")
     cases = [c for c in single_mode_cases() + multi_mode_cases() + digitised_cases() + error_cases()
@@ -392,13 +405,16 @@ def test_designs_are_bit_identical_without_numpy_simd(cmath):
     if res.returncode != 0 and "cannot disable" in res.stderr.lower():
         pytest.skip(f"this numpy cannot switch those features off: {res.stderr.strip().splitlines()[-1]}")
     assert res.returncode == 0, res.stderr
-    for (kind, modes, period, options), py in zip(cases, json.loads(res.stdout)):
+    designed = 0
+    for (kind, modes, period, options), without in zip(cases, json.loads(res.stdout)):
+        here = py_design(kind, modes, period, **options)
         c = cmath.design(kind, modes, period, **options)
-        if isinstance(py, str) or isinstance(c, str):
-            assert py == c
+        if isinstance(without, str) or isinstance(here, str) or isinstance(c, str):
+            assert without == here == c, (kind, modes, period)
         else:
-            assert [float(t).hex() for t in c[0]] == py[0] and [float(a).hex() for a in c[1]] == py[1], \
-                (kind, modes, period)
+            assert without == [bits(here[0]), bits(here[1])] == [bits(c[0]), bits(c[1])], (kind, modes, period)
+            designed += 1
+    assert designed > 300
 
 
 @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
@@ -725,8 +741,7 @@ FMU_CASES = {
 @pytest.mark.parametrize("case", sorted(FMU_CASES))
 def test_fmu_reference_equals_the_python_fmu(c_fmu_path, py_fmu_path, case):
     """The same reference as shaper.fmu at every point of a run with variable steps (0.1-5 ms) and a
-    start time of 0.37 s, from initialization mode on: equal within 4e-15 of the largest |reference|
-    (the impulses' last-bit differences, see the module docstring; most cases are bit-identical)."""
+    start time of 0.37 s, from initialization mode on, bit for bit."""
     rng = random.Random(case)
     steps = _steps(rng, 700, 1e-4, 5e-3)
     commands, held = [], 0.0
@@ -736,8 +751,8 @@ def test_fmu_reference_equals_the_python_fmu(c_fmu_path, py_fmu_path, case):
         commands.append(held)
     py = drive(py_fmu_path, FMU_CASES[case], commands, steps, start_time=0.37)
     c = drive(c_fmu_path, FMU_CASES[case], commands, steps, start_time=0.37)
-    scale = max(np.max(np.abs(py)), 1e-300)
-    assert np.max(np.abs(c - py)) <= RTOL * scale
+    assert bits(c) == bits(py)
+    assert len(set(py.tolist())) >= 3           # the reference moves: the comparison means something
 
 
 BAD_PARAMETERS = [
@@ -916,7 +931,7 @@ def test_fmu_validates_and_fmpy_compile_rebuilds_it(c_fmu_path, tmp_path):
 @pytest.mark.parametrize("scenario", ["smsi", "pd-zvd", "pd-zvd2", "smsi-sampled"])
 def test_bundled_scenarios_with_shaper_c_agree(fmu_dir, tmp_path, scenario):
     """Every bundled scenario with a shaper, run with shaper_c in place of shaper.fmu: every recorded
-    signal within 1e-12 of its largest magnitude of the all-Python run (on this machine: bit-identical)."""
+    signal bit for bit the all-Python run's (the same impulses, the same online shaping)."""
     from smsi.orchestrate.run import run
     from smsi.orchestrate.scenarios import scenario_path
 
@@ -930,5 +945,5 @@ def test_bundled_scenarios_with_shaper_c_agree(fmu_dir, tmp_path, scenario):
     for name in py:
         a, b = np.asarray(py[name], float), np.asarray(c[name], float)
         assert a.shape == b.shape, name
-        assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(a)), 1e-300), name
+        assert bits(a) == bits(b), name
 

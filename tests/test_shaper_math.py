@@ -226,6 +226,41 @@ def test_ei2_humps():
             assert 0.045 < _local_max(s, zeta, lo, hi) < 0.055
 
 
+def test_ei2_range_is_where_singhoses_fits_hold(monkeypatch):
+    """Damped ei2 is Singhose's cubic fits, accepted for zeta <= EI2_MAX_ZETA = 0.3: there (a grid of 61
+    dampings) every amplitude is positive, the times increase, V(wn) <= 0.34 % and both humps are within
+    8 % of 5 %.  Beyond it the fits drift (0.35: V(wn) > 0.5 %, the bound the fits' docstring gives) and
+    then stop being a shaper: the third fitted amplitude changes sign at zeta = 0.41150 (found here by
+    bisection on the fits themselves) and is negative from there on to 1."""
+    from smsi.fmus.shaper.shapers import _EI2_A, EI2_MAX_ZETA, ei2_undamped
+
+    assert EI2_MAX_ZETA == 0.3
+    for zeta in np.linspace(0.0, 0.3, 61)[1:]:
+        s = design("ei2", [(1.0, float(zeta))])
+        assert len(s) == 4 and np.all(s.amplitudes > 0) and np.all(np.diff(s.times) > 0), zeta
+        assert residual_vibration(s, 1.0, zeta) <= 3.4e-3, zeta
+        for lo, hi in ((0.5, 1.0), (1.0, 1.5)):
+            assert 0.046 <= _local_max(s, zeta, lo, hi) <= 0.054, (zeta, lo)
+    with pytest.raises(ShaperError, match=r"^ei2: zeta must be at most 0\.3 "):
+        design("ei2", [(1.0, math.nextafter(0.3, 1.0))])
+    a0, _ = ei2_undamped()
+
+    def third_amplitude(z):     # the fits before renormalising (the sum stays within 2e-4 of 1)
+        return a0[2] + _EI2_A[2][1] * z + _EI2_A[2][2] * z ** 2 + _EI2_A[2][3] * z ** 3
+
+    lo, hi = 0.3, 0.5
+    assert third_amplitude(lo) > 0 > third_amplitude(hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if third_amplitude(mid) > 0 else (lo, mid)
+    assert lo == pytest.approx(0.41150, abs=5e-6)
+    assert all(third_amplitude(z) < 0 for z in np.linspace(hi, 1.0, 200))
+    from smsi.fmus.shaper import shapers as shapers_module
+    monkeypatch.setattr(shapers_module, "EI2_MAX_ZETA", 1.0)   # what the fits give past the bound
+    assert residual_vibration(design("ei2", [(1.0, 0.35)]), 1.0, 0.35) > 5e-3
+    assert shapers_module.ei2(1.0, 0.45)[0][2] < 0
+
+
 def test_convolution_multiplies_vibration():
     """V(a * b) = V(a) V(b) at every frequency (the exponentials factor), to 1e-12: checks convolve and
     the t_N convention together; and a two-mode design has V = 0 at both modes."""
@@ -436,8 +471,11 @@ def test_errors_name_the_problem():
         parse_impulses("0:1, 0.1-0.5")
     with pytest.raises(ShaperError, match="empty"):
         parse_impulses(" , ")
-    with pytest.raises(ShaperError, match="ei2: damped designs exist for vtol = 0.05 only"):
+    with pytest.raises(ShaperError, match=r"^ei2: vtol must be 0\.05 for a damped mode \(Singhose's fits exist for "
+                                          r"vtol = 5 % only\), got 0\.1 with zeta=0\.01$"):
         design("ei2", [(1.0, 0.01)], vtol=0.1)
+    with pytest.raises(ShaperError, match=r"^ei2: zeta must be at most 0\.3 .*, got 0\.31$"):
+        design("ei2", [(1.0, 0.31)])
     with pytest.raises(ShaperError, match="zeta"):
         residual_vibration(design("zv", [(1.0, 0.0)]), 1.0, 1.0)
 

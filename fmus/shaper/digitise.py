@@ -11,9 +11,13 @@ So V(wn) is unchanged (0 stays 0) and renormalising the amplitudes, a common fac
 Several modes: the split is exact for one mode only, so a convolved multi-mode shaper is digitised per
 mode (`digitise_design`): each mode's shaper is split with its own (wn, zeta), then they are convolved.
 Grid shapers convolve onto the grid, and since V multiplies, every mode keeps V = 0 exactly.
+
+The split's scalars are Python floats and the math module (the C library's exp and sin), in the order of
+fmus/shaper/c/shaper_math.c, so the C shaper digitises to the same bits on any CPU (shapers.py says why).
 """
 from __future__ import annotations
 
+import math
 from functools import reduce
 
 import numpy as np
@@ -24,13 +28,41 @@ from .shapers import Shaper, ShaperError, _finite, check_mode, check_modes, conv
 SNAP_TOL = 1e-9
 
 
+def damped_frequency(wn: float, zeta: float) -> float:
+    """wd = wn sqrt(1 - zeta^2) (rad/s), as digitise computes it."""
+    return wn * math.sqrt(1.0 - zeta * zeta)
+
+
+def period_fits(period: float, wd: float) -> bool:
+    """A sample period can digitise a mode of damped frequency wd: it is shorter than half the damped
+    period pi/wd (the split's two samples then straddle less than half a cycle)."""
+    return wd * period < math.pi * (1 - 1e-9)
+
+
 def _check_period(period, wd: float) -> float:
     if not (_finite(period) and period > 0):
         raise ShaperError(f"period must be finite and > 0 s, got {period!r}")
-    if wd * period >= np.pi * (1 - 1e-9):
-        raise ShaperError(f"period must be shorter than half the damped period pi/wd = {np.pi / wd:.6g} s "
+    if not period_fits(period, wd):
+        raise ShaperError(f"period must be shorter than half the damped period pi/wd = {math.pi / wd:.6g} s "
                           f"to digitise, got {period!r}")
     return float(period)
+
+
+# The C library's functions where the math module raises instead (the C twin computes on, and its
+# impulse check refuses the non-finite result with the same message as Shaper's).
+def _exp(x: float) -> float:
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
+
+def _sin(x: float) -> float:
+    return math.sin(x) if math.isfinite(x) else math.nan
+
+
+def _floor(x: float) -> float:
+    return float(math.floor(x)) if math.isfinite(x) else x
 
 
 def digitise(shaper: Shaper, wn: float, zeta: float, period: float) -> Shaper:
@@ -39,24 +71,24 @@ def digitise(shaper: Shaper, wn: float, zeta: float, period: float) -> Shaper:
     the input shaper's sum (1 for designed shapers).  For a multi-mode shaper this keeps only the zero at
     (wn, zeta): use digitise_design."""
     wn, zeta = check_mode(wn, zeta)
-    wd = wn * np.sqrt(1.0 - zeta * zeta)
+    wd = damped_frequency(wn, zeta)
     period = _check_period(period, wd)
     sigma = zeta * wn
     ks, bs = [], []
-    for t, a in zip(shaper.times, shaper.amplitudes):
+    for t, a in zip(shaper.times.tolist(), shaper.amplitudes.tolist()):
         x = t / period
-        k = np.floor(x)
+        k = _floor(x)
         frac = x - k
         if frac <= SNAP_TOL or frac >= 1.0 - SNAP_TOL:
-            ks.append(np.rint(x))
+            ks.append(float(round(x)))          # C's rint: halves to even, as round()
             bs.append(a)
             continue
-        tk, tk1 = k * period, (k + 1) * period
+        tk, tk1 = k * period, (k + 1.0) * period
         phi0, phi1 = wd * (t - tk), wd * (tk1 - t)
-        den = np.sin(phi0 + phi1)
-        ks += [k, k + 1]
-        bs += [a * np.exp(-sigma * (tk - t)) * np.sin(phi1) / den,
-               a * np.exp(-sigma * (tk1 - t)) * np.sin(phi0) / den]
+        den = _sin(phi0 + phi1)
+        ks += [k, k + 1.0]
+        bs += [a * _exp(-sigma * (tk - t)) * _sin(phi1) / den,
+               a * _exp(-sigma * (tk1 - t)) * _sin(phi0) / den]
     b = np.array(bs)
     return Shaper(np.array(ks) * period, b * (shaper.gain / b.sum()))
 
@@ -79,4 +111,4 @@ def digitise_design(type: str, modes, period: float, **options) -> Shaper:
     return on_grid(reduce(convolve, digital), period)
 
 
-__all__ = ["SNAP_TOL", "digitise", "on_grid", "digitise_design"]
+__all__ = ["SNAP_TOL", "damped_frequency", "period_fits", "digitise", "on_grid", "digitise_design"]

@@ -4,6 +4,12 @@ One short function per shaper maps one mode (wn = undamped natural frequency in 
 to (amplitudes, times); the registry `SHAPERS` is a list of small records and everything looks a shaper
 up by name; `design` convolves one shaper per mode.  Pure numpy with relative imports only, so the
 package can be copied into an FMU's resources under another name.
+
+Every number of a design is computed as fmus/shaper/c/shaper_math.c computes it, so the Python and the C
+shaper give the same bits on any CPU: scalars with Python floats and the math module (the C library's
+exp, pow, sin, sqrt: numpy's own exp and power take SIMD paths that round differently by an ulp in a few
+per cent of the cases, and a BLAS matrix product may fuse multiply-adds), in the C's order; numpy only
+for the impulse arrays, where its operations are exact IEEE ones or the pairwise sums the C repeats.
 """
 from __future__ import annotations
 
@@ -129,8 +135,8 @@ def _check_vtol(vtol) -> float:
 
 def _damped(wn: float, zeta: float) -> tuple[float, float]:
     """(wd, K): damped frequency and the per-half-period decay K = exp(-zeta pi / sqrt(1 - zeta^2))."""
-    df = np.sqrt(1.0 - zeta * zeta)
-    return wn * df, float(np.exp(-zeta * np.pi / df))
+    df = math.sqrt(1.0 - zeta * zeta)
+    return wn * df, math.exp(-zeta * math.pi / df)
 
 
 def zvn(wn: float, zeta: float, n: int):
@@ -139,9 +145,8 @@ def zvn(wn: float, zeta: float, n: int):
     Each extra 'D' sets one more derivative of the vibration with respect to frequency to zero at wn,
     buying robustness for one more half period of delay."""
     wd, K = _damped(wn, zeta)
-    i = np.arange(n + 1)
-    amps = np.array([comb(n, k) for k in i], dtype=float) * K ** i / (1.0 + K) ** n
-    return amps, i * np.pi / wd
+    amps = [comb(n, i) * math.pow(K, i) / math.pow(1.0 + K, n) for i in range(n + 1)]
+    return np.array(amps), np.array([i * math.pi / wd for i in range(n + 1)])
 
 
 def zv(wn, zeta):
@@ -358,11 +363,12 @@ def ei(wn, zeta, vtol: float = DEFAULT_VTOL, exact: bool = True):
 
     zeta = 0: exactly (1+V)/4, (1-V)/2, (1+V)/4 at 0, T/2, T.  Damped, with exact=True: the EI constraints
     solved to machine precision (_ei_solve, bit for bit what the C shaper computes) on the branch of
-    Singhose's curve fits, so that V(wn) = vtol exactly (needed for a clean 5 % band); exact=False
-    returns the fits (anchored at the exact undamped values) as they are."""
+    Singhose's curve fits, so that V(wn) = vtol exactly (needed for a clean 5 % band); where that branch
+    has no solution (large zeta with large vtol: _ei_limits) a ShaperError.  exact=False returns the fits
+    (anchored at the exact undamped values) as they are."""
     vtol = _check_vtol(vtol)
     if zeta == 0.0:
-        T = 2.0 * np.pi / wn
+        T = 2.0 * math.pi / wn
         return np.array([(1 + vtol) / 4, (1 - vtol) / 2, (1 + vtol) / 4]), np.array([0.0, T / 2, T])
     a1, a3, t2 = _ei_fit(zeta, vtol)
     if exact:
@@ -372,28 +378,58 @@ def ei(wn, zeta, vtol: float = DEFAULT_VTOL, exact: bool = True):
                               "use exact=False for the curve fits")
         amps, tau = sol
         return amps, tau / wn
-    td = 2.0 * np.pi / (wn * np.sqrt(1.0 - zeta * zeta))
+    td = 2.0 * math.pi / (wn * math.sqrt(1.0 - zeta * zeta))
     return np.array([a1, 1.0 - a1 - a3, a3]), np.array([0.0, t2 * td, td])
+
+
+def _ei_limits(zeta: float, vtol: float):
+    """Where the (exact) EI of one mode does not exist: (argument, requirement) or None.  The EI solve is
+    the test (the branch ends at a zeta that depends on vtol: 0.5 < zeta_max < 0.6 for 5 %)."""
+    if zeta != 0.0 and _ei_solve(zeta, vtol, *_ei_fit(zeta, vtol)) is None:
+        return "zeta", (f"must be small enough for a damped EI shaper with vtol={vtol!r} (its constraints have "
+                        f"no solution on the branch of Singhose's fits), got {zeta!r}")
+    return None
 
 
 # Singhose's fits for the two-hump EI (V_tol = 5 %), as in Klipper's get_2hump_ei_shaper: each row is
 # the cubic in zeta (constant first) for one impulse; times in undamped periods 2 pi / wn.
-_EI2_T = np.array([[0.0, 0.0, 0.0, 0.0],
-                   [0.49890, 0.16270, -0.54262, 6.16180],
-                   [0.99748, 0.18382, -1.58270, 8.17120],
-                   [1.49920, -0.09297, -0.28338, 1.85710]])
-_EI2_A = np.array([[0.16054, 0.76699, 2.26560, -1.22750],
-                   [0.33911, 0.45081, -2.58080, 1.73650],
-                   [0.34089, -0.61533, -0.68765, 0.42261],
-                   [0.15997, -0.60246, 1.00280, -0.93145]])
+_EI2_T = ((0.0, 0.0, 0.0, 0.0),
+          (0.49890, 0.16270, -0.54262, 6.16180),
+          (0.99748, 0.18382, -1.58270, 8.17120),
+          (1.49920, -0.09297, -0.28338, 1.85710))
+_EI2_A = ((0.16054, 0.76699, 2.26560, -1.22750),
+          (0.33911, 0.45081, -2.58080, 1.73650),
+          (0.34089, -0.61533, -0.68765, 0.42261),
+          (0.15997, -0.60246, 1.00280, -0.93145))
+
+#: The damped two-hump EI (Singhose's cubic fits) holds for zeta up to this.  Measured (tests/
+#: test_shaper_math.py): on [0, 0.3] V(wn) <= 0.34 % and both humps within 8 % of 5 %; beyond, the fits
+#: drift off the shaper (zeta 0.35: V(wn) 0.7 %; 0.4: V(wn) 2.5 %, humps 3.7 %) and then stop being one:
+#: from zeta = 0.41150 the third amplitude is negative, from 0.47043 the last two impulse times cross.
+EI2_MAX_ZETA = 0.3
 
 
 def ei2_undamped(vtol: float = DEFAULT_VTOL):
     """Exact undamped two-hump EI (Singhose): A1 = (3X^2 + 2X + 3V^2) / (16X), X = (V^2 (sqrt(1-V^2)+1))^(1/3),
     amplitudes A1, 1/2 - A1, 1/2 - A1, A1 at 0, 1/2, 1, 3/2 periods (returned in periods)."""
-    X = (vtol ** 2 * (np.sqrt(1.0 - vtol ** 2) + 1.0)) ** (1.0 / 3.0)
-    a1 = (3 * X * X + 2 * X + 3 * vtol ** 2) / (16 * X)
+    v2 = math.pow(vtol, 2.0)
+    X = math.pow(v2 * (math.sqrt(1.0 - v2) + 1.0), 1.0 / 3.0)
+    a1 = (3.0 * X * X + 2.0 * X + 3.0 * v2) / (16.0 * X)
     return np.array([a1, 0.5 - a1, 0.5 - a1, a1]), np.array([0.0, 0.5, 1.0, 1.5])
+
+
+def _ei2_limits(zeta: float, vtol: float):
+    """Where the two-hump EI of one mode does not exist: (argument, requirement) or None.  Undamped it is
+    exact for any vtol; damped it is Singhose's fits, made for vtol = 5 % and holding up to EI2_MAX_ZETA."""
+    if zeta == 0.0:
+        return None
+    if abs(vtol - DEFAULT_VTOL) > 1e-12:
+        return "vtol", (f"must be {DEFAULT_VTOL} for a damped mode (Singhose's fits exist for vtol = 5 % only), "
+                        f"got {vtol!r} with zeta={zeta!r}")
+    if not zeta <= EI2_MAX_ZETA:
+        return "zeta", (f"must be at most {EI2_MAX_ZETA} (the range of Singhose's fits: beyond it V(wn) and the "
+                        f"humps drift off, and from 0.4115 an amplitude is negative), got {zeta!r}")
+    return None
 
 
 def ei2(wn, zeta, vtol: float = DEFAULT_VTOL):
@@ -401,32 +437,45 @@ def ei2(wn, zeta, vtol: float = DEFAULT_VTOL):
 
     zeta = 0 is the exact solution for any vtol.  Damped uses Singhose's cubic fits (as in Klipper's
     2hump_ei), which exist for vtol = 5 % only, with the constant terms replaced by the exact undamped
-    solution and amplitudes renormalised to sum 1.  The fits are approximate: for zeta <= 0.1 the humps
-    stay within about 10 % of 5 % and V(wn) below 0.5 %.  Damped with another vtol raises ShaperError
-    (carrying the 5 % damping terms over is off by up to 2x in the humps)."""
+    solution and amplitudes renormalised to sum 1, for zeta <= EI2_MAX_ZETA (see there: V(wn) <= 0.34 %,
+    humps within 8 % of 5 %).  Damped with another vtol, or beyond EI2_MAX_ZETA, raises ShaperError
+    (carrying the 5 % damping terms over to another vtol is off by up to 2x in the humps)."""
     vtol = _check_vtol(vtol)
     a0, t0 = ei2_undamped(vtol)
     if zeta == 0.0:
-        return a0, t0 * (2.0 * np.pi / wn)
-    if abs(vtol - DEFAULT_VTOL) > 1e-12:
-        raise ShaperError(f"ei2: damped designs exist for vtol = {DEFAULT_VTOL} only (Singhose's fits), "
-                          f"got vtol={vtol!r} with zeta={zeta!r}")
-    p = np.array([1.0, zeta, zeta ** 2, zeta ** 3])
-    amps = a0 + _EI2_A[:, 1:] @ p[1:]
-    tau = t0 + _EI2_T[:, 1:] @ p[1:]
-    return amps / amps.sum(), tau * (2.0 * np.pi / wn)
+        return a0, t0 * (2.0 * math.pi / wn)
+    why = _ei2_limits(zeta, vtol)
+    if why is not None:
+        raise ShaperError(f"ei2: {why[0]} {why[1]}")
+    p1, p2, p3 = zeta, math.pow(zeta, 2.0), math.pow(zeta, 3.0)
+    amps = [a0[i] + ((_EI2_A[i][1] * p1 + _EI2_A[i][2] * p2) + _EI2_A[i][3] * p3) for i in range(4)]
+    tau = [t0[i] + ((_EI2_T[i][1] * p1 + _EI2_T[i][2] * p2) + _EI2_T[i][3] * p3) for i in range(4)]
+    total = 0.0
+    for a in amps:
+        total += a
+    return np.array([a / total for a in amps]), np.array(tau) * (2.0 * math.pi / wn)
+
+
+def _any_mode(zeta: float, vtol: float):
+    """The ZV^n family exists for every zeta in [0, 1)."""
+    return None
 
 
 # --------------------------------------------------------------------------- the registry
 
 @dataclass(frozen=True)
 class ShaperDef:
-    """One registry entry: name, function (wn, zeta, **options) -> (amplitudes, times), description."""
+    """One registry entry: name, function (wn, zeta, **options) -> (amplitudes, times), description, the
+    options the function takes, and its limits: (zeta, vtol) -> None where the shaper of a mode exists
+    (with the default options besides vtol, as the shaper FMU designs it), else (argument, requirement),
+    the argument at fault ('zeta' or 'vtol') and what it must be ("must be at most 0.3 ..., got 0.5"), so
+    a wrapper can name its own parameter (the function itself raises the same finding as a ShaperError)."""
 
     name: str
     func: Callable
     description: str
     options: tuple[str, ...] = ()
+    limits: Callable = _any_mode
 
 
 SHAPERS: list[ShaperDef] = [
@@ -434,9 +483,9 @@ SHAPERS: list[ShaperDef] = [
     ShaperDef("zvd", zvd, "three-impulse ZVD (Table 1); zero vibration and zero slope at wn; one period"),
     ShaperDef("zvdd", zvdd, "four-impulse ZVDD; zero vibration, slope and curvature at wn; 1.5 periods"),
     ShaperDef("ei", ei, "three-impulse extra-insensitive shaper; V = vtol at wn, zeros either side; "
-                        "one period", ("vtol", "exact")),
+                        "one period", ("vtol", "exact"), _ei_limits),
     ShaperDef("ei2", ei2, "four-impulse two-hump EI; V = 0 at wn between two vtol humps (damped: "
-                          "vtol 5 % only); 1.5 periods", ("vtol",)),
+                          f"vtol 5 % only, zeta <= {EI2_MAX_ZETA}); 1.5 periods", ("vtol",), _ei2_limits),
 ]
 
 
@@ -525,7 +574,7 @@ def parse_impulses(text: str) -> tuple[np.ndarray, np.ndarray]:
 
 __all__ = [
     "MERGE_TOL", "DEFAULT_VTOL", "ShaperError", "Shaper", "ShaperDef", "SHAPERS",
-    "zvn", "zv", "zvd", "zvdd", "ei", "ei2", "ei2_undamped",
+    "zvn", "zv", "zvd", "zvdd", "ei", "ei2", "ei2_undamped", "EI2_MAX_ZETA",
     "known_types", "shaper_def", "check_mode", "check_modes", "mode_shapers", "design", "convolve",
     "from_impulses", "parse_impulses",
 ]

@@ -710,6 +710,57 @@ int shaper_ei(double wn, double zeta, double vtol, int exact, double *amplitudes
     return 0;
 }
 
+/* shapers._ei_limits: the EI of one mode exists where the EI constraints have a solution on the fits' branch */
+static int ei_limits(double zeta, double vtol, const char **argument, char *requirement, size_t size)
+{
+    char bz[PY_REPR_SIZE], bv[PY_REPR_SIZE];
+    double x[6];
+
+    if (zeta != 0.0 && shaper_ei_solve(zeta, vtol, x) != 0) {
+        *argument = "zeta";
+        set_error(requirement, size,
+                  "must be small enough for a damped EI shaper with vtol=%s (its constraints have no solution on the "
+                  "branch of Singhose's fits), got %s", repr(bv, vtol), repr(bz, zeta));
+        return -1;
+    }
+    return 0;
+}
+
+/* shapers._ei2_limits: undamped, any vtol; damped, Singhose's fits: vtol 5 % and zeta <= SHAPER_EI2_MAX_ZETA */
+static int ei2_limits(double zeta, double vtol, const char **argument, char *requirement, size_t size)
+{
+    char bz[PY_REPR_SIZE], bv[PY_REPR_SIZE];
+
+    if (zeta == 0.0) {
+        return 0;
+    }
+    if (fabs(vtol - SHAPER_DEFAULT_VTOL) > 1e-12) {
+        *argument = "vtol";
+        set_error(requirement, size,
+                  "must be 0.05 for a damped mode (Singhose's fits exist for vtol = 5 %% only), got %s with zeta=%s",
+                  repr(bv, vtol), repr(bz, zeta));
+        return -1;
+    }
+    if (!(zeta <= SHAPER_EI2_MAX_ZETA)) {
+        *argument = "zeta";
+        set_error(requirement, size,
+                  "must be at most 0.3 (the range of Singhose's fits: beyond it V(wn) and the humps drift off, and "
+                  "from 0.4115 an amplitude is negative), got %s", repr(bz, zeta));
+        return -1;
+    }
+    return 0;
+}
+
+static int any_mode(double zeta, double vtol, const char **argument, char *requirement, size_t size)
+{
+    (void)zeta;
+    (void)vtol;
+    (void)argument;
+    (void)requirement;
+    (void)size;
+    return 0;
+}
+
 /* Singhose's cubic fits of the two-hump EI (V = 5 %), constant term first (shapers._EI2_A, _EI2_T) */
 static const double EI2_T[4][4] = {{0.0, 0.0, 0.0, 0.0},
                                    {0.49890, 0.16270, -0.54262, 6.16180},
@@ -724,7 +775,8 @@ int shaper_ei2(double wn, double zeta, double vtol, double *amplitudes, double *
                size_t err_size)
 {
     static const double T0[4] = {0.0, 0.5, 1.0, 1.5};
-    char bz[PY_REPR_SIZE], bv[PY_REPR_SIZE];
+    char requirement[SHAPER_ERROR_SIZE];
+    const char *argument = "";
     double v2, X, a1, a0[4], p1, p2, p3, sum = 0.0;
     int i;
 
@@ -746,10 +798,8 @@ int shaper_ei2(double wn, double zeta, double vtol, double *amplitudes, double *
         }
         return 0;
     }
-    if (fabs(vtol - SHAPER_DEFAULT_VTOL) > 1e-12) {
-        set_error(err, err_size,
-                  "ei2: damped designs exist for vtol = 0.05 only (Singhose's fits), got vtol=%s with zeta=%s",
-                  repr(bv, vtol), repr(bz, zeta));
+    if (ei2_limits(zeta, vtol, &argument, requirement, sizeof requirement) != 0) {
+        set_error(err, err_size, "ei2: %s %s", argument, requirement);
         return -1;
     }
     p1 = zeta;
@@ -821,11 +871,11 @@ static int fn_ei2(double wn, double zeta, const ShaperOptions *o, double *a, dou
 
 /* shapers.SHAPERS, in registry order (tests/test_shaper_c.py checks the names against it) */
 static const ShaperDef SHAPERS[] = {
-    {"zv", fn_zv, 0, 0},
-    {"zvd", fn_zvd, 0, 0},
-    {"zvdd", fn_zvdd, 0, 0},
-    {"ei", fn_ei, 1, 1},
-    {"ei2", fn_ei2, 1, 0},
+    {"zv", fn_zv, 0, 0, any_mode},
+    {"zvd", fn_zvd, 0, 0, any_mode},
+    {"zvdd", fn_zvdd, 0, 0, any_mode},
+    {"ei", fn_ei, 1, 1, ei_limits},
+    {"ei2", fn_ei2, 1, 0, ei2_limits},
 };
 #define N_SHAPERS (sizeof SHAPERS / sizeof SHAPERS[0])
 
@@ -981,6 +1031,16 @@ int shaper_design(const char *type, size_t n_modes, const double *wn, const doub
 /* digitising (digitise.py)                                                                          */
 /* ------------------------------------------------------------------------------------------------ */
 
+double shaper_damped_frequency(double wn, double zeta)
+{
+    return wn * sqrt(1.0 - zeta * zeta);
+}
+
+int shaper_period_fits(double period, double wd)
+{
+    return wd * period < PI * (1.0 - 1e-9);
+}
+
 static int check_period(double period, double wd, char *err, size_t err_size)
 {
     char buf[PY_REPR_SIZE];
@@ -989,7 +1049,7 @@ static int check_period(double period, double wd, char *err, size_t err_size)
         set_error(err, err_size, "period must be finite and > 0 s, got %s", repr(buf, period));
         return -1;
     }
-    if (wd * period >= PI * (1.0 - 1e-9)) {
+    if (!shaper_period_fits(period, wd)) {
         set_error(err, err_size, "period must be shorter than half the damped period pi/wd = %.6g s to digitise, got %s",
                   PI / wd, repr(buf, period));
         return -1;
@@ -1009,7 +1069,7 @@ int shaper_digitise(const Shaper *s, double wn, double zeta, double period, cons
     if (shaper_check_mode(wn, zeta, 0, err, err_size) != 0) {
         return -1;
     }
-    wd = wn * sqrt(1.0 - zeta * zeta);
+    wd = shaper_damped_frequency(wn, zeta);
     if (check_period(period, wd, err, err_size) != 0) {
         return -1;
     }

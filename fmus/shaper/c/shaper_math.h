@@ -5,11 +5,10 @@
  * canonical impulse list (sorted, impulses within SHAPER_MERGE_TOL merged, zeros dropped, validated),
  * convolution, explicit impulses (parsed from the text "t:a, t:a, ..."), multi-mode designs and the
  * Murphy-Watanabe digitisation.  Every step does the Python's arithmetic in the Python's order (numpy's
- * pairwise summation included), and every error message is the Python's ShaperError text, so the C
- * shaper FMU computes the Python shaper FMU's impulses.  Where numpy's own exp/power (SIMD code, not the
- * C library's) or BLAS enter the Python (K of the ZV^n family, the digitising split, the ei2 cubic), the
- * results may differ in the last bit; the EI solve is the same arithmetic as shapers._ei_solve, bit for
- * bit.  No FMI types: testable on its own (tests/test_shaper_c.py builds it into a small library).
+ * pairwise summation included; the Python's scalars are the C library's exp, pow, sin, sqrt through its
+ * math module), and every error message is the Python's ShaperError text, so the C shaper FMU computes
+ * the Python shaper FMU's impulses bit for bit, on any CPU.  No FMI types: testable on its own
+ * (tests/test_shaper_c.py builds it into a small library).
  */
 #ifndef SHAPER_MATH_H
 #define SHAPER_MATH_H
@@ -22,6 +21,7 @@
 #define SHAPER_MAX_MODES 4         /* the FMU's wn1/zeta1 .. wn4/zeta4 */
 #define SHAPER_MAX_MODE_IMPULSES 4 /* impulses of one mode's shaper (zvdd, ei2) */
 #define SHAPER_ERROR_SIZE 512      /* room for any error message */
+#define SHAPER_EI2_MAX_ZETA 0.3    /* the damped two-hump EI (Singhose's fits) up to here (EI2_MAX_ZETA) */
 
 /* Memory for the impulse lists: allocate returns zeroed memory or NULL.  A NULL ShaperMemory* means
    calloc/free. */
@@ -53,12 +53,18 @@ typedef struct {
 typedef int (*ShaperFunction)(double wn, double zeta, const ShaperOptions *options, double *amplitudes,
                               double *times, size_t *n, char *err, size_t err_size);
 
-/* A registry entry (shapers.SHAPERS): the name, its function and the options it takes. */
+/* Where the shaper of one mode does not exist (with the default options besides vtol, as the FMU designs
+   it): 0 within the limits, else -1 with *argument the argument at fault ("zeta" or "vtol") and the
+   requirement it breaks in requirement ("must be at most 0.3 ..., got 0.5"): ShaperDef.limits. */
+typedef int (*ShaperLimits)(double zeta, double vtol, const char **argument, char *requirement, size_t size);
+
+/* A registry entry (shapers.SHAPERS): the name, its function, the options it takes and its limits. */
 typedef struct {
     const char *name;
     ShaperFunction function;
     int takes_vtol;
     int takes_exact;
+    ShaperLimits limits;
 } ShaperDef;
 
 /* ---- the registry ---- */
@@ -102,6 +108,10 @@ void shaper_free(Shaper *s, const ShaperMemory *memory);
 int shaper_design(const char *type, size_t n_modes, const double *wn, const double *zeta,
                   const ShaperOptions *options, const ShaperMemory *memory, Shaper *out, char *err,
                   size_t err_size);
+/* digitise.damped_frequency: wn sqrt(1 - zeta^2); digitise.period_fits: a period shorter than half the
+   damped period pi/wd (what digitising a mode needs) */
+double shaper_damped_frequency(double wn, double zeta);
+int shaper_period_fits(double period, double wd);
 /* digitise.digitise: a shaper moved onto multiples of period, exact for the mode (wn, zeta) */
 int shaper_digitise(const Shaper *s, double wn, double zeta, double period, const ShaperMemory *memory,
                     Shaper *out, char *err, size_t err_size);
