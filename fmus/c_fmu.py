@@ -56,7 +56,7 @@ class NativePart:
 
 #: Every native FMU, by model identifier (= FMU name): adding a C twin is one line here.
 NATIVE_PARTS: dict[str, NativePart] = {
-    "plant_c": NativePart("plant", ("model.c",), ("config.h",), ("fmi2_layer", "linalg"),
+    "plant_c": NativePart("plant", ("model.c",), ("config.h",), ("fmi2_layer", "linalg", "pyrepr"),
                           "C implementation of the smsi plant"),
     "controller_c": NativePart("controller", ("model.c", "smc.c"), ("config.h", "smc.h"),
                                ("fmi2_layer", "linalg", "pyrepr"), "C implementation of the smsi controller"),

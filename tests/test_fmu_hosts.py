@@ -184,7 +184,7 @@ def test_non_finite_outputs_and_inputs_are_errors_naming_them(fmu_dir):
         with pytest.raises(FMICallException) as raised:
             p.fmu.doStep(0.0, 1.0)
         assert raised.value.status == FATAL
-        assert p.messages[-1].endswith("output 'hub_angle' is not finite (nan) at t=1.0"), p.messages
+        assert p.messages[-1].endswith("output 'hub_rate' is not finite (inf) at t=1.0"), p.messages
         assert p.get("hub_angle") == 0.0                         # the last value it gave: nothing computed
     for fmu in ("plant", "plant_c"):
         with driven_fmu(fmu_dir / f"{fmu}.fmu") as p:

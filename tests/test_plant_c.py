@@ -1,8 +1,10 @@
 """The C-source plant FMU plant_c (fmus/plant/c, fmus/plant/build_c.py).
 
-It must be a drop-in for the Python plant FMU: same variable names, same numbers.  Checked here against
-two references: the project's Python model (fmus.plant.models + fmus.plant.zoh, what the Python FMU runs)
-and an independent numpy re-implementation of the formulas in this file.
+It must be a drop-in for the Python plant FMU: same variable names, same numbers, same messages.  Checked
+here against two references: the project's Python model (fmus.plant.models + zoh + linalg, what the
+Python FMU runs), which repeats plant_c's arithmetic operation for operation and so must give the same
+bits, and an independent numpy/scipy re-implementation of the formulas in this file (to 1e-9: LAPACK,
+scipy's expm and BLAS round differently).
 """
 from __future__ import annotations
 
@@ -34,6 +36,8 @@ OUTPUTS = ("hub_angle", "hub_rate", "tip_deflection", "tip_arc") + tuple(f"q{i}"
 REAL_PARAMS = ("length", "width", "thickness", "youngs_modulus", "density", "hub_inertia", "tip_mass",
                "motor_gain", "hub_friction", "theta0") + tuple(f"zeta{i}" for i in range(1, 9))
 FMI_ERROR = 3
+FMI_FATAL = 4          # what a Python FMU returns for an error (pythonfmu 0.7, fmus/fmu_support.py)
+NAN, INF = float("nan"), float("inf")
 
 
 # ------------------------------------------------------------------------------------------ fixtures
@@ -77,7 +81,7 @@ class Plant:
         self.messages: list[tuple[int, str, str]] = []
 
         def logger(component, instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode(errors="replace")))
+            self.messages.append((status, (category or b"").decode(), (message or b"").decode(errors="replace")))
 
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -118,6 +122,10 @@ class Plant:
 
     def errors(self) -> str:
         return "\n".join(m for s, _, m in self.messages if s >= FMI_ERROR)
+
+    def error_lines(self) -> list[str]:
+        """Each error's own text (a Python FMU's message follows pythonfmu's line about the exception)."""
+        return [m.split("\n")[-1] for s, _, m in self.messages if s >= FMI_ERROR]
 
     def free(self):
         self.fmu.freeInstance()
@@ -224,18 +232,29 @@ def simulate_reference(A, B, C, theta0, torques, hs) -> np.ndarray:
 
 
 def simulate_project(model: str, p: PhysicalParams, theta0, torques, hs) -> np.ndarray:
-    """What the Python plant FMU computes: fmus.plant.models.build_model + fmus.plant.zoh.ZohStepper."""
+    """What the Python plant FMU computes: fmus.plant.models.build_model, zoh.ZohStepper, outputs()."""
     from smsi.fmus.plant import models, zoh
     m = models.build_model(model, p)
     assert tuple(m.output_names) == OUTPUTS
     stepper = zoh.ZohStepper(m.A, m.B)
-    x = np.zeros(m.A.shape[0])
-    x[0] = theta0
-    ys = [m.C @ x]
+    x = [0.0] * m.n_states
+    x[0] = float(theta0)
+    ys = [m.outputs(x)]
     for u, h in zip(torques, hs):
         x = stepper.step(x, u, h)
-        ys.append(m.C @ x)
+        ys.append(m.outputs(x))
     return np.array(ys)
+
+
+def assert_same_bits(a, b, what=""):
+    """Bit for bit (signed zeros included)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape, what
+    same = a.view(np.uint64) == b.view(np.uint64)
+    if not same.all():
+        i, k = np.argwhere(~same)[0]
+        raise AssertionError(f"{what} first difference at row {i}, {OUTPUTS[k] if a.ndim == 2 and a.shape[1] == 12 else k}: "
+                             f"{a[i, k]!r} vs {b[i, k]!r} ({int((~same).sum())} entries differ)")
 
 
 def assert_close(c, ref, rtol=1e-9, what=""):
@@ -285,7 +304,7 @@ def test_archive_layout(c_fmu, source_fmu):
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     from smsi.fmus.c_fmu import c_files
     compiled, shipped = c_files(build_c.C_DIR, build_c.C_SOURCES, build_c.C_HEADERS, build_c.SHARED)
-    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "linalg.c"])
+    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "linalg.c", "pyrepr.c"])
     with zipfile.ZipFile(c_fmu) as zf:
         names = set(zf.namelist())
     expected_sources = {f"sources/{n}" for n in (*shipped, "vr.h", "guid.h")}
@@ -347,15 +366,15 @@ def python_plant(tmp_path_factory) -> Path:
     return Path(extract(str(fmu), unzipdir=str(tmp_path_factory.mktemp("plant_py_unzipped"))))
 
 
-@pytest.mark.parametrize("case", ["physical-default", "physical-8-modes", "rigid-eq20", "printed-eq24"])
-def test_matches_python_plant_fmu(c_unzipped, python_plant, case):
+@pytest.mark.parametrize("case", list(CASES))
+def test_matches_python_plant_fmu_bit_for_bit(c_unzipped, python_plant, case):
     model, kw = CASES[case]
     n, h = 2000, 1e-3
     u = torque_signal(n, h)
     hs = np.full(n, h)
     c = run_c(c_unzipped, u, hs, **fmu_params(model, kw))
     py = run_c(python_plant, u, hs, **fmu_params(model, kw))
-    assert_close(c, py, what=f"{case} C vs Python FMU:")
+    assert_same_bits(c, py, what=f"{case} C vs Python FMU:")
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -370,7 +389,7 @@ def test_matches_python_model_step_for_step(c_unzipped, case):
     theta0 = kw.get("theta0", 0.0)
     A, B, C = numpy_model(model, p)
     assert_close(c, simulate_reference(A, B, C, theta0, u, hs), what=f"{case} vs numpy:")
-    assert_close(c, simulate_project(model, p, theta0, u, hs), what=f"{case} vs fmus.plant.models:")
+    assert_same_bits(c, simulate_project(model, p, theta0, u, hs), what=f"{case} vs fmus.plant.models:")
     assert np.max(np.abs(c[:, 0])) > 0   # something happened
     if model == "rigid-eq20":
         assert np.all(c[:, 2] == 0) and np.all(c[:, 4:] == 0)
@@ -378,8 +397,8 @@ def test_matches_python_model_step_for_step(c_unzipped, case):
     assert np.all(c[:, 4 + nq:] == 0)
 
 
-def test_variable_step_sizes(c_unzipped):
-    """The cached ZOH is recomputed whenever h changes."""
+def test_variable_step_sizes(c_unzipped, python_plant):
+    """The cached ZOH is recomputed whenever h changes (C: the last h; Python: one entry per h)."""
     rng = np.random.default_rng(1)
     hs = rng.choice([1e-3, 2.5e-3, 5e-3, 0.02], size=600)
     u = rng.normal(size=600)
@@ -387,7 +406,8 @@ def test_variable_step_sizes(c_unzipped):
     c = run_c(c_unzipped, u, hs, **fmu_params("physical", kw))
     A, B, C = numpy_model("physical", params_of(**kw))
     assert_close(c, simulate_reference(A, B, C, 0.05, u, hs), what="variable h:")
-    assert_close(c, simulate_project("physical", params_of(**kw), 0.05, u, hs), what="variable h (project):")
+    assert_same_bits(c, simulate_project("physical", params_of(**kw), 0.05, u, hs), what="variable h (project):")
+    assert_same_bits(c, run_c(python_plant, u, hs, **fmu_params("physical", kw)), what="variable h (Python FMU):")
 
 
 @pytest.mark.parametrize("h", [1e-4, 1e-3, 5e-3, 0.05, 0.3])
@@ -444,6 +464,62 @@ def test_c_expm_against_scipy(c_unzipped):
     assert expm_c(np.zeros((25, 25)))[0] != 0       # beyond LA_MAX_N
 
 
+def _la_solve(lib_path):
+    lib = ctypes.CDLL(str(lib_path))
+    f = lib.la_solve
+    f.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double), ctypes.c_int]
+    f.restype = ctypes.c_int
+
+    def solve_c(a, b):
+        a = np.array(a, dtype=float, order="C")
+        b = np.array(b, dtype=float, order="C")
+        rc = f(a.shape[0], a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+               b.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), b.shape[1])
+        return rc, b
+    return solve_c
+
+
+def test_python_linalg_is_linalg_c_bit_for_bit(c_unzipped):
+    """fmus/plant/linalg.py against fmus/c/linalg.c itself: the same bits from expm and solve, and the
+    same refusals (la_* returns -1 exactly where linalg raises)."""
+    from smsi.fmus.plant import linalg
+    so = c_unzipped / "binaries" / "linux64" / "plant_c.so"
+    expm_c, solve_c = _la_expm(so), _la_solve(so)
+    rng = np.random.default_rng(5)
+    matrices = []
+    for n in (1, 2, 3, 5, 7, 13, 19, 24):
+        for scale in (1e-3, 0.3, 1.0, 30.0, 3e3):
+            matrices.append(rng.normal(size=(n, n)) * scale / math.sqrt(n))
+    for model in ("physical", "printed-eq24"):
+        A, B, _ = numpy_model(model, params_of())
+        for h in (1e-4, 1e-3, 0.02, 0.5):
+            aug = np.zeros((A.shape[0] + 1,) * 2)
+            aug[:-1, :-1], aug[:-1, -1] = A * h, B * h
+            matrices.append(aug)
+    refused = 0
+    for a in matrices:
+        rc, e = expm_c(a)
+        try:
+            got = linalg.expm(a.tolist())
+        except linalg.LinalgError:
+            assert rc != 0, a.shape
+            refused += 1
+            continue
+        assert rc == 0, a.shape
+        assert_same_bits(e, got, what=f"expm {a.shape}:")
+        b = rng.normal(size=(a.shape[0], 3))
+        rc, x = solve_c(a, b)
+        try:
+            got = linalg.solve(a.tolist(), b.tolist())
+        except linalg.LinalgError:                      # the augmented matrices: a zero last row
+            assert rc != 0 and not a[-1].any(), a.shape
+            refused += 1
+            continue
+        assert rc == 0, a.shape
+        assert_same_bits(x, got, what=f"solve {a.shape}:")
+    assert 8 < refused < len(matrices) // 2             # overflowing expm, singular solves: both sides
+
+
 def test_source_fmu_rebuilds_and_simulates_identically(c_unzipped, rebuilt_fmu, tmp_path):
     assert validate_fmu(str(rebuilt_fmu)) == []
     with zipfile.ZipFile(rebuilt_fmu) as zf:
@@ -455,7 +531,7 @@ def test_source_fmu_rebuilds_and_simulates_identically(c_unzipped, rebuilt_fmu, 
     for model, kw in (CASES["physical-8-modes"], CASES["printed-eq24"]):
         a = run_c(c_unzipped, u, hs, **fmu_params(model, kw))
         b = run_c(rebuilt, u, hs, **fmu_params(model, kw))
-        np.testing.assert_allclose(b, a, rtol=1e-13, atol=1e-13 * np.max(np.abs(a)))
+        assert_same_bits(b, a, what=f"{model} rebuilt by fmpy:")      # no contraction whatever the build
 
 
 @pytest.mark.parametrize("name,value", [
@@ -491,18 +567,35 @@ def test_zeta_beyond_n_modes_is_not_checked(c_unzipped):
     assert np.all(np.isfinite(c))
 
 
-def test_non_finite_step_is_an_error(c_unzipped):
-    p = Plant(c_unzipped)
-    try:
-        p.init(formulation="printed-eq24")
-        p.set(torque=1e308)
-        with pytest.raises(FMICallException) as exc:
-            p.fmu.doStep(0.0, 1e-3)
-        assert exc.value.status == FMI_ERROR
-        assert "non-finite" in p.errors()
-        assert np.all(np.isfinite(p.outputs()))   # the state was not committed
-    finally:
-        p.free()
+@pytest.mark.parametrize("formulation, torque, h, message", [
+    ("printed-eq24", 1e308, 1e-3, "output 'hub_rate' is not finite (inf) at t=0.001"),
+    ("printed-eq24", 1e300, 1.0, "output 'hub_rate' is not finite (inf) at t=1.0"),
+    ("physical", 1e308, 10.0, "output 'hub_angle' is not finite (inf) at t=10.0"),
+    ("printed-eq24", 1.0, 1e300, "doStep at t=0.0: the matrix exponential for step size 1e+300 failed"),
+])
+def test_non_finite_step_is_an_error_naming_the_output(c_unzipped, python_plant, formulation, torque, h, message):
+    """Both twins: the step's error names the first output that would not be finite (or the matrix
+    exponential that failed), in the same words; nothing is committed; every later doStep is refused
+    quoting it."""
+    for folder, status in ((c_unzipped, FMI_ERROR), (python_plant, FMI_FATAL)):
+        p = Plant(folder, logging_on=True)
+        try:
+            p.init(formulation=formulation)
+            before = p.outputs()
+            p.set(torque=torque)
+            with pytest.raises(FMICallException) as exc:
+                p.fmu.doStep(0.0, h)
+            assert exc.value.status == status
+            assert p.error_lines()[-1] == message, (folder.name, p.messages)
+            assert np.array_equal(p.outputs(), before)     # the state was not committed
+            with pytest.raises(FMICallException):
+                p.fmu.doStep(0.0, 1e-3)
+            assert p.error_lines()[-1] == f"fmi2DoStep: refused: the instance failed earlier: {message}"
+        finally:
+            p.free()
+
+
+def test_non_finite_torque_is_refused(c_unzipped):
     p = Plant(c_unzipped)
     try:
         p.init()
@@ -511,6 +604,75 @@ def test_non_finite_step_is_an_error(c_unzipped):
         assert "'torque'" in p.errors()
     finally:
         p.free()
+
+
+@pytest.mark.parametrize("start, params, output, message", [
+    (0.0, dict(theta0=NAN), "hub_angle", "output 'hub_angle' is not finite (nan) at t=0.0"),
+    (0.5, dict(theta0=-INF), "hub_angle", "output 'hub_angle' is not finite (-inf) at t=0.5"),
+    (0.0, dict(theta0=INF), "tip_arc", "output 'tip_arc' is not finite (inf) at t=0.0"),
+    (1e-5, dict(length=INF, theta0=-0.25), "tip_arc", "output 'tip_arc' is not finite (-inf) at t=1e-05"),
+    (0.0, dict(length=INF), "tip_arc", "output 'tip_arc' is not finite (nan) at t=0.0"),     # inf * 0
+    (0.0, dict(length=NAN, theta0=0.3), "tip_arc", "output 'tip_arc' is not finite (nan) at t=0.0"),
+])
+def test_initialization_read_of_a_non_finite_output_fails_naming_it(c_unzipped, python_plant, start, params,
+                                                                      output, message):
+    """In initialization mode the outputs are the initial state's (hub_angle = theta0, tip_arc = length
+    theta0): a non-finite parameter makes the read fail with the Python plant's message, nothing is
+    substituted; the instance has failed (later reads give the last value each gave, 0 before any; every
+    doStep is refused quoting the message), and fmi2ExitInitializationMode names the parameter."""
+    bad = next(iter(params)) if "length" in params else "theta0"
+    for folder, status in ((c_unzipped, FMI_ERROR), (python_plant, FMI_FATAL)):
+        p = Plant(folder, logging_on=True)
+        try:
+            p.fmu.setupExperiment(startTime=start)
+            p.fmu.enterInitializationMode()
+            p.set(**params)
+            assert p.get("hub_rate") == 0.0 and p.get("tip_deflection") == 0.0   # not affected
+            with pytest.raises(FMICallException) as exc:
+                p.get(output)
+            assert exc.value.status == status
+            assert p.error_lines()[-1] == message, (folder.name, p.messages)
+            assert p.get(output) == 0.0 and p.get("hub_rate") == 0.0     # the last values given
+            with pytest.raises(FMICallException):
+                p.fmu.exitInitializationMode()
+            assert any(m.startswith(f"parameter '{bad}' must") for m in p.error_lines()), p.messages
+            with pytest.raises(FMICallException):
+                p.fmu.doStep(start, 1e-3)
+            assert p.error_lines()[-1] == f"fmi2DoStep: refused: the instance failed earlier: {message}"
+        finally:
+            p.free()
+    p = Plant(c_unzipped)                           # a finite operating point reads as before
+    try:
+        p.fmu.setupExperiment()
+        p.fmu.enterInitializationMode()
+        p.set(theta0=-0.0, length=0.7)
+        assert math.copysign(1.0, p.get("hub_angle")) == -1.0 and p.get("tip_arc") == 0.0
+    finally:
+        p.free()
+
+
+@pytest.mark.parametrize("name, value", [
+    ("length", -0.1), ("width", NAN), ("thickness", 0.0), ("youngs_modulus", INF), ("density", -2700.5),
+    ("hub_inertia", -1e-7), ("tip_mass", -INF), ("hub_friction", NAN), ("motor_gain", 0.0), ("n_modes", 9),
+    ("zeta1", 1.0), ("zeta2", -0.1), ("formulation", 4), ("theta0", NAN),
+])
+def test_bad_parameter_messages_are_the_python_plants(c_unzipped, python_plant, name, value):
+    """fmi2ExitInitializationMode's first error is the same text in both twins (numbers as Python's
+    repr: 'got -0.1', 'got 1.0', not %.17g)."""
+    first = {}
+    for folder in (c_unzipped, python_plant):
+        p = Plant(folder, logging_on=True)
+        try:
+            p.fmu.setupExperiment()
+            p.fmu.enterInitializationMode()
+            p.set(**{name: value})
+            with pytest.raises(FMICallException):
+                p.fmu.exitInitializationMode()
+            first[folder] = p.error_lines()[0]
+        finally:
+            p.free()
+    assert first[c_unzipped] == first[python_plant]
+    assert first[c_unzipped].startswith(f"parameter '{name}' must")
 
 
 def test_lifecycle(c_unzipped):

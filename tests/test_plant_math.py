@@ -1,4 +1,6 @@
-"""Plant math (fmus/plant/{params,models,zoh,calibrate}.py): beam modes, models, ZOH stepping, calibration."""
+"""Plant math (fmus/plant/{params,models,linalg,zoh,calibrate}.py): beam modes, models, the plain-float
+linear algebra, ZOH stepping, calibration.  (That the Python arithmetic is plant_c's, bit for bit, is
+checked in tests/test_plant_c.py against the C library itself.)"""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -15,7 +17,8 @@ from smsi.fmus.plant.models import (
     mode_shape_coefficient, mode_shape_curvature_root, mode_shape_first_moment, mode_shape_tip,
     physical, printed_eq24, rigid_eq20, section_properties,
 )
-from smsi.fmus.plant.zoh import ZohStepper, zoh_matrices
+from smsi.fmus.plant import linalg
+from smsi.fmus.plant.zoh import ZohError, ZohStepper, compile_step, zoh_matrices
 
 L2 = 0.5
 # The paper's sliding-mode gain, computed here independently of the package: K = (SB)^-1 (SA + eps S).
@@ -327,26 +330,128 @@ def test_zoh_matches_solve_ivp_over_100ms():
     assert np.max(np.abs(x - xr)) <= 1e-9 * np.max(np.abs(xr))
 
 
+def _step_loop(Phi, Gamma, x, u):
+    """The step as plant_c writes it: s = Gamma_i u; s += Phi_ij x_j for j in order (the reference)."""
+    out = []
+    for g, row in zip(Gamma, Phi):
+        s = g * u
+        for a, xj in zip(row, x):
+            s += a * xj
+        out.append(s)
+    return out
+
+
 def test_zoh_stepper_cache_and_determinism():
     pl = physical(DEFAULTS)
     s1, s2 = ZohStepper(pl.A, pl.B), ZohStepper(pl.A, pl.B)
-    assert s1.matrices(1e-3)[0] is s1.matrices(np.float64(1e-3))[0]      # cached by float(h)
-    x1 = x2 = np.array([0.0, 1e-3, 0.0, 0.0, 0.0, 0.0])
-    x3 = x1.copy()
-    out = np.empty(6)
+    assert s1._entry(1e-3) is s1._entry(np.float64(1e-3))                  # cached by float(h)
+    Phi, Gamma = s1.matrices(1e-3)
+    assert Phi.shape == (6, 6) and Gamma.shape == (6, 1)
+    x1 = x2 = [0.0, 1e-3, 0.0, 0.0, 0.0, 0.0]
+    x3 = np.array(x1)
     for k in range(50):
+        ref = _step_loop(Phi.tolist(), Gamma[:, 0].tolist(), x1, math.sin(k))
         x1 = s1.step(x1, math.sin(k), 1e-3)
-        x2 = s2.step(x2, math.sin(k), 1e-3, out=np.empty(6))
-        s1.step_inplace(x3, math.sin(k), 1e-3)
-    assert np.array_equal(x1, x2) and np.array_equal(x1, x3)            # bitwise deterministic
+        x2 = s2.step(x2, math.sin(k), 1e-3)
+        x3 = np.array(s1.step(x3, np.float64(math.sin(k)), 1e-3))          # arrays in: the same floats
+        assert x1 == ref
+    assert x1 == x2 == x3.tolist()                                         # bitwise deterministic
     Phi0, G0 = s1.matrices(0.0)
     assert np.array_equal(Phi0, np.eye(6)) and not G0.any()
-    assert np.array_equal(s1.step(x1, 3.0, 0.0, out=out), x1)
+    assert s1.step(x1, 3.0, 0.0) == x1
     with pytest.raises(ValueError):
         s1.step(x1, 0.0, -1e-3)
-    Phi, Gamma = zoh_matrices(pl.A, pl.B[:, 0], 2e-3)                    # 1-D B accepted
-    assert np.allclose(Phi, s1.matrices(2e-3)[0], rtol=0, atol=0)
-    assert Gamma.shape == (6, 1)
+    Phi2, Gamma2 = zoh_matrices(pl.A, pl.B[:, 0], 2e-3)                   # 1-D B accepted
+    assert np.array_equal(Phi2, s1.matrices(2e-3)[0]) and np.array_equal(Gamma2, s1.matrices(2e-3)[1])
+    assert Gamma2.shape == (6, 1)
+    with pytest.raises(ValueError, match="one column"):
+        ZohStepper(pl.A, np.ones((6, 2)))
+    with pytest.raises(ZohError, match="step size 1e\\+300"):          # A h overflows
+        s1.step(x1, 1.0, 1e300)
+
+
+def test_compiled_step_is_the_loop_bit_for_bit():
+    """compile_step inlines Phi and Gamma (as repr) and unrolls each row's sum: the same operations as
+    the loop, so the same bits, for awkward constants too (signed zeros, subnormals, huge and tiny)."""
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 6, 18):
+        Phi = rng.normal(size=(n, n)) * 10.0 ** rng.integers(-300, 300, size=(n, n))
+        Phi[rng.random((n, n)) < 0.2] = 0.0
+        Phi[rng.random((n, n)) < 0.1] = -0.0
+        Phi.flat[0] = 5e-324
+        Gamma = rng.normal(size=n) * 10.0 ** rng.integers(-20, 20, size=n)
+        step = compile_step(Phi.tolist(), Gamma.tolist())
+        for _ in range(20):
+            x = (rng.normal(size=n) * 10.0 ** rng.integers(-10, 10, size=n)).tolist()
+            u = float(rng.normal() * 100)
+            got, ref = step(x, u), _step_loop(Phi.tolist(), Gamma.tolist(), x, u)
+            assert [v.hex() for v in got] == [v.hex() for v in ref]
+
+
+# ------------------------------------------------------------------------ plain-float linear algebra
+
+def test_linalg_expm_matches_scipy():
+    """linalg.expm (plant_c's Pade-13, always degree 13) against scipy's expm (its own degree choice)."""
+    from scipy.linalg import expm
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 5, 7, 19, 24):
+        for scale in (1e-3, 1.0, 30.0):
+            a = rng.normal(size=(n, n)) * scale / math.sqrt(n)
+            got = np.array(linalg.expm(a.tolist()))
+            ref = expm(a)
+            assert np.linalg.norm(got - ref, 1) <= 1e-12 * np.linalg.norm(ref, 1) * max(1.0, scale), (n, scale)
+    # the plant's own augmented matrices, the stiff printed model included
+    for name in FORMULATIONS:
+        pl = build_model(name, DEFAULTS)
+        n = pl.n_states
+        for h in (1e-4, 1e-3, 5e-3, 0.1):
+            aug = np.zeros((n + 1, n + 1))
+            aug[:n, :n], aug[:n, n] = pl.A * h, pl.B[:, 0] * h
+            got, ref = np.array(linalg.expm(aug.tolist())), expm(aug)
+            assert np.linalg.norm(got - ref, 1) <= 1e-11 * np.linalg.norm(ref, 1), (name, h)
+
+
+def test_linalg_solve_matches_numpy_and_refuses_singular():
+    rng = np.random.default_rng(1)
+    for n in (1, 3, 9, 24):
+        a = rng.normal(size=(n, n)) + n * np.eye(n)
+        b = rng.normal(size=(n, 4))
+        got = np.array(linalg.solve(a.tolist(), b.tolist()))
+        assert np.allclose(got, np.linalg.solve(a, b), rtol=1e-12, atol=1e-14)
+    with pytest.raises(linalg.LinalgError, match="singular"):
+        linalg.solve([[1.0, 2.0], [2.0, 4.0]], [[1.0], [1.0]])
+    with pytest.raises(linalg.LinalgError, match="singular"):
+        linalg.solve([[math.nan, 0.0], [0.0, 1.0]], [[1.0], [1.0]])
+    with pytest.raises(linalg.LinalgError):
+        linalg.solve([[1.0] * 25] * 25, [[1.0]] * 25)                # beyond LA_MAX_N, as la_solve
+    for bad in ([[math.inf]], [[1e308, 1e308], [1e308, 1e308]], [[1e300, 0.0], [0.0, 1.0]]):
+        with pytest.raises(linalg.LinalgError):                         # not finite / norm / overflow
+            linalg.expm(bad)
+    assert linalg.expm([[0.0]]) == [[1.0]]
+
+
+def test_outputs_are_the_output_matrix_evaluated():
+    """LinearPlant.outputs(x) (plant_c's formulas) is C x, to rounding; tip_arc is length hub_angle +
+    tip_deflection exactly, modal rows beyond the model's modes are 0."""
+    rng = np.random.default_rng(2)
+    for pl in (physical(), rigid_eq20(), printed_eq24(), physical(replace(DEFAULTS, n_modes=MAX_MODES))):
+        for _ in range(10):
+            x = rng.normal(size=pl.n_states)
+            y = pl.outputs(x)
+            assert len(y) == len(OUTPUT_NAMES) and all(type(v) is float for v in y)
+            assert np.allclose(y, pl.C @ x, rtol=1e-14, atol=1e-15 * np.max(np.abs(x)))
+            k = OUTPUT_NAMES.index
+            assert y[k("tip_arc")] == pl.length * y[k("hub_angle")] + y[k("tip_deflection")]
+            assert y[k("hub_rate")] == x[pl.n_states // 2]
+            assert y[4 + pl.n_modes:] == [0.0] * (MAX_MODES - pl.n_modes)
+    assert rigid_eq20().outputs([0.3, 0.1])[2] == 0.0
+    assert printed_eq24().outputs([0, 1.5, 2.0, 0, 0, 0])[2] == 3.5
+
+
+def test_physical_model_refuses_what_overflows():
+    """Huge (valid) parameters give a non-finite A: an error naming the formulation, as plant_c."""
+    with pytest.raises(ParameterError, match="formulation 'physical': the system matrix is not finite"):
+        physical(replace(DEFAULTS, youngs_modulus=1e308, thickness=1e10))
 
 
 def test_zoh_exact_for_rigid_eq20_closed_form():

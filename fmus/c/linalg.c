@@ -1,6 +1,17 @@
 /*
  * linalg.c -- LU with partial pivoting and the matrix exponential (see linalg.h).
+ *
+ * fmus/plant/linalg.py repeats every operation of this file in Python floats (the Python plant's twin
+ * arithmetic): keep the two in step.  No fused multiply-add, whatever the compiler's default.
  */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#endif
+
 #include <math.h>
 #include <string.h>
 
@@ -163,6 +174,9 @@ int la_expm(int n, const double *a, double *e)
     }
     norm = la_norm1(n, a);
     if (norm > THETA13) {
+        if (!isfinite(norm)) { /* finite entries whose column sum overflows */
+            return -1;
+        }
         s = (int)ceil(log2(norm / THETA13));
         if (s < 0) {
             s = 0;

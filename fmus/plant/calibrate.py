@@ -33,7 +33,7 @@ import math
 import numpy as np
 from scipy.optimize import root
 
-from .models import physical, section_properties
+from .models import physical
 from .params import DEFAULTS, PhysicalParams
 
 # The paper's rigid model (20), surface (21) and reaching gain.
@@ -72,9 +72,9 @@ def _flexible_pairs(params: PhysicalParams, K) -> list[complex]:
 
 
 def rigid_matched(params: PhysicalParams) -> PhysicalParams:
-    """motor_gain and hub_friction set so that the rigid part is eq. (20) (B = 0.0528, A22 = -0.0599)."""
-    rhoA, _ = section_properties(params)
-    M00 = params.hub_inertia + rhoA * params.length ** 3 / 3.0 + params.tip_mass * params.length ** 2
+    """motor_gain and hub_friction set so that the rigid part is eq. (20) (B = 0.0528, A22 = -0.0599),
+    from the model's own total inertia about the hub M00."""
+    M00 = float(physical(params).M[0, 0])
     return replace(params, motor_gain=0.0528 * M00, hub_friction=0.0599 * M00)
 
 

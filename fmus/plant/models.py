@@ -1,7 +1,11 @@
-"""Linear state-space models of one flexible link on a motor hub (pure numpy/scipy, no FMI).
+"""Linear state-space models of one flexible link on a motor hub (pure math, no FMI).
 
 Bundled into the plant FMU's resources under another package name: only relative imports among
-params.py, models.py and zoh.py, nothing from other project packages.
+params.py, models.py, linalg.py and zoh.py, nothing from other project packages.
+
+The physical model is built in plain floats with the operations of plant_c (fmus/plant/c/model.c), its
+mass matrix solved by linalg.py (the twin of fmus/c/linalg.c), so the Python plant and plant_c hold the
+same A and B to the bit; numpy arrays are only the containers handed to the analysis code.
 
 Every model is a :class:`LinearPlant` ``x' = A x + B u`` with the scalar input ``torque`` (u, in the
 units of the paper's controller output) and the outputs, in this order (``OUTPUT_NAMES``):
@@ -25,8 +29,8 @@ Models
                   its defaults are calibrated to the paper's closed-loop modal data (see params.py and
                   calibrate.py).
 
-Physical model formulas (an independent C implementation reproduces these exactly)
----------------------------------------------------------------------------------
+Physical model formulas (plant_c's build_physical computes them with the same operations)
+------------------------------------------------------------------------------------------
 Clamped-free beam modes relative to the hub's rotating frame, w(x, t) = sum_i phi_i(x) q_i(t):
 
     z_i = beta_i L: i-th root of 1 + cos z cosh z = 0, solved as cos z + 1/cosh z = 0 (Newton, from
@@ -34,17 +38,17 @@ Clamped-free beam modes relative to the hub's rotating frame, w(x, t) = sum_i ph
     phi_i(x) = cosh(b x) - cos(b x) - s_i (sinh(b x) - sin(b x)),  s_i = (cosh bL + cos bL)/(sinh bL + sin bL)
     int_0^L phi_i^2 dx = L,  phi_i(L) = 2 (-1)^(i+1),  phi_i''(0) = 2 beta_i^2,  int_0^L x phi_i dx = 2/beta_i^2
 
-    rhoA = density * width * thickness,   EI = youngs_modulus * width * thickness^3 / 12
+    rhoA = density * width * thickness,   EI = youngs_modulus * width * (thickness^3 as t*t*t) / 12
     generalised coordinates [theta, q1..qN]
-    M00 = hub_inertia + rhoA L^3 / 3 + tip_mass L^2
+    M00 = hub_inertia + rhoA L^3 / 3 + tip_mass L^2      (as rhoA * L * L * L / 3, tip_mass * L * L)
     M0i = Mi0 = rhoA * 2 / beta_i^2 + tip_mass * L * phi_i(L)
     Mij = rhoA L delta_ij + tip_mass phi_i(L) phi_j(L)
     K00 = 0, K0i = 0, Kij = EI beta_i^4 L delta_ij
     D00 = hub_friction, Dii = 2 zeta_i sqrt(Kii Mii) (i >= 1), all other entries 0
     b = [motor_gain, 0, ..., 0]
     x = [theta, q1..qN, theta', q1'..qN'],  A = [[0, I], [-M^-1 K, -M^-1 D]],  B = [0; M^-1 b]
-    (M^-1 applied with numpy.linalg.solve)
-    tip_deflection = sum_i phi_i(L) q_i
+    (M^-1 [K | D | b] by linalg.solve: LU with partial pivoting, as plant_c)
+    tip_deflection = sum_i phi_i(L) q_i   (LinearPlant.outputs: summed from 0.0 in i order, as plant_c)
 """
 from __future__ import annotations
 
@@ -53,6 +57,7 @@ import math
 
 import numpy as np
 
+from . import linalg
 from .params import MAX_MODES, DEFAULTS, ParameterError, PhysicalParams
 
 __all__ = [
@@ -77,9 +82,11 @@ class LinearPlant:
     """x' = A x + B u, y = C x (no feedthrough).
 
     ``A`` (n x n), ``B`` (n x 1), ``C`` (len(OUTPUT_NAMES) x n).  ``n_modes`` is the number of flexible
-    modal coordinates; ``betas`` (1/m) and ``phi_tip`` (phi_i(L)) describe them for the physical model
-    (empty for the others); ``M``, ``K``, ``D`` and ``b`` are the second-order matrices over
-    [theta, q1..qN] where the model has them (None otherwise).
+    modal coordinates, states 1..n_modes; ``tip_coef`` their weights in tip_deflection; ``betas`` (1/m)
+    and ``phi_tip`` (phi_i(L)) describe them for the physical model (empty for the others); ``M``, ``K``,
+    ``D`` and ``b`` are the second-order matrices over [theta, q1..qN] where the model has them (None
+    otherwise).  ``outputs(x)`` evaluates C x as the plant FMUs do; ``C`` is the same map as a matrix,
+    for analysis.
     """
 
     name: str
@@ -91,6 +98,7 @@ class LinearPlant:
     input_name: str = INPUT_NAME
     length: float = 0.5
     n_modes: int = 0
+    tip_coef: tuple[float, ...] = ()
     betas: np.ndarray = field(default_factory=lambda: np.zeros(0))
     phi_tip: np.ndarray = field(default_factory=lambda: np.zeros(0))
     M: np.ndarray | None = None
@@ -110,8 +118,17 @@ class LinearPlant:
         except ValueError:
             raise KeyError(f"unknown output {name!r}; known: {', '.join(self.output_names)}") from None
 
-    def outputs(self, x) -> np.ndarray:
-        return self.C @ np.asarray(x, dtype=float)
+    def outputs(self, x) -> list[float]:
+        """y = C x for the state x (a sequence of floats), in OUTPUT_NAMES order, computed as plant_c
+        computes it (model.c output_value): tip_deflection summed from 0.0 over the modes in order,
+        tip_arc = length * hub_angle + tip_deflection.  Plain floats, the same bits in both twins."""
+        if isinstance(x, np.ndarray):
+            x = x.tolist()
+        tip = 0.0
+        for i, c in enumerate(self.tip_coef, start=1):
+            tip += c * x[i]
+        n = self.n_modes
+        return [x[0], x[len(x) // 2], tip, self.length * x[0] + tip, *x[1:1 + n], *([0.0] * (MAX_MODES - n))]
 
     def closed_loop(self, K) -> np.ndarray:
         """A - B K [C_hub_angle; C_hub_rate]: the closed loop of u = -K [theta - r, theta']."""
@@ -134,14 +151,17 @@ def _freq_eq_prime(z: float) -> float:
 
 
 def beam_root(i: int) -> float:
-    """z_i = beta_i L, the i-th (1-based) root of 1 + cos z cosh z = 0 (clamped-free beam)."""
+    """z_i = beta_i L, the i-th (1-based) root of 1 + cos z cosh z = 0 (clamped-free beam).
+
+    Newton from the tabulated guesses, as plant_c's clamped_free_root (the same libm calls, so the same
+    bits)."""
     if i < 1:
         raise ValueError("mode index starts at 1")
-    z = _ROOT_GUESSES[i - 1] if i <= len(_ROOT_GUESSES) else (2 * i - 1) * math.pi / 2
-    for _ in range(50):
+    z = _ROOT_GUESSES[i - 1] if i <= len(_ROOT_GUESSES) else (2.0 * i - 1.0) * math.pi / 2.0
+    for _ in range(100):
         dz = _freq_eq(z) / _freq_eq_prime(z)
         z -= dz
-        if abs(dz) <= 1e-15 * z:
+        if abs(dz) <= 1e-15 * abs(z):
             break
     return z
 
@@ -186,9 +206,10 @@ def mode_shape_first_moment(i: int, length: float) -> float:
 
 
 def section_properties(p: PhysicalParams) -> tuple[float, float]:
-    """(rhoA [kg/m], EI [N m^2]) of the uniform rectangular link."""
-    rhoA = p.density * p.width * p.thickness
-    EI = p.youngs_modulus * p.width * p.thickness ** 3 / 12.0
+    """(rhoA [kg/m], EI [N m^2]) of the uniform rectangular link (products, no pow: as plant_c)."""
+    t = float(p.thickness)
+    rhoA = float(p.density) * float(p.width) * t
+    EI = float(p.youngs_modulus) * float(p.width) * (t * t * t) / 12.0
     return rhoA, EI
 
 
@@ -199,10 +220,15 @@ def _state_names(n_modes: int) -> tuple[str, ...]:
     return pos + tuple(f"der({s})" for s in pos)
 
 
-def _output_matrix(n_states: int, length: float, rows: dict[int, np.ndarray]) -> np.ndarray:
+def _output_matrix(n_states: int, length: float, tip_coef: tuple[float, ...]) -> np.ndarray:
+    """C of LinearPlant.outputs: x = [theta, q_1..q_nq, rates], nq = len(tip_coef)."""
+    nq = len(tip_coef)
     C = np.zeros((N_OUTPUTS, n_states))
-    for r, v in rows.items():
-        C[r] = v
+    C[Y_HUB_ANGLE, 0] = 1.0
+    C[Y_HUB_RATE, n_states // 2] = 1.0
+    C[Y_TIP_DEFLECTION, 1:1 + nq] = tip_coef
+    for i in range(nq):
+        C[Y_Q1 + i, 1 + i] = 1.0
     C[Y_TIP_ARC] = length * C[Y_HUB_ANGLE] + C[Y_TIP_DEFLECTION]
     return C
 
@@ -219,7 +245,7 @@ def rigid_eq20(length: float = 0.5) -> LinearPlant:
     length = _check_length(length)
     A = np.array([[0.0, 1.0], [0.0, -0.0599]])
     B = np.array([[0.0], [0.0528]])
-    C = _output_matrix(2, length, {Y_HUB_ANGLE: np.array([1.0, 0.0]), Y_HUB_RATE: np.array([0.0, 1.0])})
+    C = _output_matrix(2, length, ())
     return LinearPlant(name="rigid-eq20", A=A, B=B, C=C, state_names=_state_names(0), length=length,
                        n_modes=0, description="paper eq. (20), the rigid-body design model")
 
@@ -242,60 +268,73 @@ def printed_eq24(length: float = 0.5) -> LinearPlant:
         [0.0, -9165.7, -9536.3, 0.2551, 0.0, 0.0],
     ])
     B = np.array([[0.0], [0.0], [0.0], [6988.5], [-2886.0], [460.5]])
-    e = np.eye(6)
-    C = _output_matrix(6, length, {
-        Y_HUB_ANGLE: e[0], Y_HUB_RATE: e[3], Y_TIP_DEFLECTION: e[1] + e[2], Y_Q1: e[1], Y_Q1 + 1: e[2],
-    })
+    tip_coef = (1.0, 1.0)
+    C = _output_matrix(6, length, tip_coef)
     return LinearPlant(name="printed-eq24", A=A, B=B, C=C, state_names=_state_names(2), length=length,
-                       n_modes=2, description="paper eq. (24) exactly as printed (likely corrupted; not tuned)")
+                       n_modes=2, tip_coef=tip_coef,
+                       description="paper eq. (24) exactly as printed (likely corrupted; not tuned)")
 
 
 def physical(params: PhysicalParams = DEFAULTS) -> LinearPlant:
-    """Assumed-modes Euler-Bernoulli link clamped to a rigid hub (formulas in the module docstring)."""
+    """Assumed-modes Euler-Bernoulli link clamped to a rigid hub (formulas in the module docstring).
+
+    Every entry is computed in plain floats by the operations of plant_c's build_physical, in the same
+    order, and M^-1 [K | D | b] by linalg.solve (la_solve): the C plant builds the same A and B bit for bit.
+    """
     p = params.validated()
     n = int(p.n_modes)
     L = float(p.length)
+    hub_inertia, m_tip = float(p.hub_inertia), float(p.tip_mass)
     rhoA, EI = section_properties(p)
-    z = beam_roots(n)
-    beta = z / L
-    phiL = np.array([mode_shape_tip(i) for i in range(1, n + 1)])
-    m_tip = float(p.tip_mass)
+    beta = [beam_root(i) / L for i in range(1, n + 1)]
+    phi = [mode_shape_tip(i) for i in range(1, n + 1)]
+    kdiag = [EI * ((b * b) * (b * b)) * L for b in beta]
 
-    N = n + 1
-    M = np.zeros((N, N))
-    M[0, 0] = p.hub_inertia + rhoA * L ** 3 / 3.0 + m_tip * L ** 2
-    M[0, 1:] = rhoA * 2.0 / beta ** 2 + m_tip * L * phiL
-    M[1:, 0] = M[0, 1:]
-    M[1:, 1:] = rhoA * L * np.eye(n) + m_tip * np.outer(phiL, phiL)
-
-    K = np.zeros((N, N))
-    K[1:, 1:] = np.diag(EI * beta ** 4 * L)
-
-    D = np.zeros((N, N))
-    D[0, 0] = p.hub_friction
-    zetas = np.array([float(p.zetas[i]) for i in range(n)])
-    D[1:, 1:] = np.diag(2.0 * zetas * np.sqrt(np.diag(K)[1:] * np.diag(M)[1:]))
-
-    bvec = np.zeros(N)
-    bvec[0] = p.motor_gain
-
-    A = np.zeros((2 * N, 2 * N))
-    A[:N, N:] = np.eye(N)
-    A[N:, :N] = -np.linalg.solve(M, K)
-    A[N:, N:] = -np.linalg.solve(M, D)
-    B = np.zeros((2 * N, 1))
-    B[N:, 0] = np.linalg.solve(M, bvec)
-
-    rows = {Y_HUB_ANGLE: np.eye(2 * N)[0], Y_HUB_RATE: np.eye(2 * N)[N]}
-    tip = np.zeros(2 * N)
-    tip[1:N] = phiL
-    rows[Y_TIP_DEFLECTION] = tip
+    nc = n + 1                                        # coordinates [theta, q1..qN]
+    M = [[0.0] * nc for _ in range(nc)]
+    M[0][0] = hub_inertia + rhoA * L * L * L / 3.0 + m_tip * L * L
     for i in range(n):
-        rows[Y_Q1 + i] = np.eye(2 * N)[1 + i]
-    C = _output_matrix(2 * N, L, rows)
-    return LinearPlant(name="physical", A=A, B=B, C=C, state_names=_state_names(n), length=L, n_modes=n,
-                       betas=beta, phi_tip=phiL, M=M, K=K, D=D, b=bvec,
-                       description="assumed-modes Euler-Bernoulli link on a rigid hub")
+        m0i = rhoA * 2.0 / (beta[i] * beta[i]) + m_tip * L * phi[i]
+        M[0][i + 1] = M[i + 1][0] = m0i
+        for j in range(n):
+            M[i + 1][j + 1] = (rhoA * L if i == j else 0.0) + m_tip * phi[i] * phi[j]
+    K = [[0.0] * nc for _ in range(nc)]
+    D = [[0.0] * nc for _ in range(nc)]
+    D[0][0] = float(p.hub_friction)
+    for i in range(1, nc):
+        K[i][i] = kdiag[i - 1]
+        D[i][i] = 2.0 * float(p.zetas[i - 1]) * math.sqrt(kdiag[i - 1] * M[i][i])
+    bvec = [float(p.motor_gain)] + [0.0] * n
+
+    try:                                              # M^-1 [K | D | b], one solve, as plant_c
+        X = linalg.solve(M, [K[i] + D[i] + [bvec[i]] for i in range(nc)])
+    except linalg.LinalgError:
+        raise ParameterError("the mass matrix is singular: check parameters 'hub_inertia', 'tip_mass', "
+                             "'density', 'length'") from None
+    nx = 2 * nc
+    A = np.zeros((nx, nx))
+    B = np.zeros((nx, 1))
+    for i in range(nc):
+        A[i, nc + i] = 1.0
+        for j in range(nc):
+            A[nc + i, j] = -X[i][j]
+            A[nc + i, nc + j] = -X[i][nc + j]
+        B[nc + i, 0] = X[i][2 * nc]
+    tip_coef = tuple(phi)
+    C = _output_matrix(nx, L, tip_coef)
+    return _checked(LinearPlant(name="physical", A=A, B=B, C=C, state_names=_state_names(n), length=L,
+                                n_modes=n, tip_coef=tip_coef, betas=np.array(beta), phi_tip=np.array(phi),
+                                M=np.array(M), K=np.array(K), D=np.array(D), b=np.array(bvec),
+                                description="assumed-modes Euler-Bernoulli link on a rigid hub"))
+
+
+def _checked(plant: LinearPlant) -> LinearPlant:
+    """The plant, if its matrices are finite (huge parameters can overflow); the messages of plant_c."""
+    if not np.all(np.isfinite(plant.A)):
+        raise ParameterError(f"formulation '{plant.name}': the system matrix is not finite")
+    if not np.all(np.isfinite(plant.B)):
+        raise ParameterError(f"formulation '{plant.name}': the input matrix is not finite")
+    return plant
 
 
 #: The plant FMUs' parameter ``formulation`` (an Enumeration, fmus/plant/interface.py) has these items.

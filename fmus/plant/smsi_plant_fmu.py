@@ -5,17 +5,19 @@ doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct fe
 exitInitializationMode builds the model, the outputs are those of the initial state [theta0, 0, ...]
 (hub_angle = theta0, tip_arc = length * theta0, the rest 0), as in plant_c; a bad parameter is reported
 by exitInitializationMode, naming it (fmus/fmu_support.py says how errors reach the host).
+
+The model, the discretisation and the step are plant_c's arithmetic in plain floats (models.py, zoh.py,
+linalg.py), so this FMU and plant_c give the same bits, and the same messages.
 """
 import math
 
-import numpy as np
 from pythonfmu import Fmi2Slave
 
 from smsi_plant_lib.fmu_support import check_finite, choice, fail, fmi_call, register_interface
 from smsi_plant_lib.plant.interface import INTERFACE
 from smsi_plant_lib.plant.models import OUTPUT_NAMES, build_model
 from smsi_plant_lib.plant.params import MAX_MODES, ParameterError, PhysicalParams
-from smsi_plant_lib.plant.zoh import ZohStepper
+from smsi_plant_lib.plant.zoh import ZohError, ZohStepper
 
 _HUB_ANGLE, _TIP_ARC = OUTPUT_NAMES.index("hub_angle"), OUTPUT_NAMES.index("tip_arc")
 
@@ -51,8 +53,8 @@ class plant(Fmi2Slave):
             fail(str(error))
         if not math.isfinite(self.theta0):
             fail(f"parameter 'theta0' must be finite, got {self.theta0!r}")
-        x = np.zeros(model.A.shape[0])
-        x[0] = self.theta0
+        x = [0.0] * model.n_states
+        x[0] = float(self.theta0)
         return model, x
 
     def _outputs(self):
@@ -67,18 +69,20 @@ class plant(Fmi2Slave):
     def exit_initialization_mode(self):
         self._model, self._x = self._build()
         self._stepper = ZohStepper(self._model.A, self._model.B)
-        self._y = self._model.C @ self._x
+        self._y = self._model.outputs(self._x)
 
     @fmi_call(step=True)
     def do_step(self, current_time, step_size):
-        with np.errstate(all="ignore"):   # an overflow is reported below, not as a warning
+        try:
             x = self._stepper.step(self._x, self.torque, step_size)
-            y = self._model.C @ x
-            total = float(y.sum()) + float(x.sum())
+        except ZohError as error:
+            fail(f"doStep at t={current_time!r}: {error}")
+        y = self._model.outputs(x)
         t = current_time + step_size
+        total = sum(y) + sum(x)
         if total - total != 0.0:        # something is not finite (or the sums overflow): say what
-            check_finite(dict(zip(OUTPUT_NAMES, map(float, y))), f"at t={t!r}")
-            if not np.all(np.isfinite(x)):
+            check_finite(dict(zip(OUTPUT_NAMES, y)), f"at t={t!r}")
+            if not all(map(math.isfinite, x)):
                 fail(f"the state is not finite at t={t!r} (torque={self.torque!r})")
         self._x, self._y, self._time = x, y, t
         return True

@@ -1,100 +1,122 @@
-"""Exact zero-order-hold stepping of x' = A x + B u (pure numpy/scipy, no FMI).
+"""Exact zero-order-hold stepping of x' = A x + B u, scalar u (pure math, no FMI).
 
 Bundled into the plant FMU's resources: no imports from other project packages.
 
 Over a step of length h with u held constant:
 
-    x(t + h) = Phi(h) x(t) + Gamma(h) u,    [[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] h)
+    x(t + h) = Phi(h) x(t) + Gamma(h) u,    [[Phi, Gamma], [0, 1]] = expm([[A, B], [0, 0]] h)
 
-(scipy.linalg.expm).  Phi and Gamma are computed once per distinct step size (a dict keyed by float(h)),
-so stepping is deterministic (the cache is cleared if it reaches 256 step sizes) and, for a fixed h, one small matrix-vector product.  h = 0 gives Phi = I,
-Gamma = 0.
+The exponential is linalg.expm (degree-13 Pade with scaling and squaring, the twin of fmus/c/linalg.c's
+la_expm) of the matrix with entries A_ij h and B_i h, and the step is, per state i,
+s = Gamma_i u, then s += Phi_ij x_j for j in order: plant_c's update_zoh and model_do_step, operation for
+operation, so both plants give the same bits.  Phi and Gamma are computed once per distinct step size
+(a dict keyed by float(h), cleared if it reaches 256 sizes); h = 0 gives Phi = I, Gamma = 0.
+
+The step runs every millisecond, so for each step size it is compiled into one Python function with
+Phi and Gamma written in as constants and each row's sum unrolled (``compile_step``): the same float
+operations in the same order as the loop above (Python evaluates ``a + b * c + ...`` left to right and
+never fuses), three to four times faster than that loop (about 0.6 vs 2.8 us for 6 states, 4.8 vs 14 us
+for 18; tests/test_plant_math.py checks the two agree bit for bit).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
-__all__ = ["ZohStepper", "zoh_matrices"]
+from . import linalg
+
+__all__ = ["ZohStepper", "ZohError", "compile_step", "zoh_matrices"]
 
 
-def zoh_matrices(A, B, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Phi, Gamma) of the zero-order-hold discretisation of (A, B) for step h >= 0."""
+class ZohError(ValueError):
+    """The matrix exponential of a step failed (linalg.expm: not finite, or a singular Pade denominator)."""
+
+
+def _as_lists(A, B) -> tuple[list[list[float]], list[float]]:
     A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
     n = A.shape[0]
-    if B.ndim == 1:
-        B = B.reshape(n, 1)
-    m = B.shape[1]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    B = np.asarray(B, dtype=float)
+    if B.shape not in ((n,), (n, 1)):
+        raise ValueError(f"B must be one column of {n} rows (a scalar input), got shape {B.shape}")
+    return A.tolist(), B.reshape(n).tolist()
+
+
+def _exact(A: list[list[float]], B: list[float], h: float) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
+    """(Phi rows, Gamma) as tuples of floats, for step h >= 0 (plant_c's update_zoh)."""
     h = float(h)
     if not (math.isfinite(h) and h >= 0):
         raise ValueError(f"step size must be finite and >= 0, got {h!r}")
+    n = len(A)
     if h == 0.0:
-        return np.eye(n), np.zeros((n, m))
-    Mbig = np.zeros((n + m, n + m))
-    Mbig[:n, :n] = A * h
-    Mbig[:n, n:] = B * h
-    E = expm(Mbig)
-    return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
+        return tuple(tuple(1.0 if i == j else 0.0 for j in range(n)) for i in range(n)), (0.0,) * n
+    aug = [[a * h for a in row] + [b * h] for row, b in zip(A, B)] + [[0.0] * (n + 1)]
+    try:
+        E = linalg.expm(aug)
+    except linalg.LinalgError as error:    # the message of plant_c, which cannot say more
+        raise ZohError(f"the matrix exponential for step size {h!r} failed") from error
+    return tuple(tuple(E[i][:n]) for i in range(n)), tuple(E[i][n] for i in range(n))
+
+
+def compile_step(Phi, Gamma):
+    """The function (x, u) -> [Gamma_i u + Phi_i0 x_0 + Phi_i1 x_1 + ... for each i], a new list, with
+    Phi and Gamma inlined.  A constant is written as its repr, which reads back as the same float (Phi and
+    Gamma are finite: linalg.expm checks); a negative one as a negative literal, folded exactly."""
+    if not all(math.isfinite(v) for row in (*Phi, Gamma) for v in row):
+        raise ValueError("Phi and Gamma must be finite")
+    names = [f"x{j}" for j in range(len(Gamma))]
+    rows = [" + ".join([f"{float(g)!r} * u"] + [f"{float(a)!r} * {xj}" for a, xj in zip(row, names)])
+            for g, row in zip(Gamma, Phi)]
+    source = (f"def step(x, u):\n"
+              f"    {', '.join(names)}, = x\n"
+              f"    return [\n        " + ",\n        ".join(rows) + ",\n    ]\n")
+    namespace: dict = {}
+    exec(compile(source, "<zoh step>", "exec"), namespace)   # noqa: S102 - our own text: floats and names
+    return namespace["step"]
+
+
+def zoh_matrices(A, B, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Gamma), shapes (n, n) and (n, 1), of the zero-order-hold discretisation for step h >= 0."""
+    Phi, Gamma = _exact(*_as_lists(A, B), h)
+    return np.array(Phi, dtype=float).reshape(len(Gamma), len(Gamma)), np.array(Gamma, dtype=float).reshape(-1, 1)
 
 
 class ZohStepper:
-    """x <- Phi(h) x + Gamma(h) u for a scalar (or length-m) input u, Phi/Gamma cached per step size."""
+    """x <- Phi(h) x + Gamma(h) u for a scalar input u, Phi/Gamma cached per step size."""
 
     MAX_CACHED = 256
 
     def __init__(self, A, B):
-        self.A = np.array(A, dtype=float)
-        n = self.A.shape[0]
-        if self.A.shape != (n, n):
-            raise ValueError(f"A must be square, got shape {self.A.shape}")
-        B = np.array(B, dtype=float)
-        self.B = B.reshape(n, 1) if B.ndim == 1 else B
-        if self.B.shape[0] != n:
-            raise ValueError(f"B must have {n} rows, got shape {self.B.shape}")
-        self.n = n
-        self.m = self.B.shape[1]
-        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
-        self._tmp = np.empty(n)
+        self._A, self._B = _as_lists(A, B)
+        self.n = len(self._B)
+        self._cache: dict[float, tuple] = {}    # h -> (Phi rows, Gamma, compiled step)
 
-    def matrices(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """(Phi, Gamma) for step h (cached; Gamma has shape (n, m))."""
+    def _entry(self, h: float):
         key = float(h)
         hit = self._cache.get(key)
         if hit is None:
             if len(self._cache) >= self.MAX_CACHED:   # variable step sizes: bound the memory
                 self._cache.clear()
-            hit = zoh_matrices(self.A, self.B, key)
-            self._cache[key] = hit
+            Phi, Gamma = _exact(self._A, self._B, key)
+            hit = self._cache[key] = (Phi, Gamma, compile_step(Phi, Gamma))
         return hit
 
-    def step(self, x, u, h: float, out: np.ndarray | None = None) -> np.ndarray:
-        """x(t + h) for u held over the step.  Writes into ``out`` if given (may not alias x)."""
-        Phi, Gamma = self.matrices(h)
-        x = np.asarray(x, dtype=float)
-        if out is None:
-            out = np.empty(self.n)
-        np.dot(Phi, x, out=out)
-        if self.m == 1:
-            np.multiply(Gamma[:, 0], float(u), out=self._tmp)
-        else:
-            np.dot(Gamma, np.asarray(u, dtype=float).reshape(self.m), out=self._tmp)
-        out += self._tmp
-        return out
+    def matrices(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi, Gamma) for step h as arrays, shapes (n, n) and (n, 1)."""
+        Phi, Gamma, _ = self._entry(h)
+        return np.array(Phi, dtype=float).reshape(self.n, self.n), np.array(Gamma, dtype=float).reshape(-1, 1)
 
-    def step_inplace(self, x: np.ndarray, u, h: float) -> np.ndarray:
-        """Advance the float64 array x in place (no allocation) and return it."""
-        Phi, Gamma = self.matrices(h)
-        np.dot(Phi, x, out=self._tmp)
-        x[:] = self._tmp
-        if self.m == 1:
-            np.multiply(Gamma[:, 0], float(u), out=self._tmp)
-        else:
-            np.dot(Gamma, np.asarray(u, dtype=float).reshape(self.m), out=self._tmp)
-        x += self._tmp
-        return x
+    def step(self, x, u, h: float) -> list[float]:
+        """x(t + h) for u held over the step, a new list (x: a list or array of n floats).
+
+        Per state i: Gamma_i u + Phi_i0 x_0 + Phi_i1 x_1 + ..., summed left to right (plant_c's
+        model_do_step)."""
+        step = self._entry(h)[2]
+        if isinstance(x, np.ndarray):
+            x = x.tolist()
+        return step(x, float(u))
 
     def clear_cache(self) -> None:
         self._cache.clear()

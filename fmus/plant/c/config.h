@@ -47,6 +47,9 @@ typedef struct {
     /* state */
     double x[MAX_STATES];
 
+    /* the last value each output gave to a read (hub_angle .. q8), what reads give after a failure */
+    double given[4 + MAX_MODES];
+
     /* exact zero-order-hold discretisation cached for the last step size */
     int have_zoh;
     double zoh_h;

@@ -16,13 +16,29 @@
  * Outputs: hub_angle = theta, hub_rate = theta', q_i, tip_deflection = sum phi_i(L) q_i (q1 + q2 for
  * printed-eq24, 0 for rigid-eq20), tip_arc = length hub_angle + tip_deflection.
  * Stepping: [Phi Gamma; 0 I] = expm([[A, B], [0, 0]] h), cached for the last h; x <- Phi x + Gamma u.
+ *
+ * The Python plant (fmus/plant/models.py, zoh.py, linalg.py) repeats every floating-point operation of
+ * this file and of linalg.c one for one: the same formulas in the same order and grouping, products
+ * instead of pow, the C library's cos/sin/cosh/tanh/sqrt (which Python's math module calls), no fused
+ * multiply-add (contraction is switched off below, whatever the compiler's default).  So both plants
+ * give the same bits; tests/test_plant_c.py and tests/test_native_fmus.py check that they do.
+ * Its messages are the Python plant's too (numbers as Python's repr, by pyrepr.c).
  */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#endif
+
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "fmi2_layer.h"
 #include "linalg.h"
+#include "pyrepr.h"
 
 #define PI 3.14159265358979323846
 
@@ -56,15 +72,24 @@ void model_set_start_values(ModelInstance *comp)
 }
 
 /* ------------------------------------------------------------------------------------------------ */
-/* parameter checks (messages as fmus.plant.params.PhysicalParams.validated)                       */
+/* parameter checks (messages and order as fmus.plant.params.PhysicalParams.validated, then the FMU's  */
+/* formulation and theta0)                                                                          */
 /* ------------------------------------------------------------------------------------------------ */
+
+static void bad_real(ModelInstance *comp, const char *fmt, const char *name, double v)
+{
+    char num[PY_REPR_SIZE], msg[FMU_MESSAGE_SIZE];
+
+    snprintf(msg, sizeof msg, fmt, name, py_repr_float(num, v));
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", msg);
+}
 
 static int check_positive(ModelInstance *comp, const char *name, double v)
 {
     if (isfinite(v) && v > 0.0) {
         return 1;
     }
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s' must be positive and finite, got %.17g", name, v);
+    bad_real(comp, "parameter '%s' must be positive and finite, got %s", name, v);
     return 0;
 }
 
@@ -73,10 +98,11 @@ static int check_non_negative(ModelInstance *comp, const char *name, double v)
     if (isfinite(v) && v >= 0.0) {
         return 1;
     }
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s' must be non-negative and finite, got %.17g", name, v);
+    bad_real(comp, "parameter '%s' must be non-negative and finite, got %s", name, v);
     return 0;
 }
 
+/* every bad parameter but theta0 is logged (the first one is the Python plant's message) */
 static int check_parameters(ModelInstance *comp)
 {
     ModelData *m = &comp->data;
@@ -91,12 +117,7 @@ static int check_parameters(ModelInstance *comp)
     ok &= check_non_negative(comp, "tip_mass", m->tip_mass);
     ok &= check_non_negative(comp, "hub_friction", m->hub_friction);
     if (!(isfinite(m->motor_gain) && m->motor_gain != 0.0)) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'motor_gain' must be finite and non-zero, got %.17g",
-                m->motor_gain);
-        ok = 0;
-    }
-    if (!isfinite(m->theta0)) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'theta0' must be finite, got %.17g", m->theta0);
+        bad_real(comp, "parameter '%s' must be finite and non-zero, got %s", "motor_gain", m->motor_gain);
         ok = 0;
     }
     if (m->n_modes < 1 || m->n_modes > MAX_MODES) {
@@ -107,7 +128,9 @@ static int check_parameters(ModelInstance *comp)
         for (i = 0; i < m->n_modes; i++) {
             double z = m->zeta[i];
             if (!(isfinite(z) && z >= 0.0 && z < 1.0)) {
-                fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'zeta%d' must be in [0, 1), got %.17g", i + 1, z);
+                char name[16];
+                snprintf(name, sizeof name, "zeta%d", i + 1);
+                bad_real(comp, "parameter '%s' must be in [0, 1), got %s", name, z);
                 ok = 0;
             }
         }
@@ -151,15 +174,16 @@ static int build_physical(ModelInstance *comp)
     double M[MAX_COORDS * MAX_COORDS];
     double R[MAX_COORDS * (2 * MAX_COORDS + 1)]; /* [K | D | b], overwritten by M^-1 [K | D | b] */
     double beta[MAX_MODES], phi[MAX_MODES], kdiag[MAX_MODES];
-    const double L = m->length;
-    const double rhoA = m->density * m->width * m->thickness;
-    const double EI = m->youngs_modulus * m->width * pow(m->thickness, 3) / 12.0;
+    const double L = m->length, t = m->thickness;
+    const double rhoA = m->density * m->width * t;
+    const double EI = m->youngs_modulus * m->width * (t * t * t) / 12.0;
     int i, j;
 
     for (i = 0; i < n; i++) {
-        beta[i] = clamped_free_root(i + 1) / L;
+        const double b = clamped_free_root(i + 1) / L;
+        beta[i] = b;
         phi[i] = (i % 2 == 0) ? 2.0 : -2.0; /* 2 (-1)^(i+1), i 1-based */
-        kdiag[i] = EI * pow(beta[i], 4) * L;
+        kdiag[i] = EI * ((b * b) * (b * b)) * L;
     }
     /* mass matrix */
     M[0] = m->hub_inertia + rhoA * L * L * L / 3.0 + m->tip_mass * L * L;
@@ -255,6 +279,7 @@ fmi2Status model_exit_initialization(ModelInstance *comp)
     if (!check_parameters(comp)) {
         return fmi2Error;
     }
+    /* the model (its errors) first, then theta0: the Python plant's order */
     switch (m->formulation) {
     case Formulation_physical:
         if (!build_physical(comp)) {
@@ -284,6 +309,10 @@ fmi2Status model_exit_initialization(ModelInstance *comp)
             return fmi2Error;
         }
     }
+    if (!isfinite(m->theta0)) {
+        bad_real(comp, "parameter '%s' must be finite, got %s", "theta0", m->theta0);
+        return fmi2Error;
+    }
     memset(m->x, 0, sizeof m->x);
     m->x[0] = m->theta0;
     m->built = 1;
@@ -293,7 +322,77 @@ fmi2Status model_exit_initialization(ModelInstance *comp)
 }
 
 /* ------------------------------------------------------------------------------------------------ */
-/* stepping                                                                                         */
+/* outputs (fmus.plant.models.LinearPlant.outputs, in the same operations)                          */
+/* ------------------------------------------------------------------------------------------------ */
+
+#define N_OUTPUTS (4 + MAX_MODES)
+static const char *const OUTPUT_NAMES[N_OUTPUTS] = {"hub_angle", "hub_rate", "tip_deflection", "tip_arc",
+                                                    "q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8"};
+
+/* output k (OUTPUT_NAMES order) of the state x.  Before a successful fmi2ExitInitializationMode the
+   outputs are those of the initial state [theta0, 0, ...] (hub_angle = theta0, tip_arc = length theta0),
+   whatever the parameters hold: a non-finite one gives a non-finite output, which the read reports. */
+static double output_value(const ModelData *m, const double *x, int k)
+{
+    double tip = 0.0;
+    int i;
+
+    if (!m->built) {
+        return k == 0 ? m->theta0 : k == 3 ? m->length * m->theta0 : 0.0;
+    }
+    switch (k) {
+    case 0: return x[0];
+    case 1: return x[m->nx / 2];
+    case 2: case 3:
+        for (i = 0; i < m->nq; i++) {
+            tip += m->tip_coef[i] * x[1 + i];
+        }
+        return k == 2 ? tip : m->length * x[0] + tip;
+    default: /* q_(k-3) */
+        return k - 3 <= m->nq ? x[k - 3] : 0.0;
+    }
+}
+
+/* the output index of a value reference, -1 if it is not an output */
+static int output_index(fmi2ValueReference vr)
+{
+    switch (vr) {
+    case vr_hub_angle: return 0;
+    case vr_hub_rate: return 1;
+    case vr_tip_deflection: return 2;
+    case vr_tip_arc: return 3;
+    case vr_q1: case vr_q2: case vr_q3: case vr_q4: case vr_q5: case vr_q6: case vr_q7: case vr_q8:
+        return 4 + (int)(vr - vr_q1);
+    default: return -1;
+    }
+}
+
+/* A read: the output's value, or, if it is not finite, fmi2Error naming it (the instance fails: every
+   later fmi2DoStep is refused); after a failure the last value each output gave (0 before any),
+   nothing computed.  As the Python plant (fmus/fmu_support.py). */
+static fmi2Status read_output(ModelInstance *comp, int k, fmi2Real *value)
+{
+    ModelData *m = &comp->data;
+    char num[PY_REPR_SIZE], when[PY_REPR_SIZE];
+    double v;
+
+    if (comp->failed) {
+        *value = m->given[k];
+        return fmi2OK;
+    }
+    v = output_value(m, m->x, k);
+    if (!isfinite(v)) {
+        *value = m->given[k];
+        fmu_fail(comp, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAMES[k], py_repr_float(num, v),
+                 py_repr_float(when, comp->time));
+        return fmi2Error;
+    }
+    *value = m->given[k] = v;
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------------------------------------ */
+/* stepping (fmus.plant.zoh, in the same operations)                                                */
 /* ------------------------------------------------------------------------------------------------ */
 
 static int update_zoh(ModelData *m, double h)
@@ -327,8 +426,10 @@ static int update_zoh(ModelData *m, double h)
 fmi2Status model_do_step(ModelInstance *comp, double h)
 {
     ModelData *m = &comp->data;
+    char a[PY_REPR_SIZE], b[PY_REPR_SIZE];
     double xn[MAX_STATES];
     const int nx = m->nx;
+    const double t = comp->time + h;
     int i, j;
 
     if (!m->built) {
@@ -338,8 +439,8 @@ fmi2Status model_do_step(ModelInstance *comp, double h)
     if (!m->have_zoh || m->zoh_h != h) {
         if (!update_zoh(m, h)) {
             m->have_zoh = 0;
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-                    "doStep at t = %.17g: the matrix exponential for step size %.17g failed", comp->time, h);
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "doStep at t=%s: the matrix exponential for step size %s failed",
+                    py_repr_float(a, comp->time), py_repr_float(b, h));
             return fmi2Error;
         }
     }
@@ -348,13 +449,23 @@ fmi2Status model_do_step(ModelInstance *comp, double h)
         for (j = 0; j < nx; j++) {
             s += m->Phi[i * nx + j] * m->x[j];
         }
-        if (!isfinite(s)) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-                    "doStep at t = %.17g, h = %.17g: the state would become non-finite (torque = %.17g)", comp->time,
-                    h, m->torque);
+        xn[i] = s;
+    }
+    /* nothing is committed unless every output and the state are finite; the outputs are named first */
+    for (i = 0; i < N_OUTPUTS; i++) {
+        double v = output_value(m, xn, i);
+        if (!isfinite(v)) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAMES[i],
+                    py_repr_float(a, v), py_repr_float(b, t));
             return fmi2Error;
         }
-        xn[i] = s;
+    }
+    for (i = 0; i < nx; i++) {
+        if (!isfinite(xn[i])) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "the state is not finite at t=%s (torque=%s)",
+                    py_repr_float(a, t), py_repr_float(b, m->torque));
+            return fmi2Error;
+        }
     }
     memcpy(m->x, xn, (size_t)nx * sizeof(double));
     return fmi2OK;
@@ -363,50 +474,6 @@ fmi2Status model_do_step(ModelInstance *comp, double h)
 /* ------------------------------------------------------------------------------------------------ */
 /* get and set                                                                                      */
 /* ------------------------------------------------------------------------------------------------ */
-
-static double tip_deflection(const ModelData *m);
-
-/* modal coordinate q_k (1-based), 0 beyond the model's coordinates */
-static double modal(const ModelData *m, int k)
-{
-    return (m->built && k <= m->nq) ? m->x[k] : 0.0;
-}
-
-/* Before a successful fmi2ExitInitializationMode the outputs are those of the initial state
-   [theta0, 0, ...]; a non-finite parameter (reported by fmi2ExitInitializationMode) reads as 0 here, so
-   that no output is ever NaN or infinite. */
-static double hub_angle(const ModelData *m)
-{
-    if (m->built) {
-        return m->x[0];
-    }
-    return isfinite(m->theta0) ? m->theta0 : 0.0;
-}
-
-static double tip_arc(const ModelData *m)
-{
-    double v = m->length * hub_angle(m) + tip_deflection(m);
-    return isfinite(v) ? v : 0.0;
-}
-
-static double hub_rate(const ModelData *m)
-{
-    return m->built ? m->x[m->nx / 2] : 0.0;
-}
-
-static double tip_deflection(const ModelData *m)
-{
-    double s = 0.0;
-    int i;
-
-    if (!m->built) {
-        return 0.0;
-    }
-    for (i = 0; i < m->nq; i++) {
-        s += m->tip_coef[i] * m->x[1 + i];
-    }
-    return s;
-}
 
 static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
 {
@@ -424,15 +491,12 @@ static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
 fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
 {
     const ModelData *m = &comp->data;
+    const int k = output_index(vr);
 
+    if (k >= 0) {
+        return read_output(comp, k, value);
+    }
     switch (vr) {
-    case vr_hub_angle: *value = hub_angle(m); return fmi2OK;
-    case vr_hub_rate: *value = hub_rate(m); return fmi2OK;
-    case vr_tip_deflection: *value = tip_deflection(m); return fmi2OK;
-    case vr_tip_arc: *value = tip_arc(m); return fmi2OK;
-    case vr_q1: case vr_q2: case vr_q3: case vr_q4: case vr_q5: case vr_q6: case vr_q7: case vr_q8:
-        *value = modal(m, (int)(vr - vr_q1) + 1);
-        return fmi2OK;
     case vr_torque: *value = m->torque; return fmi2OK;
     case vr_length: *value = m->length; return fmi2OK;
     case vr_width: *value = m->width; return fmi2OK;
