@@ -387,14 +387,14 @@ def scenario_runs(fmu_dir, tmp_path_factory):
     return out
 
 
-#: Signals of the plant's modal coordinates: tiny (q2 spans 1.5e-4) and fed by the whole state, so the
-#: plant twins' ulp-level differences (scipy's expm and numpy's BLAS against fmus/c/linalg.c's expm and
-#: plain loops, about 1e-14 absolute: tests/test_plant_c.py) are up to 8e-11 of their range.
-PLANT_SMALL = ("plant.q", "plant.tip_deflection")
-
-
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_bundled_scenarios_agree(fmu_dir, scenario_runs, name):
+def test_bundled_scenarios_agree(fmu_dir, scenario_runs, name, tmp_path):
+    """The native set against the Python set: every signal to 1e-12 of its range, bit for bit where the
+    arithmetic is the same: the command and shaper (pure functions of time) and the plant, whose twins
+    share every operation (tests/test_plant_c.py): with only the plant swapped every signal is equal.
+    What remains comes from the controller twins (a last-bit difference in the sliding-mode gains)."""
+    from smsi.orchestrate.run import run
+
     python, native = scenario_runs[name]
     assert set(native.summary["fmus"]) == set(python.summary["fmus"])
     assert all(Path(r["path"]).stem.endswith("_c") for r in native.summary["fmus"].values())
@@ -406,13 +406,24 @@ def test_bundled_scenarios_agree(fmu_dir, scenario_runs, name):
         rel = float(np.max(np.abs(x - y))) / scale
         if key.startswith("command.") or key.startswith("shaper."):
             assert rel == 0.0, key                            # bit for bit: pure functions of time
-        elif key.startswith(PLANT_SMALL):
-            assert rel <= 2e-10, (key, rel)
         else:
             assert rel <= 1e-12, (key, rel)
+    if _same_bits(a["controller.torque"], b["controller.torque"]):   # the same input: the same plant
+        assert all(_same_bits(a[k], b[k]) for k in a if k.startswith("plant.")), name
     for metric, value in python.summary["metrics"].items():
         if isinstance(value, float):
             assert native.summary["metrics"][metric] == pytest.approx(value, rel=1e-9, abs=1e-12), metric
+    plant_c = run(name, tmp_path / "plant_c", replace={"plant": fmu_dir / "plant_c.fmu"}, plots=False,
+                  fmu_dirs=[fmu_dir])
+    assert Path(plant_c.summary["fmus"]["plant"]["path"]).name == "plant_c.fmu"
+    for key in a:
+        assert _same_bits(plant_c.data[key], a[key]), key
+
+
+def _same_bits(x, y) -> bool:
+    """Equal bit for bit (signed zeros too)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    return x.shape == y.shape and bool(np.all(x.view(np.uint64) == y.view(np.uint64)))
 
 
 def test_native_runs_are_deterministic(fmu_dir, tmp_path):
