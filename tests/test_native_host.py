@@ -61,12 +61,11 @@ BAD_REALS = [
     ("command_c", {"profile": 4}, "table", "0:a"), ("command_c", {"profile": 4}, "table", "0:inf"),
     ("shaper_c", {}, "wn1", -1.0), ("shaper_c", {}, "zeta1", 1.5), ("shaper_c", {}, "n_modes", 0),
     ("shaper_c", {"type": 6}, "vtol", NAN), ("shaper_c", {"type": 2}, "impulses", "0:1; x"),
-    ("shaper_c", {}, "digitise_period", -0.005),
+    ("shaper_c", {}, "digitise_period", -0.005), ("shaper_c", {}, "digitise_period", NAN),
+    ("shaper_c", {}, "initial_command", INF), ("shaper_c", {"type": 7}, "zeta1", 0.5),
+    ("shaper_c", {"type": 6}, "zeta1", 0.99), ("shaper_c", {"type": 7, "zeta1": 0.01}, "vtol", 0.1),
+    ("controller_c", {}, "torque_limit", INF),
 ]
-#: Cases whose message does not have the form notes/semantics.md asks for ("parameter 'NAME' must ...")
-#: in the Python twin and so in the C twin, which copies it: the shaper's design math (fmus/shaper,
-#: not this file's); strict, so the mark goes when the messages are fixed.
-NOT_YET_SEMANTICS = {("shaper_c", "wn1"), ("shaper_c", "zeta1"), ("shaper_c", "vtol"), ("shaper_c", "impulses")}
 
 
 # ------------------------------------------------------------------------------------------ fixtures
@@ -240,10 +239,7 @@ def _bad_cases():
 
 
 def _bad_params():
-    return [pytest.param(n, o, p, v, id=f"{n}-{p}={v!r}",
-                         marks=[pytest.mark.xfail(strict=True, reason="message lacks \"parameter 'NAME'\" "
-                                                  "(the shaper's Python messages)")] if (n, p) in NOT_YET_SEMANTICS else [])
-            for n, o, p, v in _bad_cases()]
+    return [pytest.param(n, o, p, v, id=f"{n}-{p}={v!r}") for n, o, p, v in _bad_cases()]
 
 
 @pytest.mark.parametrize("name, other, parameter, value", _bad_params())
@@ -281,7 +277,7 @@ def test_sanitizers_report_nothing(native, tmp_path):
         for n, other, p, v in _bad_cases():
             if n == name:
                 res = run_host(host, spec, tmp_path, {**other, p: v}, "bad", env=env, steps=20,
-                               expect="" if (n, p) in NOT_YET_SEMANTICS else f"parameter '{p}'")
+                               expect=f"parameter '{p}'")
                 assert res.returncode == 0, f"{name} {p}={v!r}: {res.stdout}{res.stderr[-3000:]}"
         assert "runtime error" not in res.stderr
 

@@ -49,7 +49,7 @@ from smsi.fmus import c_fmu
 from smsi.fmus.shaper import shapers
 from smsi.fmus.shaper.analysis import insensitivity, residual_vibration
 from smsi.fmus.shaper.interface import SHAPER_TYPE
-from smsi.fmus.shaper.online import OnlineShaper
+from smsi.fmus.shaper.online import MAX_HISTORY, HistoryError, OnlineShaper
 
 digitise = importlib.import_module("smsi.fmus.shaper.digitise")   # the package re-exports a function of that name
 
@@ -626,28 +626,39 @@ def test_online_history_is_sized_from_duration_and_smallest_step(cmath):
 
 def test_online_history_bound_is_a_clear_error(cmath):
     """A 2 s shaper stepped every 1 us would need 2e6 points: the history stops at 2^20 entries with an
-    error saying why (the history is unchanged); a point before the last one is refused."""
-    c = cmath.online([0.0, 2.0], [0.5, 0.5])
+    error saying why (the history is unchanged), in C and in Python with the same message; a point
+    before the last one is refused by both, also with the same message."""
+    c, py = cmath.online([0.0, 2.0], [0.5, 0.5]), OnlineShaper([0.0, 2.0], [0.5, 0.5])
     try:
         now, err = 0.0, None
         for k in range(1 << 20):
             err = c.record(now, 1.0)
             assert err is None
+            py.record(now, 1.0)
             now = (k + 1) * 1e-6
         count = c.o.count
-        assert count == 1 << 20 and c.o.capacity == 1 << 20
+        assert count == 1 << 20 == MAX_HISTORY and c.o.capacity == 1 << 20 and len(py._t) == count
         err = c.record(now, 1.0)
         assert err is not None and err.startswith("the command history would exceed 1048576 entries: the shaper "
                                                   "lasts 2.0 s and the communication points come as close as ")
-        assert c.o.count == count
+        with pytest.raises(HistoryError) as raised:
+            py.record(now, 1.0)
+        assert str(raised.value) == err
+        assert c.o.count == count == len(py._t)
     finally:
         c.close()
-    c = cmath.online([0.0, 0.1], [0.5, 0.5])
+    c, py = cmath.online([0.0, 0.1], [0.5, 0.5]), OnlineShaper([0.0, 0.1], [0.5, 0.5])
     try:
-        assert c.record(1.0, 1.0) is None
-        assert c.record(1.0 + 5e-10, 2.0) is None               # the same instant: replaced
-        assert c.record(0.5, 1.0) == ("communication point t=0.5 lies before the last recorded one "
-                                      "t=1.0: the command history only runs forward")
+        for shaper in (c, py):
+            assert shaper.record(1.0, 1.0) is None
+            assert shaper.record(1.0 + 5e-10, 2.0) is None               # the same instant: replaced
+        err = c.record(0.5, 1.0)
+        assert err == ("communication point t=0.5 lies before the last recorded one "
+                       "t=1.0: the command history only runs forward")
+        with pytest.raises(HistoryError) as raised:
+            py.record(0.5, 1.0)
+        assert str(raised.value) == err
+        assert py._t == [1.0] and py._c == [2.0]
     finally:
         c.close()
 
@@ -755,62 +766,87 @@ def test_fmu_reference_equals_the_python_fmu(c_fmu_path, py_fmu_path, case):
     assert len(set(py.tolist())) >= 3           # the reference moves: the comparison means something
 
 
+NAN, INF = float("nan"), float("inf")
+_ZETA_LIMIT = ("must be at most 0.3 (the range of Singhose's fits: beyond it V(wn) and the humps drift off, and "
+               "from 0.4115 an amplitude is negative), got ")
+_IMPULSES = "parameter 'impulses' must be a list 't:a, t:a, ...' (times >= 0 s, amplitudes with a non-zero sum): "
+#: Bad parameters and the message both twins give: `parameter 'NAME' must ...`, the FMU's parameter named
+#: (the design math's own messages, which the CLI shows, name its arguments: `zeta1 must be ...`).
 BAD_PARAMETERS = [
-    {"type": 0}, {"type": 8}, {"n_modes": 0}, {"n_modes": 5}, {"wn1": 0.0}, {"wn1": -1.0}, {"wn1": float("nan")},
-    {"wn1": float("inf")}, {"zeta1": 1.0}, {"zeta1": -0.1}, {"zeta1": float("nan")}, {"n_modes": 2},
-    {"type": "ei", "vtol": 1.5}, {"type": "ei2", "vtol": float("nan")}, {"type": "ei", "zeta1": 0.99},
-    {"type": "ei2", "zeta1": 0.01, "vtol": 0.1}, {"digitise_period": -1.0}, {"digitise_period": 1.0},
-    {"digitise_period": float("inf")}, {"type": "impulses"}, {"type": "impulses", "impulses": "0:1, 0.1-0.5"},
-    {"type": "impulses", "impulses": "-0.1:1"}, {"type": "impulses", "impulses": "0:1, 0.5:-1"},
-    {"type": "impulses", "impulses": "0:1", "digitise_period": -0.5},
+    ({"type": 0}, "parameter 'type' must be one of 1 (none), 2 (impulses), 3 (zv), 4 (zvd), 5 (zvdd), 6 (ei), "
+                  "7 (ei2), got 0"),
+    ({"type": 8}, None), ({"n_modes": 0}, "parameter 'n_modes' must be in 1..4, got 0"), ({"n_modes": 5}, None),
+    ({"wn1": 0.0}, "parameter 'wn1' must be finite and > 0 rad/s, got 0.0"), ({"wn1": -1.0}, None),
+    ({"wn1": NAN}, None), ({"wn1": INF}, None),
+    ({"zeta1": 1.0}, "parameter 'zeta1' must be in [0, 1), got 1.0"), ({"zeta1": -0.1}, None), ({"zeta1": NAN}, None),
+    ({"n_modes": 2}, "parameter 'wn2' must be finite and > 0 rad/s, got 0.0"),
+    ({"n_modes": 3, "wn2": 50.0, "wn3": 60.0, "zeta3": 1.5}, "parameter 'zeta3' must be in [0, 1), got 1.5"),
+    ({"type": "ei", "vtol": 1.5}, "parameter 'vtol' must be in (0, 1), got 1.5"),
+    ({"type": "ei2", "vtol": NAN}, "parameter 'vtol' must be in (0, 1), got nan"),
+    ({"type": "zvd", "vtol": NAN}, "ok"),                                  # zvd takes no vtol: ignored
+    ({"type": "ei", "zeta1": 0.99}, "parameter 'zeta1' must be small enough for a damped EI shaper with vtol=0.05 "
+                                    "(its constraints have no solution on the branch of Singhose's fits), got 0.99"),
+    ({"type": "ei", "n_modes": 2, "wn2": 50.0, "zeta2": 0.6}, None),
+    ({"type": "ei2", "zeta1": 0.01, "vtol": 0.1}, "parameter 'vtol' must be 0.05 for a damped mode (Singhose's fits "
+                                                  "exist for vtol = 0.05 only), got 0.1 with zeta=0.01"),
+    ({"type": "ei2", "zeta1": 0.0, "vtol": 0.1}, "ok"),                   # undamped: exact for any vtol
+    ({"type": "ei2", "zeta1": 0.3}, "ok"),
+    ({"type": "ei2", "zeta1": 0.30000000000000004}, "parameter 'zeta1' " + _ZETA_LIMIT + "0.30000000000000004"),
+    ({"type": "ei2", "n_modes": 2, "wn2": 50.0, "zeta2": 0.5}, "parameter 'zeta2' " + _ZETA_LIMIT + "0.5"),
+    ({"digitise_period": -1.0}, "parameter 'digitise_period' must be finite and >= 0 (0: exact impulse times), "
+                                "got -1.0"),
+    ({"digitise_period": NAN}, None), ({"digitise_period": INF}, None),
+    ({"digitise_period": 1.0}, "parameter 'digitise_period' must be shorter than half the damped period of mode "
+                               "1, pi/wd = 0.101107 s, to digitise, got 1.0"),
+    ({"n_modes": 2, "wn2": 200.0, "zeta2": 0.01, "digitise_period": 0.02}, None),
+    ({"initial_command": INF}, "parameter 'initial_command' must be finite, got inf"),
+    ({"type": "none", "initial_command": NAN}, "parameter 'initial_command' must be finite, got nan"),
+    ({"type": "impulses"}, _IMPULSES + "impulse list is empty; expected 't:a, t:a, ...'"),
+    ({"type": "impulses", "impulses": "0:1, 0.1-0.5"}, _IMPULSES + "impulse 2 '0.1-0.5' is not 'time:amplitude'"),
+    ({"type": "impulses", "impulses": "-0.1:1"}, _IMPULSES + "impulse times must be >= 0, got -0.1"),
+    ({"type": "impulses", "impulses": "0:1, 0.5:-1"}, _IMPULSES + "impulse amplitudes must have a non-zero sum"),
+    ({"type": "impulses", "impulses": "0:1", "digitise_period": -0.5}, None),
+    ({"wn1": 1e-308}, "parameters 'wn1', 'zeta1' must give a shaper that can be designed: impulse times and "
+                      "amplitudes must be finite"),
 ]
 
 
-@pytest.mark.parametrize("params", BAD_PARAMETERS, ids=lambda p: ",".join(f"{k}={v}" for k, v in p.items()))
-def test_bad_parameter_is_the_python_twins_error(c_fmu_path, py_fmu_path, params):
-    """fmi2ExitInitializationMode is fmi2Error with the message the Python twin logs (the Python FMU
-    itself returns what pythonfmu allows); every later doStep is refused quoting it."""
-    messages = []
-    for path in (py_fmu_path, c_fmu_path):
-        f = Fmu(path)
-        try:
-            f.fmu.setupExperiment(startTime=0.0)
-            f.fmu.enterInitializationMode()
-            f.set(**params)
-            try:
-                f.fmu.exitInitializationMode()
-                assert path == py_fmu_path, "the C FMU accepted a bad parameter"
-            except FMICallException as e:
-                assert e.status == FMI_ERROR or path == py_fmu_path   # pythonfmu may say fatal
-            # pythonfmu may put its own line before the message ("Fatal py exception encountered: ...")
-            messages.append(f.errors()[0].splitlines()[-1])
-            if path == c_fmu_path:
-                with pytest.raises(FMICallException):
-                    f.fmu.doStep(0.0, 1e-3)
-                assert f.errors()[-1] == f"fmi2DoStep: refused: the instance failed earlier: {messages[-1]}"
-        finally:
-            f.free()
-    assert messages[1] == messages[0]
-
-
-@pytest.mark.parametrize("params, message", [
-    ({"digitise_period": float("nan")}, "parameter 'digitise_period' must be >= 0, got nan"),
-    ({"initial_command": float("inf")}, "parameter 'initial_command' must be finite, got inf"),
-    ({"type": "none", "initial_command": float("nan")}, "parameter 'initial_command' must be finite, got nan"),
-])
-def test_non_finite_parameters_are_errors(c_fmu_path, params, message):
-    """Parameters the Python twin lets through (a NaN period is taken as 0, a non-finite initial command
-    gives a reference it reads as 0): notes/semantics.md makes them bad parameters."""
-    f = Fmu(c_fmu_path)
+def _exit_initialization(path, params):
+    """(status of fmi2ExitInitializationMode: 'ok' or the exception's, its last error message or None)"""
+    f = Fmu(path)
     try:
         f.fmu.setupExperiment(startTime=0.0)
         f.fmu.enterInitializationMode()
         f.set(**params)
-        with pytest.raises(FMICallException):
+        try:
             f.fmu.exitInitializationMode()
-        assert f.errors() == [message]
+        except FMICallException as e:
+            # pythonfmu may put its own line before the message ("Fatal py exception encountered: ...")
+            message = f.errors()[0].splitlines()[-1]
+            if path.stem.endswith("_c"):
+                assert e.status == FMI_ERROR
+                with pytest.raises(FMICallException):
+                    f.fmu.doStep(0.0, 1e-3)
+                assert f.errors()[-1] == f"fmi2DoStep: refused: the instance failed earlier: {message}"
+            return message
+        assert f.errors() == []
+        return "ok"
     finally:
         f.free()
+
+
+@pytest.mark.parametrize("params, message", BAD_PARAMETERS,
+                         ids=lambda p: ",".join(f"{k}={v}" for k, v in p.items()) if isinstance(p, dict) else "")
+def test_bad_parameter_is_the_same_error_in_both_twins(c_fmu_path, py_fmu_path, params, message):
+    """fmi2ExitInitializationMode fails (C: fmi2Error; Python: what pythonfmu allows) with the same message
+    in both twins, naming the FMU's parameter in the form notes/semantics.md asks for (given here where
+    written out); every later doStep of the C twin is refused quoting it."""
+    py, c = _exit_initialization(py_fmu_path, params), _exit_initialization(c_fmu_path, params)
+    assert c == py
+    if message is not None:
+        assert py == message
+    if py != "ok":
+        assert py.startswith("parameter '") or py.startswith("parameters '"), py
 
 
 def test_fmu_semantics(c_fmu_path):
@@ -856,6 +892,46 @@ def test_fmu_semantics(c_fmu_path):
                                   "finite (inf) at t=0.25")
     finally:
         f.free()
+
+
+def test_a_point_before_the_last_is_an_error_of_both_twins(c_fmu_path, py_fmu_path):
+    """doStep at a communication point before the last recorded one fails the step (and the instance)
+    with the same message in both twins; the points before it were shaped normally."""
+    messages = []
+    for path in (py_fmu_path, c_fmu_path):
+        f = Fmu(path)
+        try:
+            f.fmu.setupExperiment(startTime=0.0)
+            f.fmu.enterInitializationMode()
+            f.set(type="impulses", impulses="0:1, 0.1:1", command=1.0)
+            f.fmu.exitInitializationMode()
+            f.fmu.doStep(0.0, 0.1)
+            f.fmu.doStep(0.1, 0.1)
+            assert f.reference() == 1.0
+            with pytest.raises(FMICallException):
+                f.fmu.doStep(0.05, 0.1)
+            messages.append(f.errors()[-1].splitlines()[-1])
+            with pytest.raises(FMICallException):
+                f.fmu.doStep(0.15, 0.1)
+            assert f.errors()[-1].endswith(f"fmi2DoStep: refused: the instance failed earlier: {messages[-1]}")
+        finally:
+            f.free()
+    assert messages == ["communication point t=0.05 lies before the last recorded one t=0.1: the command history "
+                        "only runs forward"] * 2
+
+
+def test_registry_limits_agree(cmath):
+    """Where each type's shaper of one mode exists (the FMU names zeta<i> or vtol from this): the C
+    registry's limits give the Python's verdict and text, across zeta and vtol (the EI's solvable branch,
+    ei2's vtol and zeta bounds, none for the ZV^n family)."""
+    outside = 0
+    for kind in TYPES:
+        for zeta in (0.0, 1e-9, 0.05, 0.3, 0.30000000000000004, 0.45, 0.5, 0.55, 0.6, 0.9, 0.999):
+            for vtol in (0.01, 0.05, 0.05 + 2e-12, 0.1, 0.3):
+                want = shapers.shaper_def(kind).limits(zeta, vtol)
+                assert cmath.limits(kind, zeta, vtol) == want, (kind, zeta, vtol)
+                outside += want is not None
+    assert outside > 50
 
 
 def test_fmu_reset_and_instances(c_fmu_path, tmp_path):

@@ -472,7 +472,7 @@ def test_errors_name_the_problem():
     with pytest.raises(ShaperError, match="empty"):
         parse_impulses(" , ")
     with pytest.raises(ShaperError, match=r"^ei2: vtol must be 0\.05 for a damped mode \(Singhose's fits exist for "
-                                          r"vtol = 5 % only\), got 0\.1 with zeta=0\.01$"):
+                                          r"vtol = 0\.05 only\), got 0\.1 with zeta=0\.01$"):
         design("ei2", [(1.0, 0.01)], vtol=0.1)
     with pytest.raises(ShaperError, match=r"^ei2: zeta must be at most 0\.3 .*, got 0\.31$"):
         design("ei2", [(1.0, 0.31)])

@@ -424,7 +424,7 @@ def _ei2_limits(zeta: float, vtol: float):
     if zeta == 0.0:
         return None
     if abs(vtol - DEFAULT_VTOL) > 1e-12:
-        return "vtol", (f"must be {DEFAULT_VTOL} for a damped mode (Singhose's fits exist for vtol = 5 % only), "
+        return "vtol", (f"must be {DEFAULT_VTOL} for a damped mode (Singhose's fits exist for vtol = 0.05 only), "
                         f"got {vtol!r} with zeta={zeta!r}")
     if not zeta <= EI2_MAX_ZETA:
         return "zeta", (f"must be at most {EI2_MAX_ZETA} (the range of Singhose's fits: beyond it V(wn) and the "

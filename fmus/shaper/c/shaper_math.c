@@ -737,7 +737,7 @@ static int ei2_limits(double zeta, double vtol, const char **argument, char *req
     if (fabs(vtol - SHAPER_DEFAULT_VTOL) > 1e-12) {
         *argument = "vtol";
         set_error(requirement, size,
-                  "must be 0.05 for a damped mode (Singhose's fits exist for vtol = 5 %% only), got %s with zeta=%s",
+                  "must be 0.05 for a damped mode (Singhose's fits exist for vtol = 0.05 only), got %s with zeta=%s",
                   repr(bv, vtol), repr(bz, zeta));
         return -1;
     }
