@@ -2,7 +2,7 @@
 
 A drop-in for the Python plant FMU: the same interface (fmus/plant/interface.py: names, value references,
 types, units, start values, dependencies), the same numbers, much faster. The C sources live in
-``fmus/plant/c/`` (config.h, model.c; the FMI 2 layer and linalg are shared, in ``fmus/c/``);
+``fmus/plant/c/`` (config.h, model.c; the FMI 2 layer, linalg and pyrepr are shared, in ``fmus/c/``);
 fmus/c_fmu.py generates ``vr.h`` (included by ``config.h``: value references, the
 Formulation enumeration, start values from fmus/plant/params.py DEFAULTS), ``guid.h`` and
 ``modelDescription.xml`` from the declaration, compiles ``binaries/linux64/plant_c.so`` and zips it all.
@@ -21,7 +21,7 @@ _NATIVE = NATIVE_PARTS[MODEL_IDENTIFIER]   # the one list of its files (fmus/c_f
 C_DIR = _NATIVE.c_dir
 C_SOURCES = _NATIVE.sources                # compiled, listed in <SourceFiles> (with the shared units')
 C_HEADERS = _NATIVE.headers                # shipped; vr.h and guid.h are generated
-SHARED = _NATIVE.shared                    # fmus/c: the FMI 2 layer, and LU + expm for the exact ZOH
+SHARED = _NATIVE.shared                    # fmus/c: the FMI 2 layer, LU + expm for the exact ZOH, pyrepr
 
 
 def build_plant_c(out_path: Path, with_binary: bool = True) -> Path:
