@@ -164,7 +164,8 @@ def register_interface(slave, interface, getters: dict, on_input=None) -> None:
     * Each output is computed on demand by its getter, so feedthrough outputs see the inputs just set.
       A getter that fails, or whose value is not finite, fails the instance with an error naming the
       output and the time; once the instance has failed, a getter returns the last value it gave
-      (0.0 before any), without computing.
+      (0.0 before any), without computing.  Before exit_initialization_mode a getter that fails (a bad
+      parameter the output needs) fails the read only: the parameters may still change (as in the C twins).
     """
     slave._smsi_interface = interface
     slave._smsi_initialized = False
@@ -216,7 +217,8 @@ def _checked_getter(slave, v, getter):
             raise
         except Exception as error:   # noqa: BLE001
             text = describe(error)
-            _record(slave, text)
+            if slave._smsi_initialized:
+                _record(slave, text)
             raise_fmi_error(slave, text)
         if not integer and not math.isfinite(value):
             text = f"output '{v.name}' is not finite ({value!r}){_at(slave)}"

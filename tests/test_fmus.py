@@ -126,11 +126,13 @@ def test_controller_fmu_torque_limit(fmu_dir):
 
 
 @pytest.mark.parametrize("parameter, value", [
-    ("sample_time", 0.0), ("mode", 3), ("eps1", -1.0), ("lambda1", -7.0), ("law", 0)])
+    ("sample_time", 0.0), ("mode", 3), ("eps1", -1.0), ("lambda1", -7.0), ("law", 0), ("damping", math.nan),
+    ("torque_limit", math.nan), ("torque_limit", math.inf)])
 def test_controller_fmu_bad_parameter_is_an_error_naming_it(fmu_dir, parameter, value):
+    """The message names the FMU's parameter (`parameter 'lambda1' must ...`), not the design function's
+    argument it is passed as (design.py's 'surface_poles'); torque_limit NaN or inf is refused too."""
     with driven_fmu(fmu_dir / "controller.fmu", initialize=False, **{parameter: value}) as fmu:
-        names = {"eps1": "eps", "lambda1": "pole"}
-        assert_refused(fmu, names.get(parameter, parameter), outputs=["torque", "sigma"])
+        assert_refused(fmu, f"parameter '{parameter}' must ", outputs=["torque", "sigma"])
 
 
 # ------------------------------------------------------------------------------------------ shaper
@@ -188,9 +190,13 @@ def test_shaper_fmu_unknown_type_lists_known_ones(fmu_dir):
         assert any("99" in m and "4 (zvd)" in m and "1 (none)" in m for m in fmu.messages), fmu.messages
 
 
-def test_shaper_fmu_bad_zeta_names_it(fmu_dir):
-    with driven_fmu(fmu_dir / "shaper.fmu", initialize=False, zeta1=1.5) as fmu:
-        assert_refused(fmu, "zeta", outputs=["reference"])
+@pytest.mark.parametrize("parameter, value", [
+    ("zeta1", 1.5), ("wn1", -1.0), ("vtol", math.nan), ("digitise_period", math.nan), ("initial_command", math.inf)])
+def test_shaper_fmu_bad_parameter_names_it(fmu_dir, parameter, value):
+    """`parameter 'zeta1' must be in [0, 1), got 1.5`: the FMU's parameter, not the design math's argument
+    (`zeta1 must be ...`, as the CLI says it); a NaN digitise_period or an infinite initial_command too."""
+    with driven_fmu(fmu_dir / "shaper.fmu", initialize=False, type="ei", **{parameter: value}) as fmu:
+        assert_refused(fmu, f"parameter '{parameter}' must ", outputs=["reference"])
 
 
 # ----------------------------------------------------------------------------------------- command

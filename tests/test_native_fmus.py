@@ -40,14 +40,17 @@ class Fmu:
 
     _unzipped: dict = {}
 
-    def __init__(self, path: Path, t0: float = 0.0, **parameters):
+    def __init__(self, path: Path, t0: float = 0.0, logging: bool = False, **parameters):
         self.md = read_model_description(str(path))
         self.vars = {v.name: v for v in self.md.modelVariables}
         folder = self._unzipped.setdefault(str(path), extract(str(path)))
         self.messages: list[str] = []
+        self.errors: list[str] = []          # the messages logged with status fmi2Error or worse
 
         def logger(component, instance, status, category, message):
             self.messages.append(message.decode(errors="replace"))
+            if status >= 3:
+                self.errors.append(self.messages[-1])
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -56,7 +59,7 @@ class Fmu:
         self._callbacks = cb
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=folder,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="twin")
-        self.fmu.instantiate(loggingOn=False, callbacks=cb)
+        self.fmu.instantiate(loggingOn=logging, callbacks=cb)   # the Python FMUs log only when on
         self.fmu.setupExperiment(startTime=t0)
         self.fmu.enterInitializationMode()
         self.set(**parameters)
@@ -247,6 +250,102 @@ def test_controller_c_messages_name_its_parameters(fmu_dir):
         f.fmu.doStep(0.0, 0.005)                              # refused: quotes the first error
     assert "failed earlier: output 'torque' is not finite (-inf) at t=0.0" in f.messages[-1]
     f.close()
+
+
+NAN, INF = float("nan"), float("inf")
+#: Bad controller parameters and the message both twins give (None: checked equal, not written out),
+#: the FMU's own parameter named (design.py's messages, which `smsi design smc` shows, name its arguments).
+CONTROLLER_BAD = [
+    ({"sample_time": 0.0}, "parameter 'sample_time' must be positive and finite, got 0.0"),
+    ({"sample_time": NAN}, None), ({"sample_time": INF}, None),
+    ({"torque_limit": -1.0}, "parameter 'torque_limit' must be finite and >= 0 (0 = no limit), got -1.0"),
+    ({"torque_limit": NAN}, "parameter 'torque_limit' must be finite and >= 0 (0 = no limit), got nan"),
+    ({"torque_limit": INF}, "parameter 'torque_limit' must be finite and >= 0 (0 = no limit), got inf"),
+    ({"mode": 3}, "parameter 'mode' must be one of 1 (smc), 2 (pd), got 3"),
+    ({"law": 0}, "parameter 'law' must be one of 1 (discrete), 2 (continuous), got 0"),
+    ({"mode": 2, "kp": NAN}, "parameter 'kp' must be finite, got nan"),
+    ({"mode": 2, "kd": INF}, "parameter 'kd' must be finite, got inf"),
+    ({"mode": 2, "lambda1": -1.0, "inertia": 0.0}, "ok"),           # PD uses no sliding-mode parameter
+    ({"inertia": 0.0}, "parameter 'inertia' must be positive and finite, got 0.0"),
+    ({"inertia": INF}, None),
+    ({"damping": NAN}, "parameter 'damping' must be finite, got nan"),
+    ({"stiffness": -INF}, "parameter 'stiffness' must be finite, got -inf"),
+    ({"lambda1": -1.0}, "parameter 'lambda1' must be positive and finite, got -1.0"),
+    ({"lambda1": 0.0}, None), ({"law": 2, "lambda1": NAN}, None),
+    ({"eps1": -1.0}, "parameter 'eps1' must be non-negative and finite, got -1.0"),
+    ({"eps1": INF}, None), ({"law": 2, "eps1": NAN}, None),
+    ({"coulomb_friction": -1.0}, "parameter 'coulomb_friction' must be non-negative and finite, got -1.0"),
+    ({"coulomb_friction": NAN}, None),                      # NaN != 0: the nonlinear law, which checks it
+    ({"eta": -2.0}, "parameter 'eta' must be non-negative and finite, got -2.0"),
+    ({"eta": 1.0, "phi": -0.1}, "parameter 'phi' must be non-negative and finite, got -0.1"),
+    ({"law": 2, "phi": NAN}, "parameter 'phi' must be non-negative and finite, got nan"),
+    ({"phi": NAN}, "ok"),                                   # the discrete law has no switching term
+    ({"lambda1": -1.0, "eps1": NAN}, "parameter 'lambda1' must be positive and finite, got -1.0"),  # the first
+    ({"inertia": 1e-310}, "parameter 'inertia' must be large enough for a finite design model (1/inertia, "
+                          "damping/inertia, stiffness/inertia), got 1e-310 with damping 1.134469696969697 and "
+                          "stiffness 0.0"),
+    ({"law": 2, "inertia": 1e-300, "damping": 1e10}, None),
+    ({"inertia": 1.0, "damping": 0.0, "stiffness": -1.0, "sample_time": 40.0},   # unstable, T long: Wc singular
+     "parameter 'sample_time' must give a controllable sampled design model: the poles cannot be placed at "
+     "sample_time 40.0"),
+    ({"damping": -1.0, "sample_time": 1000.0}, None),     # e^(1000): the sampled model is not finite
+    ({"stiffness": -1.0, "sample_time": 1000.0}, None),
+]
+
+
+def _controller_exit(path, params):
+    """'ok', or the messages of a failed fmi2ExitInitializationMode (pythonfmu's own first line dropped)."""
+    f = Fmu(path, logging=True, **params)
+    try:
+        f.fmu.exitInitializationMode()
+        return "ok"
+    except FMICallException:
+        return [m.splitlines()[-1] for m in f.errors]
+    finally:
+        f.close()
+
+
+@pytest.mark.parametrize("params, message", CONTROLLER_BAD, ids=lambda p: ",".join(f"{k}={v!r}" for k, v in p.items())
+                         if isinstance(p, dict) else "")
+def test_controller_twins_name_the_same_bad_parameter(fmu_dir, params, message):
+    """fmi2ExitInitializationMode fails in both twins with the message naming the FMU's parameter
+    (`parameter 'NAME' must ...`): the Python twin with the first bad parameter's, the C twin with one
+    message per bad parameter, the first the same (it is the one every later doStep quotes)."""
+    py, c = _controller_exit(fmu_dir / "controller.fmu", params), _controller_exit(fmu_dir / "controller_c.fmu", params)
+    if py == "ok" or c == "ok":
+        assert py == c == "ok" == message
+        return
+    assert len(py) == 1 and c[0] == py[0], (py, c)
+    assert c[0].startswith("parameter '"), c
+    if message is not None:
+        assert py[0] == message
+    bad = sum(1 for m in c if m.startswith("parameter '"))
+    assert bad == len(c) >= 1
+
+
+@pytest.mark.parametrize("part, bad, good, inputs", [
+    ("controller", {"lambda1": -1.0}, {"lambda1": 7.0}, {"hub_angle": 1.0}),
+    ("shaper", {"zeta1": 1.5}, {"zeta1": 0.01}, {"command": 1.0}),
+    ("command", {"amplitude": float("nan")}, {"amplitude": 1.0}, {}),
+])
+def test_a_read_needing_a_bad_parameter_in_initialisation_fails_the_read_only(fmu_dir, part, bad, good, inputs):
+    """In initialization mode the parameters may still change: a read of an output that needs a bad one
+    fails (C fmi2Error, Python fmi2Fatal) naming it, and once it is corrected the instance initialises and
+    steps, in both twins."""
+    output = {"controller": "torque", "shaper": "reference", "command": "command"}[part]
+    for name in (part, f"{part}_c"):
+        f = Fmu(fmu_dir / f"{name}.fmu", logging=True, **bad)
+        try:
+            f.set(**inputs)
+            with pytest.raises(FMICallException):
+                f.get(output)
+            assert f.errors[-1].splitlines()[-1].startswith(f"parameter '{next(iter(bad))}' must "), f.errors
+            f.set(**good)
+            f.fmu.exitInitializationMode()
+            f.fmu.doStep(0.0, 0.001)
+            assert math.isfinite(f.get(output)[0])
+        finally:
+            f.close()
 
 
 # ------------------------------------------------------------------------------------------- command

@@ -46,32 +46,63 @@ class controller(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._t0 = self._time = start_time
 
+    # The parameters are checked here by the FMU's own names, in the order fmus/controller/c/smc.c checks
+    # them, with the same messages (the design math's own messages name its arguments: 'surface_poles').
+    def _positive(self, name: str) -> float:
+        value = getattr(self, name)
+        if not (math.isfinite(value) and value > 0.0):
+            fail(f"parameter '{name}' must be positive and finite, got {value!r}")
+        return value
+
+    def _non_negative(self, name: str) -> float:
+        value = getattr(self, name)
+        if not (math.isfinite(value) and value >= 0.0):
+            fail(f"parameter '{name}' must be non-negative and finite, got {value!r}")
+        return value
+
+    def _finite(self, name: str) -> float:
+        value = getattr(self, name)
+        if not math.isfinite(value):
+            fail(f"parameter '{name}' must be finite, got {value!r}")
+        return value
+
     def _build_law(self):
-        T = self.sample_time
-        if not (math.isfinite(T) and T > 0):
-            fail(f"parameter 'sample_time' must be positive and finite, got {T}")
-        u_max = self.torque_limit if self.torque_limit > 0 else math.inf
-        if self.torque_limit < 0:
-            fail(f"parameter 'torque_limit' must be >= 0 (0 = no limit), got {self.torque_limit}")
+        T = self._positive("sample_time")
+        if not (math.isfinite(self.torque_limit) and self.torque_limit >= 0.0):
+            fail(f"parameter 'torque_limit' must be finite and >= 0 (0 = no limit), got {self.torque_limit!r}")
+        u_max = self.torque_limit if self.torque_limit > 0.0 else math.inf
         mode, law = choice(self, "mode"), choice(self, "law")
+        if mode == "pd":
+            return laws.PDLaw(self._finite("kp"), self._finite("kd"), u_max=u_max)
+        nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
+        continuous = law == "continuous" or nonlinear
+        inertia = self._positive("inertia")
+        damping, stiffness = self._finite("damping"), self._finite("stiffness")
+        if continuous:
+            self._non_negative("coulomb_friction")
+        lambda1, eps1 = self._positive("lambda1"), self._non_negative("eps1")
+        if continuous:
+            self._non_negative("eta")
+            self._non_negative("phi")
+        minv = 1.0 / inertia                       # the design model's M^-1, M^-1 C, M^-1 K (design.py)
+        if not (math.isfinite(minv) and math.isfinite(minv * damping) and math.isfinite(minv * stiffness)):
+            fail(f"parameter 'inertia' must be large enough for a finite design model (1/inertia, "
+                 f"damping/inertia, stiffness/inertia), got {inertia!r} with damping {damping!r} and stiffness "
+                 f"{stiffness!r}")
+        M, C, K = [[inertia]], [[damping]], [[stiffness]]
+        if continuous:
+            return laws.sliding_mode_from_mck(M, C, K, surface=[-lambda1], eps=eps1, coulomb=self.coulomb_friction,
+                                              eta=self.eta, phi=self.phi, u_max=u_max)
         try:
-            if mode == "pd":
-                return laws.PDLaw(self.kp, self.kd, u_max=u_max)
-            if not (math.isfinite(self.inertia) and self.inertia > 0):
-                fail(f"parameter 'inertia' must be positive and finite, got {self.inertia}")
-            M, C, K = [[self.inertia]], [[self.damping]], [[self.stiffness]]
-            nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
-            if law == "continuous" or nonlinear:
-                return laws.sliding_mode_from_mck(M, C, K, surface=[-self.lambda1], eps=self.eps1,
-                                                  coulomb=self.coulomb_friction, eta=self.eta, phi=self.phi,
-                                                  u_max=u_max)
-            A, B = design.linear_model_from_mck(M, C, K)
-            S = design.surface_from_poles([-self.lambda1])
-            K_eq = design.equivalent_gain(A, B, S, self.eps1)
-            Kd = design.discrete_gain(A, B, design.closed_loop_poles(A, B, K_eq), T)
-            return laws.LinearStateFeedback(Kd, u_max=u_max, S=S)
-        except ValueError as error:   # DesignError, SingularSBError: one line naming the parameter
-            fail(str(error))
+            with np.errstate(all="ignore"):          # an overflow (e^(a T)) is the error below, not a warning
+                A, B = design.linear_model_from_mck(M, C, K)
+                S = design.surface_from_poles([-lambda1])
+                K_eq = design.equivalent_gain(A, B, S, eps1)
+                Kd = design.discrete_gain(A, B, design.closed_loop_poles(A, B, K_eq), T)
+                return laws.LinearStateFeedback(Kd, u_max=u_max, S=S)
+        except (design.DesignError, np.linalg.LinAlgError):   # Wc singular or not finite at this T, Kd not
+            fail(f"parameter 'sample_time' must give a controllable sampled design model: the poles cannot be "
+                 f"placed at sample_time {T!r}")                # finite: smc.c's smc_design finds the same
 
     def _compute(self) -> tuple[float, float]:
         law = self._law or self._build_law()

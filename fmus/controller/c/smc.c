@@ -172,6 +172,16 @@ int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *cont
     law->minv = 1.0 / p->inertia;
     law->minv_c = law->minv * p->damping;
     law->minv_k = law->minv * p->stiffness;
+    if (!(isfinite(law->minv) && isfinite(law->minv_c) && isfinite(law->minv_k))) {
+        char msg[MESSAGE_SIZE], bi[PY_REPR_SIZE], bc[PY_REPR_SIZE], bk[PY_REPR_SIZE];
+        snprintf(msg, sizeof msg, "parameter 'inertia' must be large enough for a finite design model (1/inertia, "
+                 "damping/inertia, stiffness/inertia), got %s with damping %s and stiffness %s",
+                 py_repr_float(bi, p->inertia), py_repr_float(bc, p->damping), py_repr_float(bk, p->stiffness));
+        if (report != NULL) {
+            report(context, msg);
+        }
+        return 1;
+    }
     law->sb_inv = 1.0 / law->minv;
     law->lambda1 = p->lambda1;
     law->eps = p->eps1;

@@ -47,7 +47,8 @@ typedef struct {
 
 /* Check the parameters and design the law.  Returns the number of bad parameters (0 on success); for
    each, report(context, message) is called with a one-line message naming it ("parameter 'eps1' must
-   be ..."), in the order the Python twin checks them. */
+   be ..."), in the order the Python twin (smsi_controller_fmu.py _build_law) checks them, with its
+   texts: the first message is the one the Python twin fails with (it stops there). */
 typedef void (*SmcReport)(void *context, const char *message);
 int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *context);
 
