@@ -390,6 +390,7 @@ def test_command_c_reads_tables_as_profiles_py(fmu_dir, text):
         want = None
     except ProfileError as error:
         want = str(error)
+        assert want.startswith("parameter 'table' must "), want      # notes/semantics.md's form
     if want is not None:
         f = Fmu(fmu_dir / "command_c.fmu", profile=4, table=text)
         with pytest.raises(FMICallException):

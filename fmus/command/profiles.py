@@ -28,15 +28,15 @@ def parse_table(text: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
             t, v = item.split(":")
             t, v = float(t), float(v)
         except ValueError:
-            raise ProfileError(f"parameter 'table': cannot read entry {item.strip()!r}; expected 't:v; t:v; ...'") from None
+            raise ProfileError(f"parameter 'table' must be entries 't:v; t:v; ...', got entry {item.strip()!r}") from None
         if not (math.isfinite(t) and math.isfinite(v)):
-            raise ProfileError(f"parameter 'table': entry {item.strip()!r} is not finite")
+            raise ProfileError(f"parameter 'table' must have finite entries, got entry {item.strip()!r}")
         if times and t <= times[-1]:
-            raise ProfileError(f"parameter 'table': times must increase strictly, {t} follows {times[-1]}")
+            raise ProfileError(f"parameter 'table' must have strictly increasing times, got {t!r} after {times[-1]!r}")
         times.append(t)
         values.append(v)
     if not times:
-        raise ProfileError("parameter 'table' is empty; expected 't:v; t:v; ...'")
+        raise ProfileError("parameter 'table' must not be empty: expected 't:v; t:v; ...'")
     return tuple(times), tuple(values)
 
 
@@ -70,7 +70,7 @@ class Profile:
             raise ProfileError(f"parameter 'duration' must be positive for a {self.kind} profile, got {self.duration!r}")
         if self.kind == "table":
             if not self.table_times:
-                raise ProfileError("parameter 'table' is empty; expected 't:v; t:v; ...'")
+                raise ProfileError("parameter 'table' must not be empty: expected 't:v; t:v; ...'")
             if self.interpolation not in ("hold", "linear"):
                 raise ProfileError(f"parameter 'interpolation' must be 'hold' or 'linear', got {self.interpolation!r}")
         return self

@@ -79,16 +79,17 @@ int profile_parse_table(const char *text, double *times, double *values, size_t 
         }
         if (colons != 1 || py_parse_float(text + start, colon - start, scratch, &t) != 0 ||
             py_parse_float(text + colon + 1, end - colon - 1, scratch, &v) != 0) {
-            entry_error(report, context, "parameter 'table': cannot read entry %s; " TABLE_FORMAT, text + a, b - a);
+            entry_error(report, context, "parameter 'table' must be entries 't:v; t:v; ...', got entry %s", text + a,
+                        b - a);
             return -1;
         }
         if (!(isfinite(t) && isfinite(v))) {
-            entry_error(report, context, "parameter 'table': entry %s is not finite", text + a, b - a);
+            entry_error(report, context, "parameter 'table' must have finite entries, got entry %s", text + a, b - a);
             return -1;
         }
         if (count > 0 && t <= times[count - 1]) {
             char msg[MESSAGE_SIZE], r1[PY_REPR_SIZE], r0[PY_REPR_SIZE];
-            snprintf(msg, sizeof msg, "parameter 'table': times must increase strictly, %s follows %s",
+            snprintf(msg, sizeof msg, "parameter 'table' must have strictly increasing times, got %s after %s",
                      py_repr_float(r1, t), py_repr_float(r0, times[count - 1]));
             say(report, context, msg);
             return -1;
@@ -99,7 +100,7 @@ int profile_parse_table(const char *text, double *times, double *values, size_t 
         start = end + 1;
     }
     if (count == 0) {
-        say(report, context, "parameter 'table' is empty; " TABLE_FORMAT);
+        say(report, context, "parameter 'table' must not be empty: " TABLE_FORMAT);
         return -1;
     }
     *n = count;
