@@ -422,17 +422,48 @@ def pyrepr(tmp_path_factory):
     return lib
 
 
+def _repr_mismatches(pyrepr, values) -> list[tuple[float, str]]:
+    buf = ctypes.create_string_buffer(32)
+    out = []
+    for v in values:
+        got = pyrepr.py_repr_float(buf, v).decode()
+        if got != repr(float(v)):
+            out.append((v, got))
+    return out
+
+
 def test_pyrepr_writes_floats_as_python(pyrepr):
-    rng = np.random.default_rng(3)
     values = [0.0, -0.0, 1.0, -1.5, 0.1, 0.25, 1e-5, 1e-4, 0.0001234, 1e15, 1e16, 9999999999999998.0,
               123456789012345678.0, 5e-324, 1.7976931348623157e308, 2.0 ** -1074, math.pi, 1 / 3, 0.005, 0.003 * 5,
-              float("inf"), float("-inf"), float("nan"), 31.072004364063318, 1.5707963267948966]
-    values += [struct.unpack("d", struct.pack("Q", int(b)))[0] for b in rng.integers(0, 2 ** 63, 3000, dtype=np.uint64)]
-    values += list(10.0 ** rng.uniform(-8, 20, 2000)) + list(np.round(rng.uniform(-100, 100, 1000), 3))
-    buf = ctypes.create_string_buffer(32)
-    bad = [(v, pyrepr.py_repr_float(buf, v).decode()) for v in values
-           if pyrepr.py_repr_float(buf, v).decode() != repr(float(v))]
-    assert bad == []
+              float("inf"), float("-inf"), float("nan"), 31.072004364063318, 1.5707963267948966, 2.0 ** -24,
+              2.2250738585072014e-308, 2.225073858507201e-308, 9.999999999999999e22, 1e23, 8.41e21]
+    assert _repr_mismatches(pyrepr, values) == []
+
+
+def test_pyrepr_every_power_of_two_as_python(pyrepr):
+    """Every power of two, 2^-1074 .. 2^1023, both signs, and its two neighbours: at a power of two the
+    doubles that read back lie asymmetrically (the gap below is half the gap above), so the correctly
+    rounded shortest decimal may not read back while its neighbour does: 2^-24 is 5.960464477539063e-08,
+    not ...0625e-08 rounded to ...062 (46 powers of two printed a digit too many before)."""
+    values = []
+    for k in range(-1074, 1024):
+        x = 2.0 ** k
+        values += [x, -x, math.nextafter(x, 0.0), math.nextafter(x, math.inf)]
+    assert _repr_mismatches(pyrepr, values) == []
+    assert pyrepr.py_repr_float(ctypes.create_string_buffer(32), 2.0 ** -24) == b"5.960464477539063e-08"
+
+
+def test_pyrepr_random_doubles_as_python(pyrepr):
+    """100000 doubles of random bits (every exponent, subnormals included), 20000 short decimals, powers
+    of ten and their neighbours: Python's repr character for character."""
+    rng = np.random.default_rng(11)
+    bits = rng.integers(0, 2 ** 64, 100_000, dtype=np.uint64)
+    values = [v for v in struct.unpack(f"{bits.size}d", bits.tobytes()) if math.isfinite(v)]
+    values += [float(round(x, int(d))) for x, d in zip(10.0 ** rng.uniform(-12, 22, 20_000), rng.integers(0, 8, 20_000))]
+    values += [y for k in range(-323, 309) for y in (10.0 ** k, math.nextafter(10.0 ** k, 0.0),
+                                                     math.nextafter(10.0 ** k, math.inf))]
+    assert len(values) > 110_000
+    assert _repr_mismatches(pyrepr, values) == []
 
 
 def test_pyrepr_reads_floats_as_python(pyrepr):

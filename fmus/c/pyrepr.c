@@ -33,11 +33,76 @@ static char decimal_point(void)
     return (lc != NULL && lc->decimal_point != NULL && lc->decimal_point[0] != '\0') ? lc->decimal_point[0] : '.';
 }
 
+/* D * 10^e reads back as x (strtod, correctly rounded; no decimal point, so any locale) */
+static int reads_back(unsigned long long D, int e, double x)
+{
+    char text[48];
+
+    snprintf(text, sizeof text, "%llue%d", D, e);
+    return strtod(text, NULL) == x;
+}
+
+/* The shortest decimal that reads back as x > 0 (finite), nearest to x among those: its digits D
+   (nd of them, no trailing zero) and the exponent of its first digit.  As Python's repr (David Gay's
+   dtoa, mode 0): for each length p = 1..17, the correctly rounded p-digit decimal c, and if c does not
+   read back, its neighbour on the other side of x (D +- 1 in the last digit).  Only that neighbour can:
+   the decimals that read back as x form an interval around x, and c is the p-digit decimal nearest to
+   x; the interval is asymmetric at a power of two (the gap below is half the gap above), where c can
+   fall outside on the narrow side while c + 1 is inside on the wide one (2^-24 = 5.9604644775390625e-08:
+   ...062 does not read back, ...063 does). */
+static void shortest_digits(double x, char digits[24], int *nd, int *exp10)
+{
+    char e_form[48];
+    unsigned long long D = 0, low = 1;
+    int p, e = 0, n;
+    const char *c;
+
+    for (p = 1; p <= 17; p++, low *= 10) {
+        snprintf(e_form, sizeof e_form, "%.*e", p - 1, x);
+        D = 0;
+        for (c = e_form; *c != 'e' && *c != '\0'; c++) {
+            if (is_digit(*c)) {
+                D = 10 * D + (unsigned long long)(*c - '0');
+            }
+        }
+        e = *c == 'e' ? atoi(c + 1) : 0;                 /* x ~ D * 10^(e - p + 1), low <= D < 10 low */
+        if (reads_back(D, e - p + 1, x)) {
+            break;
+        }
+        if (strtod(e_form, NULL) < x) {                  /* c below x: the neighbour above */
+            if (D + 1 == 10 * low) {
+                if (reads_back(low, e + 1 - p + 1, x)) {
+                    D = low;
+                    e = e + 1;
+                    break;
+                }
+            } else if (reads_back(D + 1, e - p + 1, x)) {
+                D = D + 1;
+                break;
+            }
+        } else if (D == low) {                           /* c above x: the neighbour below */
+            if (reads_back(10 * low - 1, e - 1 - p + 1, x)) {
+                D = 10 * low - 1;
+                e = e - 1;
+                break;
+            }
+        } else if (reads_back(D - 1, e - p + 1, x)) {
+            D = D - 1;
+            break;
+        }
+    }
+    n = snprintf(digits, 24, "%llu", D);
+    while (n > 1 && digits[n - 1] == '0') {   /* never, in fact: the shorter decimal is found first */
+        digits[--n] = '\0';
+    }
+    *nd = n;
+    *exp10 = e;
+}
+
 const char *py_repr_float(char *buf, double x)
 {
-    char e_form[48], digits[24];
-    int p, exp10, nd = 0, i, k = 0;
-    const char *c;
+    char digits[24];
+    int exp10, nd, i, k = 0;
 
     if (isnan(x)) {
         strcpy(buf, "nan");
@@ -51,21 +116,7 @@ const char *py_repr_float(char *buf, double x)
         strcpy(buf, signbit(x) ? "-0.0" : "0.0");
         return buf;
     }
-    /* the shortest correctly rounded d.ddde+XX that reads back as x (printf and strtod agree on the
-       locale's decimal point, so the round trip holds in any locale) */
-    for (p = 1; p <= 17; p++) {
-        snprintf(e_form, sizeof e_form, "%.*e", p - 1, x);
-        if (strtod(e_form, NULL) == x) {
-            break;
-        }
-    }
-    for (c = e_form; *c != 'e' && *c != '\0'; c++) {
-        if (is_digit(*c)) {
-            digits[nd++] = *c;
-        }
-    }
-    digits[nd] = '\0';
-    exp10 = *c == 'e' ? atoi(c + 1) : 0;
+    shortest_digits(fabs(x), digits, &nd, &exp10);
     if (x < 0) {
         buf[k++] = '-';
     }

@@ -12,8 +12,9 @@
 /* room for any py_repr_float result */
 #define PY_REPR_SIZE 32
 
-/* repr(x) of a Python float: the shortest digits that read back as x, fixed notation for
-   1e-4 <= |x| < 1e16 (with ".0" for integers), else d.ddde+XX; "inf", "-inf", "nan".  Returns buf. */
+/* repr(x) of a Python float: the shortest digits that read back as x (the nearest to x of those, as
+   Python's dtoa), fixed notation for 1e-4 <= |x| < 1e16 (with ".0" for integers), else d.ddde+XX;
+   "inf", "-inf", "nan".  Returns buf. */
 const char *py_repr_float(char *buf, double x);
 
 /* repr(s) of the n bytes at s as a Python str: quoted with ' (or " when s holds ' but no "), backslash,
