@@ -806,6 +806,10 @@ BAD_PARAMETERS = [
     ({"type": "impulses", "impulses": "-0.1:1"}, _IMPULSES + "impulse times must be >= 0, got -0.1"),
     ({"type": "impulses", "impulses": "0:1, 0.5:-1"}, _IMPULSES + "impulse amplitudes must have a non-zero sum"),
     ({"type": "impulses", "impulses": "0:1", "digitise_period": -0.5}, None),
+    ({"type": "impulses", "impulses": "0:1", "digitise_period": 0.005},
+     "parameter 'digitise_period' must be 0 for type 'impulses' (digitising splits impulses for one mode's wn and "
+     "zeta: give impulse times on the grid), got 0.005"),
+    ({"type": "none", "digitise_period": 0.005}, "ok"),            # nothing to move: the one impulse is at 0
     ({"wn1": 1e-308}, "parameters 'wn1', 'zeta1' must give a shaper that can be designed: impulse times and "
                       "amplitudes must be finite"),
 ]

@@ -41,8 +41,8 @@ INTERFACE = Interface(
                                    f"convolved; 1..{MAX_MODES}", min=1, max=MAX_MODES),
         parameter("impulses", 4, "", "Impulses 't:a, t:a, ...' (s: amplitude) for type 'impulses'; "
                                      "normalised to unit sum"),
-        parameter("digitise_period", 5, 0.0, "> 0: impulses moved onto this sample grid (Murphy-Watanabe); "
-                                             "0: exact times", "s", min=0.0),
+        parameter("digitise_period", 5, 0.0, "> 0: impulses moved onto this sample grid (Murphy-Watanabe, "
+                                             "registry types only); 0: exact times", "s", min=0.0),
         parameter("vtol", 6, 0.05, "Vibration limit of the EI shapers (fraction of the unshaped vibration)",
                   "1"),
         parameter("initial_command", 7, 0.0, "The command before the start time (the system is at rest "

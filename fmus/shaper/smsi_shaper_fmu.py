@@ -93,7 +93,9 @@ class shaper(Fmi2Slave):
             except shapers.ShaperError as error:
                 fail(f"parameter 'impulses' must be a list 't:a, t:a, ...' (times >= 0 s, amplitudes with a "
                      f"non-zero sum): {error}")
-            self._check_period()
+            if self._check_period() > 0.0:
+                fail(f"parameter 'digitise_period' must be 0 for type 'impulses' (digitising splits impulses for "
+                     f"one mode's wn and zeta: give impulse times on the grid), got {self.digitise_period!r}")
         else:
             design = self._registry_design(kind)
         return OnlineShaper(design.times, design.amplitudes, self._t0, self.initial_command)

@@ -207,8 +207,11 @@ static fmi2Status design(ModelInstance *comp, OnlineShaper *shaper)
         if (status != 0) {
             snprintf(err, sizeof err, "parameter 'impulses' must be a list 't:a, t:a, ...' (times >= 0 s, amplitudes "
                      "with a non-zero sum): %s", math_err);
-        } else {
-            status = check_period(m, err, sizeof err);
+        } else if ((status = check_period(m, err, sizeof err)) == 0 && m->digitise_period > 0.0) {
+            snprintf(err, sizeof err, "parameter 'digitise_period' must be 0 for type 'impulses' (digitising splits "
+                     "impulses for one mode's wn and zeta: give impulse times on the grid), got %s",
+                     py_repr_float(v, m->digitise_period));
+            status = -1;
         }
     } else {
         status = registry_design(m, kind, &memory, &s, err, sizeof err);
