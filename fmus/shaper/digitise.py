@@ -22,7 +22,7 @@ from functools import reduce
 
 import numpy as np
 
-from .shapers import Shaper, ShaperError, _finite, check_mode, check_modes, convolve, mode_shapers
+from .shapers import Shaper, ShaperError, _divide, _finite, check_mode, check_modes, convolve, mode_shapers
 
 #: an impulse within this fraction of a period of a sample is taken to be on it
 SNAP_TOL = 1e-9
@@ -87,8 +87,8 @@ def digitise(shaper: Shaper, wn: float, zeta: float, period: float) -> Shaper:
         phi0, phi1 = wd * (t - tk), wd * (tk1 - t)
         den = _sin(phi0 + phi1)
         ks += [k, k + 1.0]
-        bs += [a * _exp(-sigma * (tk - t)) * _sin(phi1) / den,
-               a * _exp(-sigma * (tk1 - t)) * _sin(phi0) / den]
+        bs += [_divide(a * _exp(-sigma * (tk - t)) * _sin(phi1), den),
+               _divide(a * _exp(-sigma * (tk1 - t)) * _sin(phi0), den)]
     b = np.array(bs)
     return Shaper(np.array(ks) * period, b * (shaper.gain / b.sum()))
 

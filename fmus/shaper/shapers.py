@@ -133,6 +133,15 @@ def _check_vtol(vtol) -> float:
 # --------------------------------------------------------------------------- one function per shaper
 # Each returns (amplitudes, times) for ONE mode; wn is the undamped natural frequency (rad/s).
 
+def _divide(a: float, b: float) -> float:
+    """a / b as the C computes it: inf or nan for b = 0 (where Python raises).  Only a wn so small that
+    wd underflows to 0 divides by zero; the impulse check then refuses the result, as in C."""
+    try:
+        return a / b
+    except ZeroDivisionError:
+        return math.nan if a == 0.0 or math.isnan(a) else math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
 def _damped(wn: float, zeta: float) -> tuple[float, float]:
     """(wd, K): damped frequency and the per-half-period decay K = exp(-zeta pi / sqrt(1 - zeta^2))."""
     df = math.sqrt(1.0 - zeta * zeta)
@@ -146,7 +155,7 @@ def zvn(wn: float, zeta: float, n: int):
     buying robustness for one more half period of delay."""
     wd, K = _damped(wn, zeta)
     amps = [comb(n, i) * math.pow(K, i) / math.pow(1.0 + K, n) for i in range(n + 1)]
-    return np.array(amps), np.array([i * math.pi / wd for i in range(n + 1)])
+    return np.array(amps), np.array([_divide(i * math.pi, wd) for i in range(n + 1)])
 
 
 def zv(wn, zeta):
@@ -377,8 +386,8 @@ def ei(wn, zeta, vtol: float = DEFAULT_VTOL, exact: bool = True):
             raise ShaperError(f"ei: cannot solve the EI constraints for zeta={zeta!r}, vtol={vtol!r}; "
                               "use exact=False for the curve fits")
         amps, tau = sol
-        return amps, tau / wn
-    td = 2.0 * math.pi / (wn * math.sqrt(1.0 - zeta * zeta))
+        return amps, np.array([t / wn for t in tau.tolist()])
+    td = _divide(2.0 * math.pi, wn * math.sqrt(1.0 - zeta * zeta))
     return np.array([a1, 1.0 - a1 - a3, a3]), np.array([0.0, t2 * td, td])
 
 
@@ -443,17 +452,18 @@ def ei2(wn, zeta, vtol: float = DEFAULT_VTOL):
     vtol = _check_vtol(vtol)
     a0, t0 = ei2_undamped(vtol)
     if zeta == 0.0:
-        return a0, t0 * (2.0 * math.pi / wn)
+        return a0, np.array([t * (2.0 * math.pi / wn) for t in t0.tolist()])
     why = _ei2_limits(zeta, vtol)
     if why is not None:
         raise ShaperError(f"ei2: {why[0]} {why[1]}")
     p1, p2, p3 = zeta, math.pow(zeta, 2.0), math.pow(zeta, 3.0)
+    a0, t0 = a0.tolist(), t0.tolist()
     amps = [a0[i] + ((_EI2_A[i][1] * p1 + _EI2_A[i][2] * p2) + _EI2_A[i][3] * p3) for i in range(4)]
     tau = [t0[i] + ((_EI2_T[i][1] * p1 + _EI2_T[i][2] * p2) + _EI2_T[i][3] * p3) for i in range(4)]
     total = 0.0
     for a in amps:
         total += a
-    return np.array([a / total for a in amps]), np.array(tau) * (2.0 * math.pi / wn)
+    return np.array([a / total for a in amps]), np.array([t * (2.0 * math.pi / wn) for t in tau])
 
 
 def _any_mode(zeta: float, vtol: float):
