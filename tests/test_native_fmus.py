@@ -5,8 +5,12 @@
   and continuous laws bit for bit, the discrete law within a few ulps (its gain Kd is designed in C by
   the shared Pade expm and Ackermann's formula: within 1e-13 relative of design.discrete_gain, the paper's
   [773.09, 240.54]); the sampling rules of notes/semantics.md, probed call by call.
+* the messages: every bad controller parameter gives both twins the same first message, naming the
+  FMU's parameter (`parameter 'lambda1' must ...`); a read in initialisation that needs a bad parameter
+  fails only the read, in every twin.
 * command_c: every profile and table form bit for bit; the table parser's messages are profiles.py's.
-* fmus/c/pyrepr.c: Python's repr(float) and float() in C, against Python itself.
+* fmus/c/pyrepr.c: Python's repr(float) and float() in C, against Python itself (every power of two and
+  a large random sample for repr).
 * every bundled scenario on the native set (`smsi run --native`) against the Python set: see
   test_bundled_scenarios_agree (the numbers and why the plant's modal coordinates need more than 1e-12).
 * fmpy validate: no problem in any of the FMUs smsi builds.
