@@ -1,4 +1,8 @@
-"""A small by-name driver for one FMU in tests (independent of the orchestrator's own FMI layer)."""
+"""A small by-name driver for one FMU in tests (independent of the orchestrator's own FMI layer).
+
+Like every host of a Python FMU in a Python process, it releases pythonfmu's interpreter state right
+after instantiating (smsi.orchestrate.fmu_instance.release_pythonfmu_state): else pythonfmu 0.7 frees
+it twice at exit and the process, here pytest after every test passed, may abort."""
 from __future__ import annotations
 
 import contextlib
@@ -8,6 +12,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy import calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from smsi.orchestrate.fmu_instance import release_pythonfmu_state
 
 
 class Driven:
@@ -68,7 +74,10 @@ def driven_fmu(path, experiment_start=0.0, initialize=True, **parameters):
 
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                     instanceName="test")
-    fmu.instantiate(loggingOn=True, callbacks=callbacks)
+    try:
+        fmu.instantiate(loggingOn=True, callbacks=callbacks)
+    finally:
+        release_pythonfmu_state(fmu.dll)
     d = Driven(fmu, md, choices)
     d.messages = messages
     try:

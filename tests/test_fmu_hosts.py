@@ -37,13 +37,12 @@ LOOP_PARTS = ("plant", "controller", "shaper", "command")
 def fmpy_script(code: str, timeout: float = 240) -> subprocess.CompletedProcess:
     """Run `code` in a fresh interpreter (a crash must not take the test session with it).
 
-    The script ends with os._exit once it has printed its result: the interpreter's own exit, after
-    many pythonfmu FMUs loaded in one process, sometimes aborts in glibc ("corrupted double-linked
-    list", about 1 in 16 under load, as often with the FMUs before issue 6 as after) while OpenBLAS's
-    exit handler joins its threads and glibc frees the cached stack of an exited thread (pythonfmu 0.7
-    starts one thread per loaded copy of its library, and fmpy loads a copy per simulate_fmu). That is
-    outside the FMUs' calls, which are what these scripts test; the report of issue 6 describes it."""
-    code = textwrap.dedent(code) + "\nimport os, sys\nsys.stdout.flush(); sys.stderr.flush(); os._exit(0)\n"
+    The script ends as a user's fmpy script should (README, "The Python FMUs at process exit"): it
+    releases the interpreter state of every pythonfmu library it loaded, then exits normally. Without
+    that, pythonfmu 0.7 frees the state twice at exit and the process may abort after its work is done
+    ("corrupted double-linked list" in a later library destructor)."""
+    code = ("import atexit\nfrom smsi.orchestrate.fmu_instance import release_loaded_pythonfmu_states\n"
+            "atexit.register(release_loaded_pythonfmu_states)\n" + textwrap.dedent(code))
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=timeout, env=dict(os.environ, PYTHONFAULTHANDLER="1"))
 

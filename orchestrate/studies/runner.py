@@ -23,8 +23,8 @@ Threads. Every FMU call of a process (instantiate, run, free) is made on one thr
 (`FmuThread`), whichever dask thread runs the task, and batches queue for it: a process holds one
 instance set (FMU instance names are process-wide: the log routing of fmu_instance.py), used by one
 thread at a time, always the same. Extra worker threads (`dask worker --nthreads 4`) only wait; run
-one single-threaded worker process per core instead. pythonfmu FMUs instantiated off the main thread
-also need `release_pythonfmu_state` before they are freed, or the process aborts at exit (see there).
+one single-threaded worker process per core instead. (pythonfmu's exit-time double free, which made
+workers abort at exit, is handled for every instance by fmu_instance.release_pythonfmu_state.)
 """
 from __future__ import annotations
 
@@ -118,30 +118,7 @@ class SampleRunner:
         return compute_metrics(sink.arrays())
 
     def close(self) -> None:
-        release_pythonfmu_state(self.plan)
         self.simulation.close()
-
-
-def release_pythonfmu_state(plan: Plan) -> None:
-    """Drop the interpreter state each pythonfmu FMU library keeps in a static, while it is loaded.
-
-    pythonfmu 0.7's export library holds a shared_ptr<PyState> in a function-local static; at process
-    exit the static's destructor frees it and then the library's destructor function resets the
-    destroyed shared_ptr again: a double free into whichever malloc arena made it. When the instances
-    were made on a thread other than the main one (our FMU thread), it corrupts that arena and the
-    process aborts at exit ("free(): corrupted unsorted chunks", seen here under valgrind:
-    finalizePythonInterpreter reading a block freed by the exit handlers). Calling the library's own
-    exported finalizePythonInterpreter before freeing the instances empties the static (the live
-    instances keep the state until fmi2FreeInstance), so the exit path has nothing to free twice.
-    FMUs without that symbol (the C plant) are left alone.
-    """
-    for node in plan.nodes:
-        dll = getattr(node.inst.fmu, "dll", None)
-        release = getattr(dll, "finalizePythonInterpreter", None) if dll is not None else None
-        if release is not None:
-            release.restype = None
-            release.argtypes = []
-            release()
 
 
 class FmuThread:

@@ -1,0 +1,115 @@
+"""pythonfmu 0.7 frees its interpreter state twice at process exit, unless the host releases it right after
+instantiating (fmu_instance.release_pythonfmu_state; README "The Python FMUs at process exit").
+
+Deterministic under valgrind's memcheck: a process that instantiates a Python FMU, frees it and exits
+has the library's destructor function (finalizePythonInterpreter, from _dl_fini) decrement a count
+inside the block the exit handlers freed just before; released after instantiation, nothing of the
+FMU's is touched at exit. Without valgrind, that write corrupts glibc's heap and a later free()
+aborts only sometimes (bench/exit_stress.py counts the aborts).
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from smsi.orchestrate.fmu_instance import release_pythonfmu_state
+
+# The FmuInstance life cycle of one Python FMU; "without": FmuInstance's release replaced by a no-op.
+LIFE_CYCLE = textwrap.dedent("""
+    import sys
+    import smsi.orchestrate.fmu_instance as fmu_instance
+    if sys.argv[2] == "without":
+        fmu_instance.release_pythonfmu_state = lambda library: False
+    inst = fmu_instance.FmuInstance("command", sys.argv[1])
+    inst.instantiate(logging_on=False)
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
+    inst.exit_initialization_mode()
+    inst.close()
+    print("done")
+""")
+
+
+def fmu_errors(report: str) -> list[list[str]]:
+    """memcheck's error records (their lines) with a frame in an FMU's library (binaries/linux64)."""
+    records, current = [], []
+    for line in report.splitlines():
+        body = re.sub(r"^==\d+== ?", "", line)
+        if not body.strip():
+            if current:
+                records.append(current)
+            current = []
+        elif current or re.match(r"(Invalid|Mismatched|Conditional|Use of|Syscall|Source and)", body):
+            current.append(body)
+    if current:
+        records.append(current)
+    return [r for r in records if any("/binaries/linux64/" in x for x in r)]
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind (Debian: valgrind)")
+def test_memcheck_sees_pythonfmus_exit_write_into_freed_memory_only_without_the_release(fmu_dir):
+    env = dict(os.environ, PYTHONMALLOC="malloc")        # Python's own allocator confuses memcheck
+    runs = {mode: subprocess.Popen(["valgrind", "--tool=memcheck", "--num-callers=12", sys.executable, "-c",
+                                    LIFE_CYCLE, str(fmu_dir / "command.fmu"), mode],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+            for mode in ("with", "without")}
+    out = {mode: p.communicate(timeout=600) + (p.returncode,) for mode, p in runs.items()}
+    for mode, (stdout, stderr, status) in out.items():
+        assert status == 0 and stdout.strip() == "done", (mode, status, stderr[-3000:])
+
+    assert fmu_errors(out["with"][1]) == [], out["with"][1][-3000:]
+
+    errors = fmu_errors(out["without"][1])
+    assert len(errors) == 1, errors
+    text = "\n".join(errors[0])
+    # the destructor function, run by _dl_fini at exit, touches 4 bytes 8 bytes into (the use count of
+    # the shared_ptr's control block) a block that fmi2Instantiate allocated and the exit handlers freed
+    assert errors[0][0].startswith("Invalid read of size 4") and "finalizePythonInterpreter" in errors[0][1], text
+    assert "_dl_fini" in text and "8 bytes inside a block of size" in text and "free'd" in text, text
+    freed, allocated = text.split("free'd", 1)[1].split("Block was alloc'd", 1)
+    assert "__run_exit_handlers" in freed and "createInstance" in allocated and "fmi2Instantiate" in allocated, text
+
+
+def test_every_loaded_pythonfmu_library_is_found_after_simulate_fmu_deleted_its_folder(fmu_dir):
+    """What an fmpy script calls (atexit) when fmpy's simulate_fmu held the library: it stays loaded after
+    its instance is freed and its folder deleted; the C FMU's library is unloaded, and is no pythonfmu one."""
+    done = subprocess.run([sys.executable, "-c", textwrap.dedent(f"""
+        import ctypes, fmpy, os
+        from smsi.orchestrate.fmu_instance import release_loaded_pythonfmu_states
+        assert release_loaded_pythonfmu_states() == 0
+        fmpy.simulate_fmu({str(fmu_dir / "plant_c.fmu")!r}, stop_time=0.01)
+        assert release_loaded_pythonfmu_states() == 0
+        fmpy.simulate_fmu({str(fmu_dir / "command.fmu")!r}, stop_time=0.01)
+        maps = open("/proc/self/maps").read()
+        assert "binaries/linux64/command.so (deleted)" in maps, "the library should still be mapped"
+        print(release_loaded_pythonfmu_states(), release_loaded_pythonfmu_states())
+        """)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.split() == ["1", "1"], (done.stdout, done.stderr[-3000:])
+
+
+def test_a_library_without_pythonfmus_symbol_is_left_alone():
+    assert release_pythonfmu_state(ctypes.CDLL("libm.so.6")) is False
+
+
+def readme_fmpy_examples() -> list[str]:
+    """The ```python blocks of the README's section "The Python FMUs at process exit", dedented."""
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    section = readme.split("### The Python FMUs at process exit", 1)[1].split("\n## ", 1)[0]
+    return [textwrap.dedent(block) for block in re.findall(r"```python\n(.*?)```", section, flags=re.S)]
+
+
+def test_the_readme_fmpy_examples_run_as_written(fmu_dir):
+    examples = readme_fmpy_examples()
+    assert len(examples) == 2
+    for code in examples:
+        done = subprocess.run([sys.executable, "-c", code], cwd=fmu_dir, capture_output=True, text=True,
+                              timeout=120)
+        assert done.returncode == 0, (code, done.stderr[-3000:])
