@@ -6,9 +6,10 @@ no logging. The hand loop sets the same parameters, then per 1 ms tick makes exa
 the calls the Gauss-Seidel schedule needs, on preallocated ctypes arrays with the raw fmi2 function
 pointers: read every declared output of the due components, set the connected inputs in dependency
 order (command -> shaper -> controller -> plant), doStep the due ones (the controller every 5 ticks).
-The hand loop calls the functions as the orchestrator does (through fmpy's argtypes), or with
-`direct=True` as bench/direct_calls.py's prototype does (no argtypes, ctypes arguments of the exact C
-types), so a ratio is always the master's own bookkeeping.
+The hand loop calls the functions as the orchestrator does, directly (`direct=True`, the default
+here: FmuInstance.direct, no argtypes, ctypes arguments of the exact C types), or through fmpy's
+argtypes as the orchestrator did before (bench/argtypes_calls.py), so a ratio is always the master's
+own bookkeeping.
 Rounds alternate master / hand loop in one process and the ratio is taken per round, because this
 machine is shared and absolute times drift. Usage: python bench/master_overhead.py [--rounds N] [--native]
 (bench/native_speed.py reuses HandLoop for issue 8's figures.)
@@ -28,14 +29,6 @@ from smsi.orchestrate.fmu_store import ensure_fmus, fmu_dir, load_system  # noqa
 from smsi.orchestrate.configure import configure  # noqa: E402
 from smsi.orchestrate.master import run_master  # noqa: E402
 from smsi.orchestrate.native import with_native  # noqa: E402
-
-
-DIRECT = ctypes.CFUNCTYPE(ctypes.c_int)
-
-
-def _direct(fn):
-    """`fn` without its argtypes (bench/direct_calls.py)."""
-    return DIRECT(ctypes.cast(fn, ctypes.c_void_p).value)
 
 
 def configured_system(stop_time, native: bool = False):
@@ -69,17 +62,17 @@ class Raw:
         self.in_buf = (ctypes.c_double * max(len(ins), 1))()
         self.n_in = ctypes.c_size_t(len(ins)) if direct else len(ins)
         self.c = self.inst.component
-        call = _direct if direct else (lambda fn: fn)
-        self.get = call(self.inst.raw("fmi2GetReal"))
-        self.set = call(self.inst.raw("fmi2SetReal"))
-        self.step = call(self.inst.raw("fmi2DoStep"))
+        call = self.inst.direct if direct else self.inst.raw
+        self.get = call("fmi2GetReal")
+        self.set = call("fmi2SetReal")
+        self.step = call("fmi2DoStep")
         self.h = ctypes.c_double(component_step) if direct else component_step
 
 
 class HandLoop:
     """The hand-written loop's instances, set up and initialised; `run()` runs every tick once."""
 
-    def __init__(self, system, direct: bool = False):
+    def __init__(self, system, direct: bool = True):
         self.direct = direct
         self.start, self.base = system.start_time, system.step
         self.n_steps = int(round((system.stop_time - self.start) / self.base))
@@ -136,7 +129,7 @@ class HandLoop:
 
 
 def hand_loop(system) -> float:
-    loop = HandLoop(system)
+    loop = HandLoop(system, direct=True)
     try:
         return loop.run()
     finally:

@@ -2,16 +2,17 @@
 against a hand-written raw loop making the same calls, and against a compiled inner loop (prototype).
 
 The `smsi` scenario at a 1 ms base step, the controller every 5 ms, no logging; six loops:
-  c-plant        the orchestrator (loop.Simulation.run): Python command, shaper, controller + plant_c
-  native         the orchestrator: plant_c, controller_c, shaper_c, command_c
-  hand           a hand-written raw ctypes loop, the same calls, native (bench/master_overhead.py)
-  native-direct  the orchestrator, native, calling the FMUs without argtypes (bench/direct_calls.py)
-  hand-direct    the hand loop calling them the same way
-  compiled       bench/compiled_loop.c run over the orchestrator's own plan and instances, native
+  c-plant          the orchestrator (loop.Simulation.run): Python command, shaper, controller + plant_c
+  native           the orchestrator: plant_c, controller_c, shaper_c, command_c (direct FMI calls)
+  hand             a hand-written raw ctypes loop, the same direct calls, native (bench/master_overhead.py)
+  native-argtypes  the orchestrator, native, calling the FMUs through fmpy's argtypes as it did before
+                   direct calls landed (bench/argtypes_calls.py)
+  hand-argtypes    the hand loop calling them the same way
+  compiled         bench/compiled_loop.c run over the orchestrator's own plan and instances, native
 Before anything is timed, the loops are checked against Simulation.run: the compiled loop's and the
-direct calls' logged values and times bit-identical (native set, gauss-seidel and jacobi; the
-C-plant variant for the compiled loop), a run failing part way the same error and points/steps, and
-both hand loops ending on the orchestrator's last values.
+argtypes calls' logged values and times bit-identical (native set, gauss-seidel and jacobi; the
+C-plant variant for both), a run failing part way the same error and points/steps, and both hand
+loops ending on the orchestrator's last values.
 
 Wall time (default): the loops run once per round in one process, the order rotated each round;
 per tick, best round and median, and the ratios taken per round (this machine is shared and noisy).
@@ -45,7 +46,7 @@ BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH.parent))
 sys.path.insert(0, str(BENCH))
 from compiled_loop import CompiledLoop, build_shared, load_compiled_loop  # noqa: E402
-from direct_calls import direct_calls  # noqa: E402
+from argtypes_calls import argtypes_calls  # noqa: E402
 from master_overhead import HandLoop  # noqa: E402
 from smsi.orchestrate.configure import configure  # noqa: E402
 from smsi.orchestrate.errors import SimulationError  # noqa: E402
@@ -57,15 +58,16 @@ from smsi.orchestrate.sinks import MemorySink  # noqa: E402
 from smsi.orchestrate.timegrid import make_schedule  # noqa: E402
 
 VARIANTS = {
-    "c-plant": "orchestrator, Python FMUs + plant_c (today)",
+    "c-plant": "orchestrator, Python FMUs + plant_c",
     "native": "orchestrator, native set",
     "hand": "hand-written raw loop, native set",
-    "native-direct": "orchestrator, native, direct calls",
-    "hand-direct": "hand-written loop, native, direct calls",
+    "native-argtypes": "orchestrator, native, fmpy's argtypes (before)",
+    "hand-argtypes": "hand-written loop, native, argtypes",
     "compiled": "compiled loop prototype, native set",
 }
 RATIOS = (("c-plant", "native", "native set speed-up"), ("native", "hand", "target <= 1.3"),
-          ("native-direct", "hand-direct", "same, direct calls"), ("native", "native-direct", "direct calls' gain"),
+          ("native-argtypes", "hand-argtypes", "same, argtypes"),
+          ("native-argtypes", "native", "direct calls' gain"),
           ("native", "compiled", "compiled loop's gain"), ("hand", "compiled", ""))
 # A run failing part way: the command steps to 1e306 rad at 0.5 s, the controller's torque overflows.
 FAILING_SETS = ["command.amplitude=1e306", "command.start_time=0.5"]
@@ -82,10 +84,10 @@ class Orchestrated:
     """One configured `smsi` system, its Plan and a Simulation of it (instances reused across rounds)."""
 
     def __init__(self, replace: dict, stop_time: float, algorithm: str | None = None, sets=(),
-                 direct: bool = False):
+                 argtypes: bool = False):
         self.system, mds = configure(load_system("smsi"), replace=replace, stop_time=stop_time,
                                      algorithm=algorithm, sets=list(sets))
-        with direct_calls() if direct else contextlib.nullcontext():
+        with argtypes_calls() if argtypes else contextlib.nullcontext():
             self.plan = Plan(self.system, mds, make_schedule(self.system))
         self.params = {name: comp.parameters for name, comp in self.system.components.items()}
         self.sim = Simulation(self.plan, logging_on=False)
@@ -109,7 +111,7 @@ class Loops:
         native = replacements("native", fmus)
         self.orchestrated = {"c-plant": Orchestrated(replacements("c-plant", fmus), stop_time),
                              "native": Orchestrated(native, stop_time),
-                             "native-direct": Orchestrated(native, stop_time, direct=True)}
+                             "native-argtypes": Orchestrated(native, stop_time, argtypes=True)}
         self.compiled = CompiledLoop(self.orchestrated["native"].sim, lib)
         self.hand_system = self.orchestrated["native"].system
         self.n_steps = self.orchestrated["native"].plan.schedule.n_steps
@@ -118,7 +120,7 @@ class Loops:
         """Seconds per tick of one run; `around` (a context manager factory) wraps the run itself."""
         around = around or (lambda _: contextlib.nullcontext())
         if variant.startswith("hand"):
-            loop = HandLoop(self.hand_system, direct=variant == "hand-direct")
+            loop = HandLoop(self.hand_system, direct=variant == "hand")
             try:
                 with around(variant):
                     return loop.run()
@@ -150,36 +152,35 @@ def _outcome(o: Orchestrated, runner) -> tuple:
 def verify(fmus: Path, lib, stop_time: float) -> list[str]:
     """Assert every loop computes what Simulation.run computes (module docstring); what was checked."""
     checked = []
-    cases = [("native", "gauss-seidel", True), ("native", "jacobi", True), ("c-plant", "gauss-seidel", False)]
-    for variant, algorithm, with_direct in cases:
+    cases = [("native", "gauss-seidel"), ("native", "jacobi"), ("c-plant", "gauss-seidel")]
+    for variant, algorithm in cases:
         o = Orchestrated(replacements(variant, fmus), stop_time, algorithm)
-        d = Orchestrated(replacements(variant, fmus), stop_time, algorithm, direct=True) if with_direct else None
+        a = Orchestrated(replacements(variant, fmus), stop_time, algorithm, argtypes=True)
         try:
             python = o.logged_run(o.sim.run)
             if o.logged_run(CompiledLoop(o.sim, lib).run) != python:
                 raise AssertionError(f"compiled loop differs from Simulation.run ({variant}, {algorithm})")
-            if d is not None and d.logged_run(d.sim.run) != python:
-                raise AssertionError(f"direct calls differ from Simulation.run ({variant}, {algorithm})")
+            if a.logged_run(a.sim.run) != python:
+                raise AssertionError(f"argtypes calls differ from direct calls ({variant}, {algorithm})")
             checked.append(f"{variant} {algorithm}: {len(python[0]) // 8} points x "
-                           f"{len(python[1]) // len(python[0])} values bit-identical (compiled loop"
-                           f"{', direct calls' if d is not None else ''})")
+                           f"{len(python[1]) // len(python[0])} values bit-identical (compiled loop, "
+                           f"argtypes calls)")
             if variant == "native" and algorithm == "gauss-seidel":
                 checked.append(_check_hand_loops(o, python))
         finally:
             o.close()
-            if d is not None:
-                d.close()
+            a.close()
     o = Orchestrated(replacements("native", fmus), 1.0, sets=FAILING_SETS)
-    d = Orchestrated(replacements("native", fmus), 1.0, sets=FAILING_SETS, direct=True)
+    a = Orchestrated(replacements("native", fmus), 1.0, sets=FAILING_SETS, argtypes=True)
     try:
-        outcomes = [_outcome(o, o.sim.run), _outcome(o, CompiledLoop(o.sim, lib).run), _outcome(d, d.sim.run)]
+        outcomes = [_outcome(o, o.sim.run), _outcome(o, CompiledLoop(o.sim, lib).run), _outcome(a, a.sim.run)]
         if outcomes[0][0] == "no error" or any(x != outcomes[0] for x in outcomes):
-            raise AssertionError(f"failures differ (Simulation.run, compiled, direct): {outcomes}")
+            raise AssertionError(f"failures differ (Simulation.run, compiled, argtypes): {outcomes}")
         checked.append(f"failing run ({' '.join(FAILING_SETS)}): the same error after {outcomes[0][1]} points "
-                       f"(compiled loop, direct calls)")
+                       f"(compiled loop, argtypes calls)")
     finally:
         o.close()
-        d.close()
+        a.close()
     return checked
 
 

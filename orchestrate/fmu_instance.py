@@ -1,10 +1,13 @@
 """One FMI 2.0 co-simulation FMU instance, driven through fmpy's low-level API with no per-call waste.
 
 fmpy's `FMU2Slave.getReal(vrs)` builds two ctypes arrays and a list on every call, and its `fmi2GetReal`
-method wraps the C function in a status check that raises. The hot path here instead calls the raw
-ctypes function pointers fmpy loaded (`fmu._functions['fmi2GetReal']`, with argtypes already set) on
-value-reference arrays and value buffers allocated once per instance (`PortGroup`), and checks the
-returned status itself.
+method wraps the C function in a status check that raises. The hot path here instead calls the C
+functions fmpy loaded on value-reference arrays and value buffers allocated once per instance
+(`PortGroup`), and checks the returned status itself. Those calls (get, set, doStep) are `direct`:
+the same function pointers without fmpy's argtypes, given arguments that are already ctypes objects
+of the exact C types, which ctypes passes as they are. With argtypes, ctypes converts every argument
+through a Python-level `from_param`, about 40 % of such a call's cost once the FMU is native
+(bench/native_speed.py). The calls outside the loop keep fmpy's argtypes (`raw`).
 
 Each instance has its own logger callback collecting the FMU's messages (with fmpy's native proxy that
 formats the printf-style arguments), so an error can quote the last message the FMU logged.
@@ -51,6 +54,10 @@ _GETTER = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Enumeration": "f
 _SETTER = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Enumeration": "fmi2SetInteger",
            "Boolean": "fmi2SetBoolean", "String": "fmi2SetString"}
 SETTABLE_CAUSALITIES = ("parameter", "input")
+
+# A direct call's signature: fmi2Status back, no argtypes (see the module docstring); fmi2True for doStep.
+_DIRECT_CALL = ctypes.CFUNCTYPE(ctypes.c_int)
+FMI2_TRUE = ctypes.c_int(1)
 
 # Log messages are routed by the instance name the FMU passes to the logger, not by which callback
 # struct received them: FMUs sharing one shared library (every pythonfmu FMU loads the same
@@ -293,17 +300,19 @@ def _one_line(text: str) -> str:
 
 
 class PortGroup:
-    """Value references and a value buffer of one type, allocated once, for one raw get/set call."""
-    __slots__ = ("type", "names", "n", "vrs", "buf", "fname", "fn")
+    """Value references and a value buffer of one type, allocated once, for one direct get/set call:
+    `fn(component, vrs, count, buf)`, every argument a ctypes object of the C parameter's type."""
+    __slots__ = ("type", "names", "n", "count", "vrs", "buf", "fname", "fn")
 
     def __init__(self, type_: str, names: Sequence[str], vrs: Sequence[int], fname: str):
         self.type = type_
         self.names = list(names)
         self.n = len(names)
-        self.vrs = (ctypes.c_uint * self.n)(*vrs)
-        self.buf = (_CTYPE[type_] * self.n)()
+        self.count = ctypes.c_size_t(self.n)             # nvr, a size_t
+        self.vrs = (ctypes.c_uint * self.n)(*vrs)        # const fmi2ValueReference[]
+        self.buf = (_CTYPE[type_] * self.n)()            # fmi2Real[] / fmi2Integer[] / fmi2Boolean[]
         self.fname = fname      # fmi2GetReal, fmi2SetBoolean, ...
-        self.fn = None          # the raw function pointer, bound once the FMU is loaded (bind())
+        self.fn = None          # the direct function, bound once the FMU is loaded (bind())
 
 
 class FmuInstance:
@@ -380,7 +389,14 @@ class FmuInstance:
 
     def bind(self, groups: Iterable[PortGroup]) -> None:
         for g in groups:
-            g.fn = self.raw(g.fname)
+            g.fn = self.direct(g.fname)
+
+    def direct(self, fname: str):
+        """`fname` for the hot path: the C function of `raw(fname)` without argtypes, returning the
+        fmi2Status. Give it ctypes objects of the exact C types only (c_void_p component, c_size_t
+        count, c_double time and step, FMI2_TRUE, the arrays): ctypes would pass a Python int as a C
+        int and refuses a float, where argtypes would have converted them."""
+        return _DIRECT_CALL(ctypes.cast(self.raw(fname), ctypes.c_void_p).value)
 
     def raw(self, fname: str):
         """The ctypes function pointer fmpy loaded for `fname` (argtypes and restype set)."""

@@ -2,8 +2,8 @@
 
 Compiled once from a configured System and its FMUs' model descriptions, before anything runs:
   * one `Node` per component: its output and input port groups (value references and preallocated
-    ctypes buffers, one raw get/set call per type) and its transfers (connections into it, as buffer
-    index pairs with an optional linear transformation);
+    ctypes buffers, one direct get/set call per type: fmu_instance.py) and its transfers (connections
+    into it, as buffer index pairs with an optional linear transformation);
   * the evaluation order: the topological order of the feedthrough graph (an edge A -> B for each
     connection A.out -> B.in where B's outputs depend directly on that input); a cycle through
     feedthrough only is an algebraic loop and an error naming the components;
@@ -13,10 +13,11 @@ The semantics the phases implement are described in master.py.
 """
 from __future__ import annotations
 
+from ctypes import c_double
 from typing import Iterable, Mapping, Sequence
 
 from .errors import SimulationError, SystemDescriptionError
-from .fmu_instance import FmuInstance, first_non_finite, fmt_time, type_name
+from .fmu_instance import FMI2_TRUE, FmuInstance, first_non_finite, fmt_time, type_name
 from .system import Connection, System
 from .timegrid import Schedule
 from .units import variable_unit
@@ -26,8 +27,11 @@ MAX_PRECOMPUTED_PHASES = 4096
 
 
 class Node:
-    """One component in the run loop: instance, port groups, transfers (connections into it)."""
-    __slots__ = ("name", "inst", "c", "outs", "ins", "transfers", "ft", "late", "h", "dostep", "names")
+    """One component in the run loop: instance, port groups, transfers (connections into it).
+
+    Its FMI calls are direct (FmuInstance.direct): every argument a ctypes object of the C type."""
+    __slots__ = ("name", "inst", "c", "outs", "ins", "transfers", "ft", "late", "h", "h_arg", "dostep",
+                 "names")
 
     def __init__(self, name: str, inst: FmuInstance):
         self.name = name
@@ -39,20 +43,22 @@ class Node:
         self.ft = False       # has direct feedthrough from a connected input
         self.late = False     # an input's source is evaluated after it (re-set in the post pass)
         self.h = 0.0          # communication step size of this component
-        self.dostep = None    # raw fmi2DoStep
+        self.h_arg = None     # the same as a c_double, for doStep (bind())
+        self.dostep = None    # direct fmi2DoStep
         self.names = []       # logged output names, in buffer order
 
     def bind(self) -> None:
-        """Take the raw function pointers of the instantiated FMU."""
+        """Take the direct functions of the instantiated FMU."""
         self.c = self.inst.component
-        self.dostep = self.inst.raw("fmi2DoStep")
+        self.dostep = self.inst.direct("fmi2DoStep")
+        self.h_arg = c_double(self.h)
         self.inst.bind(self.outs + self.ins)
 
     def read(self, t: float) -> None:
         """Get every output into its buffer; a non-finite Real output is an error naming it."""
         c = self.c
         for g in self.outs:
-            status = g.fn(c, g.vrs, g.n, g.buf)
+            status = g.fn(c, g.vrs, g.count, g.buf)
             if status > 1:
                 self.inst.check(status, f"get outputs ({', '.join(g.names)})", t)
             if g.type == "Real":
@@ -74,7 +80,7 @@ class Node:
     def set_inputs(self, t: float) -> None:
         c = self.c
         for g in self.ins:
-            status = g.fn(c, g.vrs, g.n, g.buf)
+            status = g.fn(c, g.vrs, g.count, g.buf)
             if status > 1:
                 self.inst.check(status, f"set inputs ({', '.join(g.names)})", t)
 
@@ -83,7 +89,7 @@ class Node:
         self.set_inputs(t)
 
     def step(self, t: float) -> None:
-        status = self.dostep(self.c, t, self.h, 1)
+        status = self.dostep(self.c, c_double(t), self.h_arg, FMI2_TRUE)
         if status:
             self.inst.check(status, "doStep", t)
 
