@@ -190,6 +190,43 @@ int fmu_parameters_settable(const ModelInstance *comp)
     return comp != NULL && (comp->state == FMU_INSTANTIATED || comp->state == FMU_INITIALIZATION_MODE);
 }
 
+fmi2Status fmu_unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
+{
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
+    return fmi2Error;
+}
+
+fmi2Status fmu_check_settable(ModelInstance *comp, const char *name)
+{
+    if (fmu_parameters_settable(comp)) {
+        return fmi2OK;
+    }
+    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
+            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
+    return fmi2Error;
+}
+
+fmi2Status fmu_set_string_parameter(ModelInstance *comp, const char *name, char **slot, fmi2String value)
+{
+    char *copy;
+
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s' must be a string, got NULL", name);
+        return fmi2Error;
+    }
+    copy = fmu_strdup(comp, value);
+    if (copy == NULL) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s': out of memory", name);
+        return fmi2Error;
+    }
+    fmu_free(comp, *slot);
+    *slot = copy;
+    return fmi2OK;
+}
+
 static const char *state_name(FmuState state)
 {
     switch (state) {

@@ -97,6 +97,20 @@ void fmu_free(ModelInstance *comp, void *p);
 /* A copy of `s` in fmu_alloc memory (NULL when out of memory). */
 char *fmu_strdup(ModelInstance *comp, const char *s);
 
+/* ---- the variable access rules every model shares (its model_get_* and model_set_* use these) ---- */
+
+/* Log and return fmi2Error: "unknown <type> value reference <vr>" (type "Real", "Integer", ...). */
+fmi2Status fmu_unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr);
+
+/* fmi2OK while parameters may be set (fmu_parameters_settable); otherwise log and return fmi2Error:
+   "parameter 'NAME' is fixed: it can only be set before fmi2ExitInitializationMode". */
+fmi2Status fmu_check_settable(ModelInstance *comp, const char *name);
+
+/* Set the String parameter NAME: *slot becomes a copy of value in fmu_alloc memory (the previous copy
+   freed).  fmi2Error, naming the parameter, when it is fixed by now, when value is NULL or when out of
+   memory; *slot is then unchanged. */
+fmi2Status fmu_set_string_parameter(ModelInstance *comp, const char *name, char **slot, fmi2String value);
+
 /* ---- provided by the model (model.c) ---- */
 
 /* set every variable to its start value (called by fmi2Instantiate and fmi2Reset) */

@@ -142,19 +142,6 @@ static fmi2Status command(ModelInstance *comp, fmi2Real *value)
 /* get and set                                                                                      */
 /* ------------------------------------------------------------------------------------------------ */
 
-static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
-    return fmi2Error;
-}
-
-static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
-    return fmi2Error;
-}
-
 static double *real_parameter(ModelData *m, fmi2ValueReference vr, const char **name)
 {
     switch (vr) {
@@ -176,7 +163,7 @@ fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *
     }
     slot = real_parameter(&comp->data, vr, &name);
     if (slot == NULL) {
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
     *value = *slot;
     return fmi2OK;
@@ -193,10 +180,10 @@ fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real v
     }
     slot = real_parameter(&comp->data, vr, &name);
     if (slot == NULL) {
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *slot = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
@@ -207,7 +194,7 @@ fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_profile: *value = comp->data.p.kind; return fmi2OK;
     case vr_interpolation: *value = comp->data.p.interpolation; return fmi2OK;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
 }
 
@@ -219,10 +206,10 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_profile: target = &comp->data.p.kind; name = "profile"; break;
     case vr_interpolation: target = &comp->data.p.interpolation; name = "interpolation"; break;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *target = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
@@ -231,19 +218,19 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
 fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
 {
     if (vr != vr_table) {
-        return unknown_vr(comp, "String", vr);
+        return fmu_unknown_vr(comp, "String", vr);
     }
     *value = table_text(&comp->data);
     return fmi2OK;
@@ -251,25 +238,11 @@ fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2Stri
 
 fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
 {
-    ModelData *m = &comp->data;
-    char *copy;
+    fmi2Status status;
 
     if (vr != vr_table) {
-        return unknown_vr(comp, "String", vr);
+        return fmu_unknown_vr(comp, "String", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, "table");
-    }
-    if (value == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'table' must be a string, got NULL");
-        return fmi2Error;
-    }
-    copy = fmu_strdup(comp, value);
-    if (copy == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'table': out of memory");
-        return fmi2Error;
-    }
-    fmu_free(comp, m->table);
-    m->table = copy;
-    return fmi2OK;
+    status = fmu_set_string_parameter(comp, "table", &comp->data.table, value);
+    return status;
 }

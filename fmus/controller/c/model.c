@@ -164,19 +164,6 @@ static fmi2Status output(ModelInstance *comp, int which, fmi2Real *value)
 /* get and set                                                                                      */
 /* ------------------------------------------------------------------------------------------------ */
 
-static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
-    return fmi2Error;
-}
-
-static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
-    return fmi2Error;
-}
-
 /* the storage of a Real input or parameter; NULL for an output or an unknown value reference */
 static double *real_slot(ModelData *m, fmi2ValueReference vr, const char **name, int *is_input)
 {
@@ -212,7 +199,7 @@ fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *
     }
     slot = real_slot(&comp->data, vr, &name, &is_input);
     if (slot == NULL) {
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
     *value = *slot;
     return fmi2OK;
@@ -231,7 +218,7 @@ fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real v
     }
     slot = real_slot(&comp->data, vr, &name, &is_input);
     if (slot == NULL) {
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
     if (is_input) {
         if (!isfinite(value)) {
@@ -243,8 +230,8 @@ fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real v
         comp->data.inputs_set = 1;
         return fmi2OK;
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *slot = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
@@ -256,7 +243,7 @@ fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_mode: *value = comp->data.p.mode; return fmi2OK;
     case vr_law: *value = comp->data.p.law; return fmi2OK;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
 }
 
@@ -268,10 +255,10 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_mode: target = &comp->data.p.mode; name = "mode"; break;
     case vr_law: target = &comp->data.p.law; name = "law"; break;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *target = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
@@ -280,23 +267,23 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
 fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
 {
     (void)value;
-    return unknown_vr(comp, "String", vr);
+    return fmu_unknown_vr(comp, "String", vr);
 }
 
 fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
 {
     (void)value;
-    return unknown_vr(comp, "String", vr);
+    return fmu_unknown_vr(comp, "String", vr);
 }

@@ -475,19 +475,6 @@ fmi2Status model_do_step(ModelInstance *comp, double h)
 /* get and set                                                                                      */
 /* ------------------------------------------------------------------------------------------------ */
 
-static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
-    return fmi2Error;
-}
-
-static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
-    return fmi2Error;
-}
-
 fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
 {
     const ModelData *m = &comp->data;
@@ -513,7 +500,7 @@ fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *
         *value = m->zeta[vr - vr_zeta1];
         return fmi2OK;
     default:
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
 }
 
@@ -553,10 +540,10 @@ fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real v
         fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output value reference %u cannot be set", (unsigned)vr);
         return fmi2Error;
     default:
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *target = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
@@ -568,7 +555,7 @@ fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_n_modes: *value = comp->data.n_modes; return fmi2OK;
     case vr_formulation: *value = comp->data.formulation; return fmi2OK;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
 }
 
@@ -580,10 +567,10 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_n_modes: target = &comp->data.n_modes; name = "n_modes"; break;
     case vr_formulation: target = &comp->data.formulation; name = "formulation"; break;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *target = value; /* checked in fmi2ExitInitializationMode */
     return fmi2OK;
@@ -592,23 +579,23 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
 fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
 {
     (void)value;
-    return unknown_vr(comp, "String", vr);
+    return fmu_unknown_vr(comp, "String", vr);
 }
 
 fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
 {
     (void)value;
-    return unknown_vr(comp, "String", vr);
+    return fmu_unknown_vr(comp, "String", vr);
 }

@@ -294,19 +294,6 @@ static fmi2Status reference(ModelInstance *comp, fmi2Real *value)
 /* get and set                                                                                      */
 /* ------------------------------------------------------------------------------------------------ */
 
-static fmi2Status unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
-    return fmi2Error;
-}
-
-static fmi2Status parameter_locked(ModelInstance *comp, const char *name)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
-    return fmi2Error;
-}
-
 /* the storage of a Real parameter (with its name); NULL for anything else */
 static double *real_parameter(ModelData *m, fmi2ValueReference vr, const char **name)
 {
@@ -343,7 +330,7 @@ fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *
     }
     slot = real_parameter(&comp->data, vr, &name);
     if (slot == NULL) {
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
     *value = *slot;
     return fmi2OK;
@@ -369,10 +356,10 @@ fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real v
     }
     slot = real_parameter(&comp->data, vr, &name);
     if (slot == NULL) {
-        return unknown_vr(comp, "Real", vr);
+        return fmu_unknown_vr(comp, "Real", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *slot = value; /* checked when the shaper is designed */
     discard_preview(comp);
@@ -385,7 +372,7 @@ fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_type: *value = comp->data.type; return fmi2OK;
     case vr_n_modes: *value = comp->data.n_modes; return fmi2OK;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
 }
 
@@ -397,10 +384,10 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
     switch (vr) {
     case vr_type: target = &comp->data.type; name = "type"; break;
     case vr_n_modes: target = &comp->data.n_modes; name = "n_modes"; break;
-    default: return unknown_vr(comp, "Integer", vr);
+    default: return fmu_unknown_vr(comp, "Integer", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, name);
+    if (fmu_check_settable(comp, name) != fmi2OK) {
+        return fmi2Error;
     }
     *target = value; /* checked when the shaper is designed */
     discard_preview(comp);
@@ -410,19 +397,19 @@ fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Int
 fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
 {
     (void)value;
-    return unknown_vr(comp, "Boolean", vr);
+    return fmu_unknown_vr(comp, "Boolean", vr);
 }
 
 fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
 {
     if (vr != vr_impulses) {
-        return unknown_vr(comp, "String", vr);
+        return fmu_unknown_vr(comp, "String", vr);
     }
     *value = comp->data.impulses != NULL ? comp->data.impulses : START_impulses;
     return fmi2OK;
@@ -430,26 +417,14 @@ fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2Stri
 
 fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
 {
-    ModelData *m = &comp->data;
-    char *copy;
+    fmi2Status status;
 
     if (vr != vr_impulses) {
-        return unknown_vr(comp, "String", vr);
+        return fmu_unknown_vr(comp, "String", vr);
     }
-    if (!fmu_parameters_settable(comp)) {
-        return parameter_locked(comp, "impulses");
+    status = fmu_set_string_parameter(comp, "impulses", &comp->data.impulses, value);
+    if (status == fmi2OK) {
+        discard_preview(comp);
     }
-    if (value == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'impulses' must be a string, got NULL");
-        return fmi2Error;
-    }
-    copy = fmu_strdup(comp, value);
-    if (copy == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "out of memory for parameter 'impulses'");
-        return fmi2Error;
-    }
-    fmu_free(comp, m->impulses);
-    m->impulses = copy;
-    discard_preview(comp);
-    return fmi2OK;
+    return status;
 }
