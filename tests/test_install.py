@@ -146,8 +146,12 @@ def test_non_editable_install_runs_a_scenario(tmp_path, name):
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
     py = venv / "bin" / "python"
     wheel_dir = tmp_path / "wheel"
+    # setuptools builds in the source tree (build/, *.egg-info): build from a copy, not the checkout
+    source = tmp_path / "source"
+    shutil.copytree(repo, source, ignore=shutil.ignore_patterns(
+        ".git", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis"))
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
-                            "-w", str(wheel_dir), str(repo)], capture_output=True, text=True)
+                            "-w", str(wheel_dir), str(source)], capture_output=True, text=True)
     assert built.returncode == 0, built.stderr
     wheel = next(wheel_dir.glob("smsi-*.whl"))
     inst = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "-q", "--force-reinstall", str(wheel)],

@@ -422,7 +422,7 @@ def test_python_designs_do_not_depend_on_numpys_cpu_features(cmath):
     assert designed > 300
 
 
-@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kind=st.sampled_from(TYPES),
        modes=st.lists(st.tuples(st.floats(1e-2, 1e4), st.one_of(st.just(0.0), st.floats(0.0, 0.4))),
                       min_size=1, max_size=4),
@@ -557,7 +557,7 @@ _ITEM = st.one_of(st.tuples(_NUMBER, _NUMBER).map(lambda p: f"{p[0]!r}:{p[1]!r}"
                   st.text(alphabet="0123456789.:-+eE_ infa\t'", max_size=8))
 
 
-@settings(max_examples=300, deadline=None, derandomize=True)
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(items=st.lists(_ITEM, min_size=0, max_size=12), seps=st.lists(st.sampled_from([",", ";", "\n", ", ", " ;"]),
                                                                     min_size=12, max_size=12))
 def test_property_impulse_text_agrees(cmath, items, seps):
