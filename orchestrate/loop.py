@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from typing import Any, Callable, Mapping, Protocol, Sequence
 
+from .errors import SmsiError
 from .plan import Phase, Plan
 from .sinks import Sink
 
@@ -108,8 +109,12 @@ class Simulation:
         try:
             for k in range(n_steps + 1):
                 t = start + k * base
+                stop = None
                 if pacer is not None:
-                    pacer.wait_until(t)
+                    try:
+                        pacer.wait_until(t)
+                    except SmsiError as e:   # the pacer ends the run here (a signal, --strict): the FMUs
+                        stop = e             # have stepped to t, so this point is read and logged first
                 phase = phase_of(k)
                 _evaluate(phase, t, jacobi)
                 if sinks:
@@ -117,6 +122,8 @@ class Simulation:
                     for s in sinks:
                         s.write(t, values)
                 self.points = k + 1
+                if stop is not None:
+                    raise stop
                 if k == n_steps:
                     break
                 for n in phase.stepped:

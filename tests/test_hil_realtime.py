@@ -139,6 +139,8 @@ def test_strict_is_one_line_and_keeps_the_results(fmu_dir, tmp_path):
     rows = h.read_csv(tmp_path / "results.csv")
     assert "error" in s and len(rows["time"]) == s["communication_points"] >= 1
     assert len(timing_messages(tmp_path / "results.mcap")) == s["communication_points"]
+    # the late point itself is logged: the FMUs had stepped to it
+    assert rows["time"][-1] == pytest.approx(s["failed_at"]) and s["timing"]["points"] == s["communication_points"]
 
 
 def test_strict_needs_realtime(fmu_dir, tmp_path):
@@ -157,5 +159,9 @@ def test_sigterm_ends_a_realtime_run_cleanly(fmu_dir, tmp_path):
     assert p.returncode == 2
     assert err.strip().startswith("smsi: error: interrupted by SIGTERM at t=") and len(err.strip().splitlines()) == 1
     s = h.summary(tmp_path)
-    assert len(h.read_csv(tmp_path / "results.csv")["time"]) == s["communication_points"]
+    rows = h.read_csv(tmp_path / "results.csv")
+    assert len(rows["time"]) == s["communication_points"]
     assert len(timing_messages(tmp_path / "results.mcap")) == s["communication_points"]
+    # nothing computed is lost: the point the FMUs had stepped to when the signal came is logged
+    assert rows["time"][-1] == pytest.approx(s["failed_at"]) and s["timing"]["points"] == s["communication_points"]
+    assert f"at t={s['failed_at']:g} s" in err
