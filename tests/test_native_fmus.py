@@ -352,6 +352,34 @@ def test_a_read_needing_a_bad_parameter_in_initialisation_fails_the_read_only(fm
             f.close()
 
 
+
+@pytest.mark.parametrize("read_before", [True, False])
+def test_shaper_reads_after_a_refused_step_compute_nothing(fmu_dir, read_before):
+    """A step back in time fails the shaper; then both twins read the last value they gave (0 before any),
+    never the shaped command at the refused point, and the C twin's fmi2LastSuccessfulTime stays where the
+    last good step ended (the failed step does not move the FMU's time)."""
+    from fmpy.fmi2 import fmi2LastSuccessfulTime
+    reads = {}
+    for name in ("shaper", "shaper_c"):
+        f = Fmu(fmu_dir / f"{name}.fmu", logging=True, type=4, wn1=31.072, zeta1=5.3e-4)
+        try:
+            f.set(command=1.0)
+            f.fmu.exitInitializationMode()
+            f.fmu.doStep(0.0, 0.1)
+            f.fmu.doStep(0.1, 0.11)
+            given = f.get("reference")[0] if read_before else 0.0
+            with pytest.raises(FMICallException):
+                f.fmu.doStep(0.05, 0.01)
+            assert "lies before the last recorded one" in f.errors[-1]
+            reads[name] = f.get("reference")[0]
+            assert reads[name] == given, (name, reads[name], given)
+            if name == "shaper_c":
+                assert f.fmu.getRealStatus(fmi2LastSuccessfulTime) == 0.1 + 0.11
+        finally:
+            f.close()
+    assert reads["shaper"] == reads["shaper_c"]
+
+
 # ------------------------------------------------------------------------------------------- command
 
 COMMAND_CASES = [

@@ -662,6 +662,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 {
     ModelInstance *comp = (ModelInstance *)c;
     fmi2Status status;
+    double previous_time;
 
     (void)noSetFMUStatePriorToCurrentPoint;
     if (comp != NULL && (comp->state == FMU_ERROR || (comp->state == FMU_STEP_COMPLETE && comp->failed))) {
@@ -683,10 +684,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2DoStep: communication point %.17g differs from the FMU time %.17g.",
                 currentCommunicationPoint, comp->time);
     }
+    previous_time = comp->time;
     comp->time = currentCommunicationPoint;
     comp->call_error[0] = '\0';
     status = model_do_step(comp, communicationStepSize);
     if (status >= fmi2Error) {
+        comp->time = previous_time;      /* a failed step leaves the time where the last good one ended
+                                            (fmi2LastSuccessfulTime) */
         enter_error_state(comp, "fmi2DoStep");
         return status;
     }

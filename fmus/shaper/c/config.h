@@ -31,6 +31,9 @@ typedef struct {
     /* input */
     double command;
 
+    /* output: the last value of `reference` a read gave (0 before any), what reads give after a failure */
+    double given;
+
     /* the shaper, designed in fmi2ExitInitializationMode */
     int built;
     OnlineShaper online;

@@ -272,6 +272,10 @@ static fmi2Status reference(ModelInstance *comp, fmi2Real *value)
     const OnlineShaper *shaper = &m->online;
     char v[PY_REPR_SIZE], when[PY_REPR_SIZE];
 
+    if (comp->failed) {                          /* after a failure: the last value given, nothing computed */
+        *value = m->given;
+        return fmi2OK;
+    }
     if (!m->built) {                             /* initialization mode (or a failed one) */
         if (!m->preview_valid) {
             if (design(comp, &m->preview) != fmi2OK) {
@@ -285,8 +289,10 @@ static fmi2Status reference(ModelInstance *comp, fmi2Real *value)
     if (!isfinite(*value)) {
         fmu_fail(comp, "output 'reference' is not finite (%s) at t=%s", py_repr_float(v, *value),
                  py_repr_float(when, comp->time));
+        *value = m->given;
         return fmi2Error;
     }
+    m->given = *value;
     return fmi2OK;
 }
 
