@@ -117,6 +117,10 @@ def _settable(mds: dict, comp: str, var: str, origin: str):
     return v
 
 
+#: Why allow_dropping=False refuses what `smsi run --replace` would drop (smsi pack).
+KEPT_AS_WRITTEN = "an archive keeps its SSD as written: only smsi run --replace drops what the system does not use"
+
+
 def apply_replacements(system: System, replace, *, allow_dropping: bool = True) -> None:
     """Point components at other FMUs (in place). A replacement must provide what the system uses of the
     component, as the SSD declares it: every connected connector and every bound parameter, with the
@@ -173,7 +177,7 @@ def apply_replacements(system: System, replace, *, allow_dropping: bool = True) 
                                 + (UNIT_HINT if unit_problem else ""))
             problem = problem or unit_problem
             if problem and not allow_dropping:
-                raise SmsiError(f"{origin}: component '{name}': {problem} (the SSD declares it)"
+                raise SmsiError(f"{origin}: component '{name}': {problem} (the SSD declares it, and {KEPT_AS_WRITTEN})"
                                 + (UNIT_HINT if unit_problem else ""))
             if problem:
                 dropped.append(c.name)
@@ -183,7 +187,8 @@ def apply_replacements(system: System, replace, *, allow_dropping: bool = True) 
             if var not in new_vars:
                 if not allow_dropping or not _restates_default(comp, var, old_vars):
                     raise SmsiError(f"{origin}: component '{name}': the SSD binds '{var}' = "
-                                    f"{comp.parameters[var]!r}, which {fmu} has no parameter for")
+                                    f"{comp.parameters[var]!r}, which {fmu} has no parameter for"
+                                    + (f" ({KEPT_AS_WRITTEN})" if not allow_dropping else ""))
                 dropped_bindings.append(f"{var}={comp.parameters.pop(var)!r}")
                 comp.parameter_units.pop(var, None)
         declared = {c.name for c in kept}

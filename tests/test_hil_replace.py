@@ -72,7 +72,8 @@ def test_a_connected_connector_in_another_unit_is_an_error(smsi_system, fmu_dir,
 def test_pack_keeps_the_ssd_as_written_so_it_needs_every_declared_connector(smsi_system, fmu_dir, tmp_path):
     from smsi.orchestrate.configure import apply_replacements
     with pytest.raises(SmsiError, match=r"component 'plant': connector 'q1' \(output Real\) is not a variable of "
-                                        r"hil.fmu \(the SSD declares it\)"):
+                                        r"hil.fmu \(the SSD declares it, and an archive keeps its SSD as written: "
+                                        r"only smsi run --replace drops what the system does not use\)"):
         apply_replacements(copy.deepcopy(smsi_system), {"plant": fmu_dir / "hil.fmu"}, allow_dropping=False)
     import hil_harness as h
     done = h.run_smsi(["pack", "smsi", "--replace", f"plant={fmu_dir / 'hil.fmu'}", "--out", tmp_path / "x.ssp"],
