@@ -16,6 +16,7 @@ delays each run measured (hil_harness.latency_bound).
 """
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -286,10 +287,14 @@ def test_rig_stopped_mid_run_reports_a_shutdown_fault(fmu_dir, tmp_path):
                            *h.hil_args(fmu_dir, rig.port)], h.env_for(fmu_dir)) as run:
             wait_for(lambda: any(e["event"] == "active" for e in rig.events()), what="the first command")
             time.sleep(0.3)
-            rig.stop(signal.SIGTERM)
+            rig_err = rig.stop(signal.SIGTERM)
             _, run.err = run.communicate(timeout=60)
     one_error_line(run, "reported a fault: shutdown (the rig was stopped)")
     results_hold_everything_up_to_the_failure(tmp_path / "hil")
+    # both ends name the same latch time (the rig's clock; the adapter's is rebuilt from a REPORT's stamps)
+    at_rig = float(re.search(r"fault latched: shutdown at rig time (\S+) s", rig_err).group(1))
+    at_run = float(re.search(r"latched at rig time (\S+) s", run.err).group(1))
+    assert at_run == pytest.approx(at_rig, rel=1e-5), (rig_err, run.err)    # the same 6 digits
 
 
 def test_orchestrator_killed_mid_run_the_rig_zeroes_the_torque_within_its_watchdog(fmu_dir, tmp_path):

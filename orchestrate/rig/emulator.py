@@ -223,10 +223,13 @@ class RigEmulator:
 
     def _fault_event(self, now: int) -> None:
         link = self.link
+        # rig time of the latch as the adapter reads it off the REPORT sent below (fmus/hil/adapter.py
+        # fault_text: the clock at rig time 0 is the latest sample's clock minus its rig time)
+        latched = (link.fault_time_ns - (link.sample_taken_ns - link.sample_time_ns)) / 1e9
         self._event("fault", fault=p.FAULT_NAMES[link.fault], session=self.sessions, rig_time=self.ticks * self.dt,
-                    last_command_ns=link.last_applied_ns, torque_zero_ns=now,
+                    latched_at=latched, last_command_ns=link.last_applied_ns, torque_zero_ns=now,
                     since_last_command=(now - link.last_applied_ns) / 1e9)
-        print(f"smsi rig: fault latched: {p.FAULT_NAMES[link.fault]} at rig time {self.ticks * self.dt:.4f} s, "
+        print(f"smsi rig: fault latched: {p.FAULT_NAMES[link.fault]} at rig time {latched:.6g} s, "
               f"{(now - link.last_applied_ns) / 1e6:.1f} ms after the last applied command; torque is zero "
               f"until a reset", file=sys.stderr, flush=True)
         if self.peer is not None:
