@@ -99,6 +99,8 @@ def _draw(axes, series: dict, label: str | None, with_command: bool, units: dict
     for ax, (key, title, unit) in zip(axes.flat, _PANELS):
         if key == "torque" and units:
             unit = next((u for k, u in units.items() if k.endswith(".torque")), unit)
+            if unit in ("1", ""):           # our controller's dimensionless motor command u
+                unit = "u (dimensionless)"
         y = series.get(key)
         if y is not None:
             ax.plot(t, y, lw=1.0, label=label)
