@@ -54,7 +54,7 @@ def main(argv=None) -> int:
         return int(args.handler(args) or 0)
     except SmsiError as error:
         print(f"smsi: error: {error}", file=sys.stderr)
-        return 2
+        return getattr(error, "exit_status", 2)     # 2, or 128 + signal for a run ended by a signal
     except KeyboardInterrupt:
         print("smsi: interrupted", file=sys.stderr)
         return 130

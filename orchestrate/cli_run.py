@@ -54,16 +54,13 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
-    import contextlib
-
     from .run import run
-    pacer = None
     if args.strict is not None and args.realtime is None:
         raise SmsiError("--strict needs --realtime")
-    if args.realtime is not None:
-        from .realtime import RealtimePacer
-        pacer = RealtimePacer(args.realtime, strict=args.strict)
-    with pacer.signals() if pacer is not None else contextlib.nullcontext():
+    from .realtime import RealtimePacer, SignalStop
+    # SIGINT/SIGTERM end every run at a communication point, its results and summary written
+    pacer = RealtimePacer(args.realtime, strict=args.strict) if args.realtime is not None else SignalStop()
+    with pacer.signals():
         replace = args.replace or None
         if args.native:
             from .native import with_native

@@ -41,7 +41,41 @@ def reduce_timer_slack(slack_ns: int = 1000) -> bool:
         return False
 
 
-class RealtimePacer:
+class Interrupted(SimulationError):
+    """A run ended by SIGINT or SIGTERM at a communication point; the CLI exits 128 + the signal number."""
+
+    def __init__(self, signal_name: str, t: float):
+        super().__init__(f"interrupted by {signal_name} at t={t:g} s; results up to it are kept")
+        self.exit_status = 128 + int(signal.Signals[signal_name])
+
+
+class SignalStop:
+    """A pacer that does not pace: SIGINT or SIGTERM (inside `signals()`) ends the run at the next
+    communication point, after that point is logged (loop.py), never inside an FMU's code; a plain
+    Ctrl-C would raise KeyboardInterrupt wherever the loop is and lose the summary."""
+
+    def __init__(self):
+        self._signal = None                   # the name of a signal received (signals())
+
+    def wait_until(self, t: float) -> None:
+        if self._signal is not None:
+            raise Interrupted(self._signal, t)
+
+    @contextlib.contextmanager
+    def signals(self):
+        """SIGINT and SIGTERM end the run at the next communication point (an error, results kept),
+        never inside an FMU's code; the previous handlers are restored after."""
+        def handler(signum, frame):
+            self._signal = signal.Signals(signum).name
+        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+
+
+class RealtimePacer(SignalStop):
     """See the module docstring."""
 
     def __init__(self, factor: float = 1.0, strict: float | None = None, spin: float = DEFAULT_SPIN_S,
@@ -59,7 +93,7 @@ class RealtimePacer:
         self.overruns = 0
         self.last = 0.0
         self._origin = None                   # (clock, sim time) of the first point
-        self._signal = None                   # the name of a signal received (signals())
+        super().__init__()
         reduce_timer_slack()
 
     def wait_until(self, t: float) -> None:
@@ -83,25 +117,10 @@ class RealtimePacer:
         late = (now - deadline) / 1e9
         self.last = late
         self.lateness.append(late)
-        if self._signal is not None:
-            raise SimulationError(f"interrupted by {self._signal} at t={t:g} s (real time); results up to "
-                                  f"it are kept")
+        super().wait_until(t)                 # a signal received: end the run here
         if self.strict is not None and late > self.strict:
             raise SimulationError(f"real time: the communication point t={t:g} s was {late * 1e3:.4g} ms "
                                   f"late (--strict {self.strict:g} s)")
-
-    @contextlib.contextmanager
-    def signals(self):
-        """SIGINT and SIGTERM end the run at the next communication point (an error, results kept),
-        never inside an FMU's code; the previous handlers are restored after."""
-        def handler(signum, frame):
-            self._signal = signal.Signals(signum).name
-        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield self
-        finally:
-            for s, h in previous.items():
-                signal.signal(s, h)
 
     def summary(self) -> dict:
         """What summary.json's `timing` shows of the pacing (the link's counters are added by run.py)."""

@@ -156,7 +156,7 @@ def test_sigterm_ends_a_realtime_run_cleanly(fmu_dir, tmp_path):
             time.sleep(0.05)
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=60)
-    assert p.returncode == 2
+    assert p.returncode == 128 + signal.SIGTERM, err
     assert err.strip().startswith("smsi: error: interrupted by SIGTERM at t=") and len(err.strip().splitlines()) == 1
     s = h.summary(tmp_path)
     rows = h.read_csv(tmp_path / "results.csv")
@@ -165,3 +165,25 @@ def test_sigterm_ends_a_realtime_run_cleanly(fmu_dir, tmp_path):
     # nothing computed is lost: the point the FMUs had stepped to when the signal came is logged
     assert rows["time"][-1] == pytest.approx(s["failed_at"]) and s["timing"]["points"] == s["communication_points"]
     assert f"at t={s['failed_at']:g} s" in err
+
+
+def test_ctrl_c_ends_any_run_at_a_point_with_its_summary(fmu_dir, tmp_path):
+    """Not only paced runs: SIGINT ends a plain `smsi run` at the next communication point (never inside
+    an FMU), one line, exit 130, and everything up to it is kept: the CSV and MCAP to that point, summary.json
+    with the error (a bare KeyboardInterrupt left no summary)."""
+    with h.popen_smsi(["run", "smsi", "--out", tmp_path, "--stop-time", "300"], h.env_for(fmu_dir)) as p:
+        deadline = time.monotonic() + 60
+        while not (tmp_path / "results.csv").exists() or (tmp_path / "results.csv").stat().st_size < 20000:
+            assert time.monotonic() < deadline and p.poll() is None
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("smsi: error: interrupted by SIGINT at t="), err
+    s = h.summary(tmp_path)
+    rows = h.read_csv(tmp_path / "results.csv")
+    assert "interrupted by SIGINT" in s["error"] and 0 < s["failed_at"] < 300
+    assert len(rows["time"]) == s["communication_points"] and rows["time"][-1] == pytest.approx(s["failed_at"])
+    assert "timing" not in s
+

@@ -36,10 +36,10 @@ def run_hil(fmu_dir, out, port, scenario="smsi", stop=1.0, extra=(), realtime=Fa
                        *h.hil_args(fmu_dir, port, extra=extra, **options)], h.env_for(fmu_dir), realtime=realtime)
 
 
-def one_error_line(done, *fragments):
+def one_error_line(done, *fragments, status=2):
     """done: a CompletedProcess or a finished Popen with its stderr text in `.err`."""
     stderr = done.stderr if isinstance(done.stderr, str) else done.err
-    assert done.returncode == 2, (done.returncode, stderr)
+    assert done.returncode == status, (done.returncode, stderr)
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smsi: error: "), stderr
     for f in fragments:
@@ -333,7 +333,7 @@ def test_orchestrator_stopped_mid_run_says_bye(fmu_dir, tmp_path):
             run.send_signal(signal.SIGTERM)
             _, run.err = run.communicate(timeout=60)
         time.sleep(0.1)
-    one_error_line(run, "interrupted by SIGTERM at t=")
+    one_error_line(run, "interrupted by SIGTERM at t=", status=128 + signal.SIGTERM)
     results_hold_everything_up_to_the_failure(tmp_path / "hil")
     events = [e["event"] for e in rig.events()]
     assert "bye" in events and "fault" not in events[:events.index("bye")]
