@@ -10,10 +10,20 @@ import sys
 from .errors import SmsiError
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's error form: one line `smsi: error: COMMAND: ...`, exit 2 (argparse
+    prints its usage first; `smsi COMMAND --help` still shows it). Subparsers inherit the class."""
+
+    def error(self, message: str):
+        if "expected one argument" in message:
+            message += " (write a value that starts with '-' as --option=VALUE)"
+        self.exit(2, f"smsi: error: {self.prog.removeprefix('smsi ') or 'smsi'}: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import cli_design, cli_run, cli_sweep, cli_tools
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="smsi",
         description="Sliding-mode / shaped-input control of flexible-link robots: FMUs, design math, co-simulation.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -55,6 +65,10 @@ def main(argv=None) -> int:
     except SmsiError as error:
         print(f"smsi: error: {error}", file=sys.stderr)
         return getattr(error, "exit_status", 2)     # 2, or 128 + signal for a run ended by a signal
+    except OSError as error:                        # a path the user gave that cannot be read or written
+        where = error.filename if error.filename is not None else ""
+        print(f"smsi: error: {where}{': ' if where else ''}{error.strerror or error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("smsi: interrupted", file=sys.stderr)
         return 130

@@ -11,6 +11,8 @@ import math
 from pathlib import Path
 
 from .errors import SmsiError
+from .cli_types import finite_float
+from .outputs import output_file, output_folder
 
 
 def add_design_parser(sub) -> None:
@@ -21,9 +23,9 @@ def add_design_parser(sub) -> None:
     shaper.add_argument("--type", default="zvd", help="shaper type (zv, zvd, zvdd, ei, ei2, ...)")
     shaper.add_argument("--mode", action="append", required=True, metavar="WN:ZETA",
                         help="undamped natural frequency (rad/s) and damping ratio; repeat for several modes")
-    shaper.add_argument("--step", type=float, metavar="AMPLITUDE",
+    shaper.add_argument("--step", type=finite_float, metavar="AMPLITUDE",
                         help="also print the cumulative command levels of a step of this amplitude")
-    shaper.add_argument("--vtol", type=float, help="vibration limit of the EI shapers (default 0.05)")
+    shaper.add_argument("--vtol", type=finite_float, help="vibration limit of the EI shapers (default 0.05)")
     shaper.add_argument("--json", action="store_true", help="print JSON")
     shaper.set_defaults(handler=_design_shaper)
 
@@ -57,9 +59,9 @@ def add_design_parser(sub) -> None:
     auto.add_argument("--digitise-period", type=float, metavar="S",
                       help="put the impulses on this sample grid (default: the controller's sample time; "
                            "0: off the grid)")
-    auto.add_argument("--out", type=Path, metavar="F.ssv",
+    auto.add_argument("--out", type=output_file(".ssv"), metavar="F.ssv",
                       help="parameter file to write (default SCENARIO-TYPE.ssv in the current folder)")
-    auto.add_argument("--plot", type=Path, metavar="DIR", help="write shaper_vibration.png (and fit.png "
+    auto.add_argument("--plot", type=output_folder, metavar="DIR", help="write shaper_vibration.png (and fit.png "
                       "when the modes were identified from a run) into DIR")
     auto.add_argument("--json", action="store_true", help="print JSON")
     auto.set_defaults(handler=_design_auto)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SmsiError
+from .outputs import output_file, output_folder
 
 REFERENCE_COLUMNS = ("shaper.reference", "reference", "command.command", "command")
 
@@ -44,9 +45,9 @@ def add_identify_parser(sub) -> None:
     p.add_argument("--component", metavar="NAME",
                    help="with --shaper: the shaper component the .ssv sets (default: found in the log's "
                         "parameters, else 'shaper')")
-    p.add_argument("--out", type=Path, metavar="F.ssv",
+    p.add_argument("--out", type=output_file(".ssv"), metavar="F.ssv",
                    help="with --shaper: parameter file to write (default identified-TYPE.ssv)")
-    p.add_argument("--plot", type=Path, metavar="DIR",
+    p.add_argument("--plot", type=output_folder, metavar="DIR",
                    help="write fit.png (and shaper_vibration.png with --shaper) into DIR")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=cmd_identify)
@@ -77,6 +78,10 @@ def _window(log, t: np.ndarray, t_from, t_to) -> tuple[float, float, str]:
                         f"(t = {t[0]:g} .. {t[-1]:g} s)")
     if t_from >= t_to:
         raise SmsiError(f"identify: --from {t_from:g} must be before --to {t_to:g}")
+    span = 1e-9 * max(1.0, abs(t[-1]))               # a window edge on the log's first or last row
+    if t_from < t[0] - span or t_to > t[-1] + span:
+        raise SmsiError(f"identify: {log.path}: the window t = {t_from:g} .. {t_to:g} s reaches outside the "
+                        f"log (t = {t[0]:g} .. {t[-1]:g} s)")
     return float(t_from), float(t_to), how
 
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import math
 import signal
-from pathlib import Path
 
 from .errors import SmsiError
+from .cli_types import udp_port
+from .outputs import output_file
 
 
 def add_rig_parser(sub) -> None:
@@ -25,7 +26,7 @@ def add_rig_parser(sub) -> None:
                                    "(hil.fmu) connects to it. Stops on SIGINT/SIGTERM (torque zero).")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1; any other needs a key)")
-    p.add_argument("--port", type=int, default=50111, help="UDP port (default 50111; 0: any free port)")
+    p.add_argument("--port", type=udp_port, default=50111, help="UDP port (default 50111; 0: any free port)")
     p.add_argument("--key", default="",
                    help="shared secret: env:NAME (an environment variable), file:PATH, or the text itself "
                         "(visible in ps); none: loopback only")
@@ -47,8 +48,8 @@ def add_rig_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help=f"tachometer noise seed (default {d.seed})")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                    help="a plant parameter, as the plant FMU names it (length=0.6); repeatable")
-    p.add_argument("--events", type=Path, metavar="F.jsonl", help="append events (sessions, faults) to this file")
-    p.add_argument("--trace", type=Path, metavar="F.csv", help="write one row per tick to this file")
+    p.add_argument("--events", type=output_file(), metavar="F.jsonl", help="append events (sessions, faults) to this file")
+    p.add_argument("--trace", type=output_file(), metavar="F.csv", help="write one row per tick to this file")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds")
     p.set_defaults(handler=cmd_rig)
 

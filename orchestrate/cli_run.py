@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from .errors import SmsiError
+from .outputs import PLOT_SUFFIXES, output_file, output_folder
 
 
 def add_run_parser(subparsers) -> argparse.ArgumentParser:
@@ -19,14 +20,14 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
         description="Run a co-simulation: DIR/results.mcap, results.csv, summary.json, panels.png.")
     p.add_argument("system", nargs="?", default="smsi",
                    help="bundled scenario name (default: smsi), .ssd file, folder with SystemStructure.ssd, or .ssp")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder")
     p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
                    help="run component C with another FMU (same connectors); repeatable")
     p.add_argument("--native", action="store_true",
                    help="run the native set: every project Python FMU replaced by its C twin (plant_c, "
                         "controller_c, shaper_c, command_c); --replace entries win")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
-                   help="set a parameter or input start value, parsed per its declared type; repeatable")
+                   help="set a parameter or input start value, parsed per its declared type; repeatable (a later one for the same variable wins)")
     p.add_argument("--parameters", type=Path, metavar="F.ssv",
                    help="parameter set applied over the SSD bindings (names COMPONENT.VARIABLE)")
     p.add_argument("--stop-time", type=float, metavar="S")
@@ -47,7 +48,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("compare", help="overlay the four panels of several runs (the paper's Figs. 8-13)")
     p.add_argument("runs", nargs="+", type=Path, metavar="DIR", help="run folders (with results.csv)")
-    p.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    p.add_argument("--out", type=output_file(*PLOT_SUFFIXES), required=True, metavar="FILE.png",
+                   help="the figure to write: " + ", ".join(PLOT_SUFFIXES))
     p.add_argument("--label", action="append", metavar="TEXT", help="legend label per run, in order")
     p.set_defaults(handler=cmd_compare)
     return p

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from .errors import SmsiError
+from .outputs import output_folder
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -34,7 +35,7 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--wn", type=float, default=None, metavar="W",
                    help="design frequency in rad/s, for the durations (default: 31.072, the paper's link mode)")
     s.add_argument("--points", type=int, default=201, metavar="N", help="grid points (default: 201)")
-    s.add_argument("--out", type=Path, required=True, metavar="DIR")
+    s.add_argument("--out", type=output_folder, required=True, metavar="DIR")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(handler=cmd_shapers)
 
@@ -51,7 +52,7 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
                    help="seed of the samples (default: 0); the same seed gives the same samples")
     m.add_argument("--compare-shapers", metavar="T,T,...",
                    help="run every sample once per shaper type (sets shaper.type); 'none' = unshaped")
-    m.add_argument("--out", type=Path, required=True, metavar="DIR")
+    m.add_argument("--out", type=output_folder, required=True, metavar="DIR")
     m.add_argument("--json", action="store_true", help="print the summary as JSON")
     m.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a running dask scheduler")
     m.add_argument("--workers", type=int, metavar="N",

@@ -5,13 +5,14 @@ import sys
 from pathlib import Path
 
 from .errors import SmsiError
+from .outputs import output_file, output_folder
 
 
 def add_build_parser(sub) -> None:
     p = sub.add_parser("build", help="build the FMUs (the Python set plant, controller, shaper, command, hil "
                                     "and the native set plant_c, controller_c, shaper_c, command_c) into the "
                                     "per-user cache, $SMSI_FMU_DIR or --out")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=output_folder, default=None,
                    help="output folder (default: $SMSI_FMU_DIR, else the per-user cache the runs use)")
     p.add_argument("--part", action="append", help="build only this FMU (repeatable)")
     p.add_argument("--no-validate", action="store_true", help="skip fmpy validate")
@@ -25,7 +26,7 @@ def add_pack_parser(sub) -> None:
                    help="pack component C with another FMU (same connectors and units); repeatable")
     p.add_argument("--native", action="store_true",
                    help="pack the native set: every project Python FMU replaced by its C twin (plant_c, ...)")
-    p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    p.add_argument("--out", type=output_file(".ssp"), required=True, help="the .ssp file to write")
     p.set_defaults(handler=_pack)
 
 

@@ -45,6 +45,8 @@ def parse_replacements(replace) -> dict[str, Path]:
             name, path = item
         else:
             name, path = _split_assignment(str(item), "--replace")
+        if str(name) in out:                         # a component runs one FMU: two is a mistake
+            raise SmsiError(f"--replace {name} is given twice ({out[str(name)]}, then {path})")
         out[str(name)] = Path(path)
     return out
 
@@ -246,10 +248,9 @@ def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), para
             v = _settable(mds, name, var, f"{system.source}: binding")
             comp.parameters[var] = check_value(v, value, f"{name}.{var}")
             if var in comp.parameter_units:       # converted once, to the FMU's unit
-                unit, definition = comp.parameter_units.pop(var)
+                unit, definition, where = comp.parameter_units.pop(var)
                 comp.parameters[var] = _in_fmu_unit(system, mds, name, var, comp.parameters[var], unit,
-                                                    {unit: definition} if definition else {},
-                                                    f"{system.source}: binding")
+                                                    {unit: definition} if definition else {}, where)
 
     def override(full: str, origin: str, convert) -> None:
         comp, var = _split_name(full, system, origin)
@@ -271,7 +272,7 @@ def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), para
                     f"{parameters}")
     for full, value in (values or {}).items():
         override(full, f"parameter {full}", lambda v: check_value(v, value, full))
-    for item in sets:
+    for item in sets:                                # in order: a later --set of a variable wins
         left, text = _split_assignment(item, "--set")
         override(left, f"--set {item}", lambda v: parse_value(v, text, left))
 

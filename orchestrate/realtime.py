@@ -28,6 +28,8 @@ from array import array
 from .errors import SimulationError, SmsiError
 
 DEFAULT_SPIN_S = 0.00015
+# The longest single sleep: a signal (SIGINT, SIGTERM) is seen within this long, whatever the factor.
+MAX_SLEEP_NS = 100_000_000
 
 
 def reduce_timer_slack(slack_ns: int = 1000) -> bool:
@@ -107,9 +109,10 @@ class RealtimePacer(SignalStop):
         deadline = origin + round((t - t0) / self.factor * 1e9)
         remaining = deadline - now
         if remaining > 0:
-            if remaining > self.spin_ns:
-                time.sleep((remaining - self.spin_ns) / 1e9)
-            while clock() < deadline:
+            while remaining > self.spin_ns and self._signal is None:   # a signal cuts a long wait short
+                time.sleep(min(remaining - self.spin_ns, MAX_SLEEP_NS) / 1e9)
+                remaining = deadline - clock()
+            while self._signal is None and clock() < deadline:
                 pass
             now = clock()
         else:

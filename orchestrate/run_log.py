@@ -58,6 +58,8 @@ def _read_csv(path: Path) -> RunLog:
     data = read_results(path)
     if "time" not in data:
         raise SmsiError(f"{path}: no 'time' column")
+    if not len(data["time"]):
+        raise SmsiError(f"{path}: the log holds no rows")
     params = {}
     summary = path.parent / "summary.json"
     if summary.is_file():

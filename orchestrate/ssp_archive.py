@@ -27,6 +27,7 @@ from .errors import SmsiError, SystemDescriptionError
 from .portability import add_oms_annotation
 from .schema import NS_SSD, display_path
 from .ssd import SSD_FILE_NAME, parse_ssd, resolve_components, source_path
+from .outputs import replace_atomically
 
 PathLike = Union[str, os.PathLike]
 
@@ -113,7 +114,7 @@ def pack(ssd_path: PathLike, fmu_paths: Mapping[str, PathLike] | None, out: Path
     with zipfile.ZipFile(tmp, "w") as zf:
         for name in sorted(entries):
             _entry(zf, name, entries[name])
-    os.replace(tmp, out)
+    replace_atomically(tmp, out)
     return out
 
 

@@ -22,6 +22,7 @@ from .errors import SystemDescriptionError
 from .schema import NS_SSV, display_path, parse, validate_tree
 from .system import Value
 from .units import Unit, units_from_element
+from .outputs import replace_atomically
 
 PathLike = Union[str, os.PathLike]
 
@@ -211,5 +212,5 @@ def write_ssv(path: PathLike, values: Mapping[str, Value] | Iterable[Parameter],
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     tree.write(str(tmp), xml_declaration=True, encoding="UTF-8", pretty_print=True)
-    os.replace(tmp, path)
+    replace_atomically(tmp, path)
     return path

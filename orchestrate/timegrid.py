@@ -18,6 +18,8 @@ from .system import System
 
 # Relative tolerance for "is an integer multiple of" (see the module docstring).
 MULTIPLE_RTOL = 1e-9
+# The most ticks a span may have: tick counts stay exact in a float (and k * base_step exact in k).
+MAX_TICKS = 2 ** 53
 
 
 def fmt_seconds(x: float) -> str:
@@ -40,6 +42,10 @@ def ticks_of(value: float, base: float, what: str) -> int:
     """`value` / `base` as an integer, or SystemDescriptionError naming `what` and both values."""
     if not (math.isfinite(value) and value > 0):
         raise SystemDescriptionError(f"{what} must be positive and finite, got {fmt_seconds(value)} s")
+    if value / base > MAX_TICKS:
+        raise SystemDescriptionError(
+            f"{what} {fmt_seconds(value)} s is {value / base:.3g} base steps of {fmt_seconds(base)} s: "
+            f"at most 2^53")
     n = multiple_of(value, base)
     if n is None:
         raise SystemDescriptionError(

@@ -1,0 +1,28 @@
+"""argparse types for values the command line takes, checked when the arguments are parsed (one line,
+exit 2, through cli.OneLineParser): numbers that must be finite, UDP ports. Paths are in outputs.py."""
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def finite_float(text: str) -> float:
+    """A float that is neither NaN nor infinite (a NaN step or level would print NaN results)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return value
+
+
+def udp_port(text: str) -> int:
+    """0..65535 (0: any free port); the socket layer would wrap a larger number silently."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"must be in 0..65535 (0: any free port), got {port}")
+    return port
