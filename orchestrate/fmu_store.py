@@ -188,7 +188,8 @@ def open_system(what, fmu_dirs: Sequence | None = None):
     p = Path(os.fspath(what))
     if p.is_file() and p.suffix.lower() == ".ssp":
         with tempfile.TemporaryDirectory(prefix="smsi-ssp-") as tmp:
-            yield read_archive(p, Path(tmp))
+            with _archive_messages(p, Path(tmp)):       # also the errors of what the caller does with it
+                yield read_archive(p, Path(tmp))
         return
     from .scenarios import resolve_system
     from .ssd import read_ssd
@@ -243,9 +244,9 @@ def _archive_messages(archive: Path, folder: Path):
         text = str(e)
         for prefix in {str(folder.resolve()), str(folder), display_path(folder)}:
             text = text.replace(prefix + os.sep, display_path(archive) + "/")
-        if text == str(e):
-            raise
-        raise type(e)(text) from None
+        if text != str(e):
+            e.args = (text,)         # the same exception (its type, .result, exit status), renamed paths
+        raise
 
 
 def load_system(name_or_path):

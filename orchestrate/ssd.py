@@ -224,15 +224,16 @@ def _bind_one(system: System, full: str, value: Value, value_type: str, where: s
     comp = system.components[comp_name]
     conn = next((c for c in comp.connectors if c.name == var), None)
     comp.parameters[var] = _coerce(value, value_type, conn, where, full, rep)
-    _record_unit(comp, var, parameter, system)
+    _record_unit(comp, var, parameter, system, where)
 
 
-def _record_unit(comp: Component, var: str, parameter: Parameter | None, system: System) -> None:
+def _record_unit(comp: Component, var: str, parameter: Parameter | None, system: System, where: str) -> None:
     """Remember the unit a bound value is given in (and its definition: the binding's file's, else the
-    SSD's), for configure.py to convert; a later binding without a unit drops an earlier one's."""
+    SSD's, and where it was given, for messages), for configure.py to convert; a later binding without a
+    unit drops an earlier one's."""
     if parameter is not None and parameter.unit:
         comp.parameter_units[var] = (parameter.unit,
-                                     parameter.unit_definition or system.units.get(parameter.unit))
+                                     parameter.unit_definition or system.units.get(parameter.unit), where)
     else:
         comp.parameter_units.pop(var, None)
 
@@ -500,7 +501,7 @@ def parse_ssd(path: PathLike) -> ParsedSSD:
                 info = connectors[name].get(var)
                 comp.parameters[var] = _coerce(p.value, p.type, info and info.connector,
                                                f"component '{name}': {b.where}", f"{name}.{var}", rep)
-                _record_unit(comp, var, p, system)
+                _record_unit(comp, var, p, system, b.where)
     for pbs in sys_el.findall(_d("ParameterBindings")):
         for bel in pbs.findall(_d("ParameterBinding")):
             b = _read_binding(bel, "system", ssd_dir, rep)

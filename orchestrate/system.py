@@ -27,8 +27,9 @@ class Component:
     connectors: list[Connector] = field(default_factory=list)
     parameters: dict[str, Value] = field(default_factory=dict)   # bindings: variable name -> value
     period: float | None = None      # communication step of this component (s); None = the system base step
-    # variable -> (unit name, its definition from the binding's file or the SSD, or None): the unit each
-    # bound value is given in; configure.py converts it to the FMU's unit (see units.py)
+    # variable -> (unit name, its definition from the binding's file or the SSD, or None, where it was
+    # given: the .ssv or SSD line): the unit each bound value is given in; configure.py converts it to
+    # the FMU's unit (see units.py)
     parameter_units: dict[str, tuple] = field(default_factory=dict)
 
 

@@ -139,3 +139,33 @@ def test_component_failing_part_way_keeps_results_up_to_the_failure(fmu_dir, tmp
 
 def test_unknown_scenario_lists_the_known_ones(fmu_dir, tmp_path):
     assert_one_line_error(smsi(fmu_dir, "run", "nonsense", "--out", str(tmp_path / "o")), "nonsense", "smsi")
+
+
+def test_a_unit_problem_in_a_bound_ssv_names_that_file(fmu_dir, tmp_path):
+    """The SSD binds controller.ssv; its sample_time given in an undefined unit is blamed on the .ssv
+    (it named the SSD's 'binding')."""
+    folder = tmp_path / "sys"
+    shutil.copytree(SMSI, folder)
+    (folder / "resources").mkdir()
+    for fmu in fmu_dir.glob("*.fmu"):
+        shutil.copy2(fmu, folder / "resources" / fmu.name)
+    ssv = folder / "controller.ssv"
+    text = ssv.read_text()
+    assert '<ssv:Real value="0.005"/>' in text
+    ssv.write_text(text.replace('<ssv:Real value="0.005"/>', '<ssv:Real value="5" unit="ms"/>'))
+    out = smsi(fmu_dir, "run", str(folder), "--no-log", "--out", str(tmp_path / "r"))
+    assert_one_line_error(out, "controller.ssv", "parameter 'controller.sample_time': cannot convert ms to s",
+                          "unit 'ms' is not defined")
+
+
+def test_an_unreadable_fmu_in_an_archive_is_named_as_its_entry(fmu_dir, tmp_path):
+    packed = tmp_path / "s.ssp"
+    assert smsi(fmu_dir, "pack", "smsi", "--out", str(packed)).returncode == 0
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(packed) as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            data = b"not a zip" if item.filename == "resources/plant.fmu" else src.read(item)
+            dst.writestr(item, data)
+    out = smsi(fmu_dir, "run", str(broken), "--no-log", "--out", str(tmp_path / "r"))
+    assert_one_line_error(out, "broken.ssp/resources/plant.fmu", "File is not a zip file")
+    assert "smsi-ssp-" not in out.stderr

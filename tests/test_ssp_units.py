@@ -191,7 +191,8 @@ def test_ssv_value_in_mm_per_s_is_converted_to_the_fmus_m_per_s(fmus, tmp_path):
     folder = tmp_path / "s"
     path = ssd(folder, fmus["source"], fmus["gain_m"], source_binding=ssv_binding(folder, "500", "mm/s", MM_PER_S))
     system = read_ssd(path)
-    assert system.components["src"].parameter_units == {"gain": ("mm/s", units.make_unit("mm/s", 0.001, m=1, s=-1))}
+    unit, definition, where = system.components["src"].parameter_units["gain"]
+    assert (unit, definition) == ("mm/s", units.make_unit("mm/s", 0.001, m=1, s=-1)) and where.endswith(".ssv")
     result, data = run_to_memory(system)
     assert result.parameters["src.gain"] == 0.5
     assert data["src.y"][-1] == 0.5                       # y = 0.5 m/s * 1 s
