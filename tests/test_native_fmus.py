@@ -331,12 +331,14 @@ def test_controller_twins_name_the_same_bad_parameter(fmu_dir, params, message):
     ("controller", {"lambda1": -1.0}, {"lambda1": 7.0}, {"hub_angle": 1.0}),
     ("shaper", {"zeta1": 1.5}, {"zeta1": 0.01}, {"command": 1.0}),
     ("command", {"amplitude": float("nan")}, {"amplitude": 1.0}, {}),
+    ("plant", {"length": float("nan")}, {"length": 0.5}, {}),
+    ("plant", {"theta0": float("inf")}, {"theta0": 0.0}, {}),
 ])
 def test_a_read_needing_a_bad_parameter_in_initialisation_fails_the_read_only(fmu_dir, part, bad, good, inputs):
     """In initialization mode the parameters may still change: a read of an output that needs a bad one
     fails (C fmi2Error, Python fmi2Fatal) naming it, and once it is corrected the instance initialises and
     steps, in both twins."""
-    output = {"controller": "torque", "shaper": "reference", "command": "command"}[part]
+    output = {"controller": "torque", "shaper": "reference", "command": "command", "plant": "tip_arc"}[part]
     for name in (part, f"{part}_c"):
         f = Fmu(fmu_dir / f"{name}.fmu", logging=True, **bad)
         try:

@@ -607,20 +607,20 @@ def test_non_finite_torque_is_refused(c_unzipped):
 
 
 @pytest.mark.parametrize("start, params, output, message", [
-    (0.0, dict(theta0=NAN), "hub_angle", "output 'hub_angle' is not finite (nan) at t=0.0"),
-    (0.5, dict(theta0=-INF), "hub_angle", "output 'hub_angle' is not finite (-inf) at t=0.5"),
-    (0.0, dict(theta0=INF), "tip_arc", "output 'tip_arc' is not finite (inf) at t=0.0"),
-    (1e-5, dict(length=INF, theta0=-0.25), "tip_arc", "output 'tip_arc' is not finite (-inf) at t=1e-05"),
-    (0.0, dict(length=INF), "tip_arc", "output 'tip_arc' is not finite (nan) at t=0.0"),     # inf * 0
-    (0.0, dict(length=NAN, theta0=0.3), "tip_arc", "output 'tip_arc' is not finite (nan) at t=0.0"),
+    (0.0, dict(theta0=NAN), "hub_angle", "parameter 'theta0' must be finite, got nan"),
+    (0.5, dict(theta0=-INF), "hub_angle", "parameter 'theta0' must be finite, got -inf"),
+    (0.0, dict(theta0=INF), "tip_arc", "parameter 'theta0' must be finite, got inf"),
+    (1e-5, dict(length=INF, theta0=-0.25), "tip_arc", "parameter 'length' must be positive and finite, got inf"),
+    (0.0, dict(length=NAN, theta0=0.3), "tip_arc", "parameter 'length' must be positive and finite, got nan"),
+    (0.0, dict(length=-0.5), "tip_arc", "parameter 'length' must be positive and finite, got -0.5"),
 ])
-def test_initialization_read_of_a_non_finite_output_fails_naming_it(c_unzipped, python_plant, start, params,
-                                                                      output, message):
+def test_initialization_read_needing_a_bad_parameter_fails_naming_it(c_unzipped, python_plant, start, params,
+                                                                     output, message):
     """In initialization mode the outputs are the initial state's (hub_angle = theta0, tip_arc = length
-    theta0): a non-finite parameter makes the read fail with the Python plant's message, nothing is
-    substituted; the instance has failed (later reads give the last value each gave, 0 before any; every
-    doStep is refused quoting the message), and fmi2ExitInitializationMode names the parameter."""
-    bad = next(iter(params)) if "length" in params else "theta0"
+    theta0): a read that needs a bad theta0 or length fails naming the parameter, in both twins' words
+    (theta0 first), and fails the read only: with the parameter corrected the instance initialises and
+    steps."""
+    good = {"theta0": 0.0, "length": 0.5}
     for folder, status in ((c_unzipped, FMI_ERROR), (python_plant, FMI_FATAL)):
         p = Plant(folder, logging_on=True)
         try:
@@ -632,15 +632,42 @@ def test_initialization_read_of_a_non_finite_output_fails_naming_it(c_unzipped, 
                 p.get(output)
             assert exc.value.status == status
             assert p.error_lines()[-1] == message, (folder.name, p.messages)
-            assert p.get(output) == 0.0 and p.get("hub_rate") == 0.0     # the last values given
+            p.set(**{k: good[k] for k in params})
+            assert math.isfinite(p.get(output))
+            p.fmu.exitInitializationMode()
+            p.fmu.doStep(start, 1e-3)
+        finally:
+            p.free()
+
+
+@pytest.mark.parametrize("start, params", [(0.0, dict(length=1e308, theta0=10.0)), (0.5, dict(length=1e300, theta0=-1e10))])
+def test_initialization_read_of_a_non_finite_output_fails_naming_it(c_unzipped, python_plant, start, params):
+    """Good parameters whose product overflows: tip_arc = length theta0 is not finite, a non-finite output:
+    the read fails with the Python plant's message, nothing is substituted; the instance has failed
+    (later reads give the last value each gave, 0 before any; every doStep is refused quoting it)."""
+    sign = "-inf" if params["theta0"] < 0 else "inf"
+    message = f"output 'tip_arc' is not finite ({sign}) at t={start!r}"
+    for folder, status in ((c_unzipped, FMI_ERROR), (python_plant, FMI_FATAL)):
+        p = Plant(folder, logging_on=True)
+        try:
+            p.fmu.setupExperiment(startTime=start)
+            p.fmu.enterInitializationMode()
+            p.set(**params)
+            with pytest.raises(FMICallException) as exc:
+                p.get("tip_arc")
+            assert exc.value.status == status
+            assert p.error_lines()[-1] == message, (folder.name, p.messages)
+            assert p.get("tip_arc") == 0.0 and p.get("hub_rate") == 0.0     # the last values given
             with pytest.raises(FMICallException):
                 p.fmu.exitInitializationMode()
-            assert any(m.startswith(f"parameter '{bad}' must") for m in p.error_lines()), p.messages
             with pytest.raises(FMICallException):
                 p.fmu.doStep(start, 1e-3)
             assert p.error_lines()[-1] == f"fmi2DoStep: refused: the instance failed earlier: {message}"
         finally:
             p.free()
+
+
+def test_initialization_reads_of_a_finite_operating_point(c_unzipped):
     p = Plant(c_unzipped)                           # a finite operating point reads as before
     try:
         p.fmu.setupExperiment()

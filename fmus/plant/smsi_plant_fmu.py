@@ -3,8 +3,8 @@
 Steps by exact zero-order hold (matrix exponential cached per step size): the `torque` input set before
 doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct feedthrough). Before
 exitInitializationMode builds the model, the outputs are those of the initial state [theta0, 0, ...]
-(hub_angle = theta0, tip_arc = length * theta0, the rest 0), as in plant_c; a bad parameter is reported
-by exitInitializationMode, naming it (fmus/fmu_support.py says how errors reach the host).
+(hub_angle = theta0, tip_arc = length * theta0, the rest 0), as in plant_c: a read that needs a bad
+theta0 or length fails naming it; every bad parameter is reported by exitInitializationMode, naming it (fmus/fmu_support.py says how errors reach the host).
 
 The model, the discretisation and the step are plant_c's arithmetic in plain floats (models.py, zoh.py,
 linalg.py), so this FMU and plant_c give the same bits, and the same messages.
@@ -29,7 +29,7 @@ class plant(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         register_interface(self, INTERFACE,
-                           {name: (lambda i=i: float(self._outputs()[i])) for i, name in enumerate(OUTPUT_NAMES)})
+                           {name: (lambda i=i: float(self._output(i))) for i, name in enumerate(OUTPUT_NAMES)})
         self._model = None
         self._stepper = None
         self._x = None
@@ -57,13 +57,20 @@ class plant(Fmi2Slave):
         x[0] = float(self.theta0)
         return model, x
 
-    def _outputs(self):
+    def _output(self, i):
         if self._y is not None:
-            return self._y
-        y = [0.0] * len(OUTPUT_NAMES)        # initialisation: the initial state, the model not built yet
-        y[_HUB_ANGLE] = self.theta0
-        y[_TIP_ARC] = self.length * self.theta0
-        return y
+            return self._y[i]
+        # initialisation: the initial state, the model not built yet; a read that needs a bad parameter
+        # names it (and fails the read only: the parameter may still be corrected)
+        if i not in (_HUB_ANGLE, _TIP_ARC):
+            return 0.0
+        if not math.isfinite(self.theta0):
+            fail(f"parameter 'theta0' must be finite, got {self.theta0!r}")
+        if i == _HUB_ANGLE:
+            return self.theta0
+        if not (math.isfinite(self.length) and self.length > 0):
+            fail(f"parameter 'length' must be positive and finite, got {self.length!r}")
+        return self.length * self.theta0
 
     @fmi_call
     def exit_initialization_mode(self):

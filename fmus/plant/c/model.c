@@ -330,8 +330,8 @@ static const char *const OUTPUT_NAMES[N_OUTPUTS] = {"hub_angle", "hub_rate", "ti
                                                     "q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8"};
 
 /* output k (OUTPUT_NAMES order) of the state x.  Before a successful fmi2ExitInitializationMode the
-   outputs are those of the initial state [theta0, 0, ...] (hub_angle = theta0, tip_arc = length theta0),
-   whatever the parameters hold: a non-finite one gives a non-finite output, which the read reports. */
+   outputs are those of the initial state [theta0, 0, ...] (hub_angle = theta0, tip_arc = length theta0);
+   read_output first checks the parameters they need. */
 static double output_value(const ModelData *m, const double *x, int k)
 {
     double tip = 0.0;
@@ -379,6 +379,17 @@ static fmi2Status read_output(ModelInstance *comp, int k, fmi2Real *value)
     if (comp->failed) {
         *value = m->given[k];
         return fmi2OK;
+    }
+    if (!m->built && (k == 0 || k == 3)) {
+        /* initialisation: a read that needs a bad theta0 or length names it and fails the read only (the
+           parameter may still be corrected), in the Python plant's order and words */
+        if (!isfinite(m->theta0)) {
+            bad_real(comp, "parameter '%s' must be finite, got %s", "theta0", m->theta0);
+            return fmi2Error;
+        }
+        if (k == 3 && !check_positive(comp, "length", m->length)) {
+            return fmi2Error;
+        }
     }
     v = output_value(m, m->x, k);
     if (!isfinite(v)) {
