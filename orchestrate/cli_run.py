@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from .errors import SmsiError
@@ -97,6 +98,9 @@ def cmd_compare(args) -> int:
     for d in args.runs:
         if not (d / "results.csv").is_file():
             raise SmsiError(f"compare: {d} has no results.csv (run it with logging on)")
-    out = compare(args.runs, args.out, labels=args.label)
+    notes: list[str] = []
+    out = compare(args.runs, args.out, labels=args.label, notes=notes)
+    for note in notes:
+        print(f"smsi: warning: {note}", file=sys.stderr)
     print(f"wrote {out}")
     return 0

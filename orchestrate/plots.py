@@ -130,11 +130,15 @@ def plot_run(run_dir, out_png=None) -> Path:
     return out
 
 
-def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None) -> Path:
-    """Overlay the four panels of several runs (reading their results.csv) -> out_png."""
+def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None,
+            notes: list[str] | None = None) -> Path:
+    """Overlay the four panels of several runs (reading their results.csv) -> out_png.
+
+    A run with no rows, or with none of the panels' signals, is an error; one that lacks some of them
+    is drawn where it can be, and `notes` (if given) gets a line saying which panels leave it out."""
     if not run_dirs:
         raise SmsiError("compare: no run directories given")
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    runs = []
     for i, d in enumerate(run_dirs):
         d = Path(d)
         summary = _summary(d)
@@ -142,8 +146,19 @@ def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None) ->
         if labels is None and summary.get("scenario") and sum(
                 _summary(Path(o)).get("scenario") == summary["scenario"] for o in run_dirs) > 1:
             label = d.name
-        _draw(axes, panel_series(read_results(d), summary), label, with_command=False,
-              units=summary.get("units"))
+        series = panel_series(read_results(d), summary)
+        if not len(series["time"]):
+            raise SmsiError(f"compare: {d}: results.csv holds no rows")
+        missing = [title for key, title, _ in _PANELS if series.get(key) is None]
+        if len(missing) == len(_PANELS):
+            raise SmsiError(f"compare: {d}: results.csv has none of the panels' signals "
+                            f"({', '.join(c[0] for c in (HUB, TIP, TORQUE, ARC))})")
+        if missing and notes is not None:
+            notes.append(f"{d}: no signal for {', '.join(missing)}: left out there")
+        runs.append((series, label, summary))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    for series, label, summary in runs:
+        _draw(axes, series, label, with_command=False, units=summary.get("units"))
     for ax in axes.flat:
         ax.legend(fontsize=8)
     out = Path(out_png)

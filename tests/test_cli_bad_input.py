@@ -110,3 +110,27 @@ def test_an_identify_window_reaching_outside_the_log(smsi, tmp_path):
     one_line(*smsi("identify", tmp_path / "r" / "results.csv", "--from", "-5"), "reaches outside the log")
     one_line(*smsi("identify", tmp_path / "r" / "results.csv", "--to", "100"),
              "the window t = ", ".. 100 s reaches outside the log (t = 0 .. 1 s)")
+
+
+def test_compare_needs_something_to_draw(smsi, tmp_path):
+    status, _ = smsi("run", "smsi", "--out", tmp_path / "r", "--stop-time", "0.1")
+    assert status == 0
+    (tmp_path / "none").mkdir()
+    (tmp_path / "none" / "results.csv").write_text("time,command.command\n0,0\n0.1,1\n")
+    one_line(*smsi("compare", tmp_path / "r", tmp_path / "none", "--out", tmp_path / "c.png"),
+             "none: results.csv has none of the panels' signals")
+    (tmp_path / "part").mkdir()
+    (tmp_path / "part" / "results.csv").write_text("time,controller.torque\n0,0\n0.1,1\n")
+    status, err = smsi("compare", tmp_path / "r", tmp_path / "part", "--out", tmp_path / "c.png")
+    assert status == 0 and (tmp_path / "c.png").is_file()
+    assert err.strip() == (f"smsi: warning: {tmp_path / 'part'}: no signal for (a) hub angle, (b) tip deflection, "
+                           f"(d) arc traversed by the tip: left out there")
+
+
+def test_a_scheduler_address_that_cannot_be_is_refused_at_once(smsi, tmp_path):
+    one_line(*smsi("sweep", "montecarlo", "smsi", "--samples", "2", "--vary", "plant.tip_mass=0.02:0.08",
+                   "--out", tmp_path / "m", "--scheduler", "tcp://127.0.0.1:99999"),
+             "--scheduler tcp://127.0.0.1:99999: Port out of range")
+    one_line(*smsi("sweep", "montecarlo", "smsi", "--samples", "2", "--vary", "plant.tip_mass=0.02:0.08",
+                   "--out", tmp_path / "m", "--scheduler", "tcp://127.0.0.1:1"),
+             "nothing listens there (connection refused)")

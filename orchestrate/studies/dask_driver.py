@@ -32,6 +32,30 @@ def _hold(data: bytes) -> bytes:
     return data
 
 
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """For tcp://HOST:PORT: a bad port, or nothing listening (connection refused), is an error at once;
+    dask's Client would retry until its timeout (30 s) and then say only that it timed out."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme not in ("tcp", ""):
+        return                                       # tls://, inproc://, ...: left to dask
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as e:                          # a port out of range or not a number
+        raise SmsiError(f"--scheduler {address}: {e}") from None
+    if not host or port is None:
+        raise SmsiError(f"--scheduler {address}: expected tcp://HOST:PORT")
+    try:
+        socket.create_connection((host, port), timeout=min(timeout, 5.0)).close()
+    except ConnectionRefusedError:
+        raise SmsiError(f"cannot connect to the dask scheduler {address}: nothing listens there "
+                        f"(connection refused)") from None
+    except OSError:
+        pass                                         # slow or filtered: dask tries for its timeout
+
+
 @contextlib.contextmanager
 def dask_client(scheduler: str | None = None, workers: int | None = None,
                 connect_timeout: float = 30.0) -> Iterator:
@@ -42,6 +66,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     if scheduler:
         if workers is not None:
             raise SmsiError("--workers sizes the local cluster; a running scheduler (--scheduler) has its own")
+        _probe_scheduler(scheduler, connect_timeout)
         try:
             client = Client(scheduler, timeout=connect_timeout)
         except (OSError, TimeoutError, ValueError) as e:
