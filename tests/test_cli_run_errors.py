@@ -33,22 +33,23 @@ def assert_one_line_error(out, *needles):
     return lines[0]
 
 
-def edited_scenario(tmp_path, fmu_dir, old=None, new=None, text=None):
+def edited_scenario(tmp_path, fmu_dir, old=None, new=None, text=None, file="SystemStructure.ssd"):
     """A copy of the smsi scenario with its FMUs under resources/ (a user's folder is not on the
-    FMU search path: its SSD must name files that exist)."""
+    FMU search path: its SSD must name files that exist), `file` (the SSD, or one of its .ssv) edited:
+    `old` replaced by `new`, or its whole `text`; returns the edited file's path."""
     folder = tmp_path / "sys"
     shutil.copytree(SMSI, folder)
     (folder / "resources").mkdir()
     for fmu in fmu_dir.glob("*.fmu"):
         shutil.copy2(fmu, folder / "resources" / fmu.name)
-    ssd = folder / "SystemStructure.ssd"
+    edited = folder / file
     if text is not None:
-        ssd.write_text(text)
+        edited.write_text(text)
     else:
-        original = ssd.read_text()
+        original = edited.read_text()
         assert old in original
-        ssd.write_text(original.replace(old, new))
-    return ssd
+        edited.write_text(original.replace(old, new))
+    return edited
 
 
 def test_malformed_ssd(fmu_dir, tmp_path):
@@ -144,15 +145,9 @@ def test_unknown_scenario_lists_the_known_ones(fmu_dir, tmp_path):
 def test_a_unit_problem_in_a_bound_ssv_names_that_file(fmu_dir, tmp_path):
     """The SSD binds controller.ssv; its sample_time given in an undefined unit is blamed on the .ssv
     (it named the SSD's 'binding')."""
-    folder = tmp_path / "sys"
-    shutil.copytree(SMSI, folder)
-    (folder / "resources").mkdir()
-    for fmu in fmu_dir.glob("*.fmu"):
-        shutil.copy2(fmu, folder / "resources" / fmu.name)
-    ssv = folder / "controller.ssv"
-    text = ssv.read_text()
-    assert '<ssv:Real value="0.005"/>' in text
-    ssv.write_text(text.replace('<ssv:Real value="0.005"/>', '<ssv:Real value="5" unit="ms"/>'))
+    ssv = edited_scenario(tmp_path, fmu_dir, '<ssv:Real value="0.005"/>', '<ssv:Real value="5" unit="ms"/>',
+                          file="controller.ssv")
+    folder = ssv.parent
     out = smsi(fmu_dir, "run", str(folder), "--no-log", "--out", str(tmp_path / "r"))
     assert_one_line_error(out, "controller.ssv", "parameter 'controller.sample_time': cannot convert ms to s",
                           "unit 'ms' is not defined")

@@ -148,12 +148,17 @@ def test_strict_needs_realtime(fmu_dir, tmp_path):
     assert done.returncode == 2 and done.stderr.strip() == "smsi: error: --strict needs --realtime"
 
 
+def _wait_until_logging(p, csv_path, size=20000, within=60.0) -> None:
+    """Until the running `p` has written `size` bytes of its CSV (it is well into its loop)."""
+    deadline = time.monotonic() + within
+    while not csv_path.exists() or csv_path.stat().st_size < size:
+        assert time.monotonic() < deadline and p.poll() is None
+        time.sleep(0.05)
+
+
 def test_sigterm_ends_a_realtime_run_cleanly(fmu_dir, tmp_path):
     with h.popen_smsi(["run", "smsi", "--out", tmp_path, "--stop-time", "30", "--realtime"], h.env_for(fmu_dir)) as p:
-        deadline = time.monotonic() + 60
-        while not (tmp_path / "results.csv").exists() or (tmp_path / "results.csv").stat().st_size < 20000:
-            assert time.monotonic() < deadline and p.poll() is None
-            time.sleep(0.05)
+        _wait_until_logging(p, tmp_path / "results.csv")
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=60)
     assert p.returncode == 128 + signal.SIGTERM, err
@@ -172,10 +177,7 @@ def test_ctrl_c_ends_any_run_at_a_point_with_its_summary(fmu_dir, tmp_path):
     an FMU), one line, exit 130, and everything up to it is kept: the CSV and MCAP to that point, summary.json
     with the error (a bare KeyboardInterrupt left no summary)."""
     with h.popen_smsi(["run", "smsi", "--out", tmp_path, "--stop-time", "300"], h.env_for(fmu_dir)) as p:
-        deadline = time.monotonic() + 60
-        while not (tmp_path / "results.csv").exists() or (tmp_path / "results.csv").stat().st_size < 20000:
-            assert time.monotonic() < deadline and p.poll() is None
-            time.sleep(0.05)
+        _wait_until_logging(p, tmp_path / "results.csv")
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err

@@ -606,6 +606,15 @@ def test_non_finite_torque_is_refused(c_unzipped):
         p.free()
 
 
+def _initialising(folder, start, params) -> "Plant":
+    """A plant (logging on) in initialization mode from `start`, with `params` set."""
+    p = Plant(folder, logging_on=True)
+    p.fmu.setupExperiment(startTime=start)
+    p.fmu.enterInitializationMode()
+    p.set(**params)
+    return p
+
+
 @pytest.mark.parametrize("start, params, output, message", [
     (0.0, dict(theta0=NAN), "hub_angle", "parameter 'theta0' must be finite, got nan"),
     (0.5, dict(theta0=-INF), "hub_angle", "parameter 'theta0' must be finite, got -inf"),
@@ -622,11 +631,8 @@ def test_initialization_read_needing_a_bad_parameter_fails_naming_it(c_unzipped,
     steps."""
     good = {"theta0": 0.0, "length": 0.5}
     for folder, status in ((c_unzipped, FMI_ERROR), (python_plant, FMI_FATAL)):
-        p = Plant(folder, logging_on=True)
+        p = _initialising(folder, start, params)
         try:
-            p.fmu.setupExperiment(startTime=start)
-            p.fmu.enterInitializationMode()
-            p.set(**params)
             assert p.get("hub_rate") == 0.0 and p.get("tip_deflection") == 0.0   # not affected
             with pytest.raises(FMICallException) as exc:
                 p.get(output)
@@ -648,11 +654,8 @@ def test_initialization_read_of_a_non_finite_output_fails_naming_it(c_unzipped, 
     sign = "-inf" if params["theta0"] < 0 else "inf"
     message = f"output 'tip_arc' is not finite ({sign}) at t={start!r}"
     for folder, status in ((c_unzipped, FMI_ERROR), (python_plant, FMI_FATAL)):
-        p = Plant(folder, logging_on=True)
+        p = _initialising(folder, start, params)
         try:
-            p.fmu.setupExperiment(startTime=start)
-            p.fmu.enterInitializationMode()
-            p.set(**params)
             with pytest.raises(FMICallException) as exc:
                 p.get("tip_arc")
             assert exc.value.status == status
