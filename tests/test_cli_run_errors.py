@@ -101,7 +101,7 @@ def test_bad_set(fmu_dir, tmp_path, setting, needle):
 
 def test_bad_parameter_value_is_refused_by_the_fmu_and_named(fmu_dir, tmp_path):
     out = smsi(fmu_dir, "run", "smsi", "--set", "plant.length=-0.5", "--out", str(tmp_path / "o"))
-    assert_one_line_error(out, "plant", "length", "exitInitializationMode")
+    assert_one_line_error(out, "component 'plant'", "parameter 'length' must be positive and finite, got -0.5")
 
 
 def test_replace_with_an_fmu_lacking_a_connector(fmu_dir, tmp_path):
