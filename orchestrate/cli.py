@@ -16,7 +16,7 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         if "expected one argument" in message:
-            message += " (write a value that starts with '-' as --option=VALUE)"
+            message += " (if the value starts with '-', write it as --option=VALUE)"
         self.exit(2, f"smsi: error: {self.prog.removeprefix('smsi ') or 'smsi'}: {message}\n")
 
 

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .errors import SmsiError
-from .outputs import PLOT_SUFFIXES, output_file, output_folder
+from .outputs import output_file, output_folder, plot_suffixes
 
 
 def add_run_parser(subparsers) -> argparse.ArgumentParser:
@@ -49,8 +49,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("compare", help="overlay the four panels of several runs (the paper's Figs. 8-13)")
     p.add_argument("runs", nargs="+", type=Path, metavar="DIR", help="run folders (with results.csv)")
-    p.add_argument("--out", type=output_file(*PLOT_SUFFIXES), required=True, metavar="FILE.png",
-                   help="the figure to write: " + ", ".join(PLOT_SUFFIXES))
+    p.add_argument("--out", type=output_file(allowed=plot_suffixes), required=True, metavar="FILE.png",
+                   help="the figure to write (.png, .pdf, .svg, or any format matplotlib writes)")
     p.add_argument("--label", action="append", metavar="TEXT", help="legend label per run, in order")
     p.set_defaults(handler=cmd_compare)
     return p

@@ -97,9 +97,9 @@ def validate_path(path: Path) -> list[str]:
 
     if not path.exists():
         return [f"{path}: no such file or folder"]
-    if path.suffix == ".fmu":
+    if path.suffix.lower() == ".fmu":
         return [f"{path}: {p}" for p in validate_fmu(path)]
-    if path.suffix != ".ssp":
+    if path.suffix.lower() != ".ssp":
         problems = validate(path / "SystemStructure.ssd" if path.is_dir() else path)
         if problems:
             return problems

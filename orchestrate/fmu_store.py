@@ -233,17 +233,22 @@ def read_archive(archive: Path, folder: Path):
     return system
 
 
+def archive_entry_names(text: str, archive: Path, folder: Path) -> str:
+    """`text` with paths into the extraction `folder` of `archive` written as X.ssp/<entry>."""
+    from .schema import display_path
+
+    for prefix in {str(folder.resolve()), str(folder), display_path(folder)}:
+        text = text.replace(prefix + os.sep, display_path(archive) + "/")
+    return text
+
+
 @contextlib.contextmanager
 def _archive_messages(archive: Path, folder: Path):
     """Errors about files in the extraction folder name them as entries of the archive instead."""
-    from .schema import display_path
-
     try:
         yield
     except SmsiError as e:
-        text = str(e)
-        for prefix in {str(folder.resolve()), str(folder), display_path(folder)}:
-            text = text.replace(prefix + os.sep, display_path(archive) + "/")
+        text = archive_entry_names(str(e), archive, folder)
         if text != str(e):
             e.args = (text,)         # the same exception (its type, .result, exit status), renamed paths
         raise

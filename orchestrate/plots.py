@@ -43,11 +43,16 @@ def read_results(path) -> dict[str, np.ndarray]:
             header = next(reader)
         except StopIteration:
             raise SmsiError(f"{path}: empty file") from None
-        rows = [r for r in reader if r]
-    for line, r in enumerate(rows, start=2):
-        if len(r) != len(header):
-            raise SmsiError(f"{path}:{line}: not a results table: {len(r)} values in a row of "
-                            f"{len(header)} columns")
+        rows = []
+        for r in reader:
+            if not r:
+                continue
+            if len(r) != len(header):
+                raise SmsiError(f"{path}:{reader.line_num}: not a results table: {len(r)} values in a row "
+                                f"of {len(header)} columns")
+            rows.append(r)
+    if "time" not in header:
+        raise SmsiError(f"{path}: no 'time' column")
     try:
         data = np.array([[float(x) for x in r] for r in rows], dtype=float).reshape(len(rows), len(header))
     except ValueError as e:

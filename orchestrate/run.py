@@ -236,5 +236,9 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
                   "algorithm": algorithm or system.algorithm, "macro_step": None, "metrics": {}})
     s["source"] = str(system.source)
     if error is not None:
-        s["error"] = str(error) if isinstance(error, SmsiError) else f"{type(error).__name__}: {error}"
+        text = str(error) if isinstance(error, SmsiError) else f"{type(error).__name__}: {error}"
+        if getattr(system, "archive_root", None):       # as the CLI will show it: X.ssp/<entry>
+            from .fmu_store import archive_entry_names
+            text = archive_entry_names(text, Path(system.source), Path(system.archive_root))
+        s["error"] = text
     return s

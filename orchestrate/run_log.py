@@ -55,9 +55,7 @@ def read_log(path) -> RunLog:
 def _read_csv(path: Path) -> RunLog:
     from .plots import read_results
 
-    data = read_results(path)
-    if "time" not in data:
-        raise SmsiError(f"{path}: no 'time' column")
+    data = read_results(path)                        # has a 'time' column
     if not len(data["time"]):
         raise SmsiError(f"{path}: the log holds no rows")
     params = {}

@@ -57,8 +57,8 @@ def test_an_output_file_with_the_wrong_suffix_or_a_folder(smsi, adir, tmp_path):
     one_line(*smsi("pack", "smsi", "--out", adir), "argument --out", "must end in .ssp")
     one_line(*smsi("pack", "smsi", "--out", tmp_path / "note.txt"), "must end in .ssp")
     one_line(*smsi("design", "auto", "smsi", "--out", adir), "must end in .ssv")
-    one_line(*smsi("compare", "a", "b", "--out", tmp_path / "c.txt"), "must end in .png or .pdf or .svg")
-    one_line(*smsi("compare", "a", "b", "--out", tmp_path / "c"), "must end in .png")
+    one_line(*smsi("compare", "a", "b", "--out", tmp_path / "c.txt"), "must end in ", ".pdf", ".png", ".svg")
+    one_line(*smsi("compare", "a", "b", "--out", tmp_path / "c"), "must end in ", ".png")
     folder = tmp_path / "x.ssp"
     folder.mkdir()
     one_line(*smsi("pack", "smsi", "--out", folder), "is a folder, not a file")
@@ -100,8 +100,10 @@ def test_two_fmus_for_one_component_is_an_error(smsi, fmu_dir, tmp_path):
 def test_logs_that_hold_nothing_or_ragged_rows(smsi, tmp_path):
     (tmp_path / "hdr.csv").write_text("time,plant.tip_deflection\n")
     one_line(*smsi("identify", tmp_path / "hdr.csv"), "hdr.csv: the log holds no rows")
-    (tmp_path / "rag.csv").write_text("time,plant.tip_deflection\n0,1\n0.1\n")
-    one_line(*smsi("identify", tmp_path / "rag.csv"), "rag.csv:3: not a results table: 1 values in a row of 2")
+    (tmp_path / "rag.csv").write_text("time,plant.tip_deflection\n0,1\n\n0.1\n")
+    one_line(*smsi("identify", tmp_path / "rag.csv"), "rag.csv:4: not a results table: 1 values in a row of 2")
+    (tmp_path / "notime.csv").write_text("t,plant.tip_deflection\n0,1\n")
+    one_line(*smsi("identify", tmp_path / "notime.csv"), "notime.csv: no 'time' column")
 
 
 def test_an_identify_window_reaching_outside_the_log(smsi, tmp_path):
@@ -134,3 +136,25 @@ def test_a_scheduler_address_that_cannot_be_is_refused_at_once(smsi, tmp_path):
     one_line(*smsi("sweep", "montecarlo", "smsi", "--samples", "2", "--vary", "plant.tip_mass=0.02:0.08",
                    "--out", tmp_path / "m", "--scheduler", "tcp://127.0.0.1:1"),
              "nothing listens there (connection refused)")
+
+
+def test_paths_that_cannot_even_be_looked_at(smsi, tmp_path):
+    one_line(*smsi("run", "smsi", "--out", tmp_path / ("a" * 300)), "argument --out", "File name too long")
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere" / "x")
+    one_line(*smsi("run", "smsi", "--out", tmp_path / "dangling"), "is a link to nothing")
+
+
+def test_upper_case_suffixes_and_any_matplotlib_format(smsi, tmp_path):
+    assert smsi("pack", "pd", "--out", tmp_path / "X.SSP")[0] == 0
+    status, err = smsi("validate", tmp_path / "X.SSP")
+    assert status == 0, err
+    assert smsi("run", "pd", "--out", tmp_path / "r", "--stop-time", "0.05")[0] == 0
+    for name in ("c.jpg", "c.PNG", "c.eps"):
+        assert smsi("compare", tmp_path / "r", "--out", tmp_path / name)[0] == 0
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_a_scheduler_given_as_host_port_is_probed_too(smsi, tmp_path):
+    one_line(*smsi("sweep", "montecarlo", "smsi", "--samples", "2", "--vary", "plant.tip_mass=0.02:0.08",
+                   "--out", tmp_path / "m", "--scheduler", "127.0.0.1:1"),
+             "scheduler 127.0.0.1:1: nothing listens there")

@@ -164,3 +164,6 @@ def test_an_unreadable_fmu_in_an_archive_is_named_as_its_entry(fmu_dir, tmp_path
     out = smsi(fmu_dir, "run", str(broken), "--no-log", "--out", str(tmp_path / "r"))
     assert_one_line_error(out, "broken.ssp/resources/plant.fmu", "File is not a zip file")
     assert "smsi-ssp-" not in out.stderr
+    import json
+    recorded = json.loads((tmp_path / "r" / "summary.json").read_text())["error"]
+    assert "broken.ssp/resources/plant.fmu" in recorded and "smsi-ssp-" not in recorded

@@ -38,15 +38,15 @@ def _probe_scheduler(address: str, timeout: float) -> None:
     import socket
     from urllib.parse import urlsplit
 
-    parts = urlsplit(address)
-    if parts.scheme not in ("tcp", ""):
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")   # dask takes HOST:PORT too
+    if parts.scheme.lower() != "tcp":
         return                                       # tls://, inproc://, ...: left to dask
     try:
         host, port = parts.hostname, parts.port
     except ValueError as e:                          # a port out of range or not a number
         raise SmsiError(f"--scheduler {address}: {e}") from None
     if not host or port is None:
-        raise SmsiError(f"--scheduler {address}: expected tcp://HOST:PORT")
+        return                                       # dask's defaults (port 8786) and its messages
     try:
         socket.create_connection((host, port), timeout=min(timeout, 5.0)).close()
     except ConnectionRefusedError:
