@@ -22,6 +22,7 @@ import ctypes
 import ctypes.util
 import signal
 import sys
+import threading
 import time
 from array import array
 
@@ -46,8 +47,9 @@ def reduce_timer_slack(slack_ns: int = 1000) -> bool:
 class Interrupted(SimulationError):
     """A run ended by SIGINT or SIGTERM at a communication point; the CLI exits 128 + the signal number."""
 
-    def __init__(self, signal_name: str, t: float):
-        super().__init__(f"interrupted by {signal_name} at t={t:g} s; results up to it are kept")
+    def __init__(self, signal_name: str, t: float | None):
+        super().__init__(f"interrupted by {signal_name} at t={t:g} s; results up to it are kept" if t is not None
+                         else f"interrupted by {signal_name} after the last point; the results are complete")
         self.exit_status = 128 + int(signal.Signals[signal_name])
 
 
@@ -58,15 +60,24 @@ class SignalStop:
 
     def __init__(self):
         self._signal = None                   # the name of a signal received (signals())
+        self._reported = False                # wait_until has ended a run for it
 
     def wait_until(self, t: float) -> None:
         if self._signal is not None:
+            self._reported = True
             raise Interrupted(self._signal, t)
 
     @contextlib.contextmanager
     def signals(self):
         """SIGINT and SIGTERM end the run at the next communication point (an error, results kept),
-        never inside an FMU's code; the previous handlers are restored after."""
+        never inside an FMU's code; the previous handlers are restored after. A signal that comes after
+        the last point (while the plots and summary are written) ends the block with the same error, so
+        a shell loop over runs still stops. Only the main thread can take signals: elsewhere nothing is
+        installed (the process's own handling stays)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+
         def handler(signum, frame):
             self._signal = signal.Signals(signum).name
         previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -75,6 +86,8 @@ class SignalStop:
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
+        if self._signal is not None and not self._reported:
+            raise Interrupted(self._signal, None)
 
 
 class RealtimePacer(SignalStop):

@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 import hil_harness as h
 from smsi.orchestrate import realtime
 from smsi.orchestrate.errors import SimulationError, SmsiError
-from smsi.orchestrate.realtime import RealtimePacer
+from smsi.orchestrate.realtime import RealtimePacer, SignalStop
 
 
 class FakeClock:
@@ -95,6 +95,32 @@ def test_a_signal_ends_the_run_at_the_next_point(fake):
         with pytest.raises(SimulationError, match="interrupted by SIGTERM at t=0.001 s"):
             pacer.wait_until(0.001)
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+
+def test_a_signal_after_the_last_point_still_ends_the_block():
+    """Between the last point and the end of the command (plots, summary) a Ctrl-C is not lost: the
+    block ends with the interruption, exit 130, so a shell loop over runs stops."""
+    stop = SignalStop()
+    with pytest.raises(SimulationError, match="interrupted by SIGINT after the last point") as e:
+        with stop.signals():
+            signal.raise_signal(signal.SIGINT)
+    assert e.value.exit_status == 130 and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_signals_are_left_alone_outside_the_main_thread():
+    """signal.signal only works in the main thread: a run in another thread installs nothing."""
+    import threading
+    seen = []
+
+    def body():
+        with SignalStop().signals() as s:
+            seen.append(signal.getsignal(signal.SIGINT))
+            s.wait_until(0.0)
+    t = threading.Thread(target=body)
+    t.start()
+    t.join()
+    assert seen == [signal.default_int_handler]
 
 
 # ---- whole runs, the ordinary simulated plant --------------------------------------------------------
