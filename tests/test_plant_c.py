@@ -681,6 +681,26 @@ def test_initialization_reads_of_a_finite_operating_point(c_unzipped):
         p.free()
 
 
+def test_a_link_too_long_for_its_mass_matrix_is_the_same_error_in_both_twins(c_unzipped, python_plant):
+    """length 1e200: beta^2 underflows to 0, the C's division gives inf and the mass matrix is singular;
+    the Python plant divides as C does (it raised ZeroDivisionError)."""
+    first = {}
+    for folder in (c_unzipped, python_plant):
+        p = Plant(folder, logging_on=True)
+        try:
+            p.fmu.setupExperiment()
+            p.fmu.enterInitializationMode()
+            p.set(length=1e200)
+            with pytest.raises(FMICallException):
+                p.fmu.exitInitializationMode()
+            first[folder] = p.error_lines()[-1]
+        finally:
+            p.free()
+    assert first[c_unzipped] == first[python_plant]
+    assert first[c_unzipped].endswith("the mass matrix is singular: check parameters 'hub_inertia', 'tip_mass', "
+                                      "'density', 'length'"), first
+
+
 @pytest.mark.parametrize("name, value", [
     ("length", -0.1), ("width", NAN), ("thickness", 0.0), ("youngs_modulus", INF), ("density", -2700.5),
     ("hub_inertia", -1e-7), ("tip_mass", -INF), ("hub_friction", NAN), ("motor_gain", 0.0), ("n_modes", 9),

@@ -275,6 +275,16 @@ def printed_eq24(length: float = 0.5) -> LinearPlant:
                        description="paper eq. (24) exactly as printed (likely corrupted; not tuned)")
 
 
+def _ieee_div(a: float, b: float) -> float:
+    """a / b as C divides: by zero gives +-inf (0/0 nan) instead of ZeroDivisionError, so a link so long
+    that beta^2 underflows ends in plant_c's 'mass matrix is singular', not in a Python exception."""
+    if b != 0.0:
+        return a / b
+    if a != a or a == 0.0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
 def physical(params: PhysicalParams = DEFAULTS) -> LinearPlant:
     """Assumed-modes Euler-Bernoulli link clamped to a rigid hub (formulas in the module docstring).
 
@@ -294,7 +304,7 @@ def physical(params: PhysicalParams = DEFAULTS) -> LinearPlant:
     M = [[0.0] * nc for _ in range(nc)]
     M[0][0] = hub_inertia + rhoA * L * L * L / 3.0 + m_tip * L * L
     for i in range(n):
-        m0i = rhoA * 2.0 / (beta[i] * beta[i]) + m_tip * L * phi[i]
+        m0i = _ieee_div(rhoA * 2.0, beta[i] * beta[i]) + m_tip * L * phi[i]
         M[0][i + 1] = M[i + 1][0] = m0i
         for j in range(n):
             M[i + 1][j + 1] = (rhoA * L if i == j else 0.0) + m_tip * phi[i] * phi[j]
