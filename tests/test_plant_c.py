@@ -681,21 +681,21 @@ def test_initialization_reads_of_a_finite_operating_point(c_unzipped):
         p.free()
 
 
+def _exit_initialisation_errors(folder, **params) -> list[str]:
+    """The error lines of a plant whose fmi2ExitInitializationMode, with `params` set, must fail."""
+    p = _initialising(folder, 0.0, params)
+    try:
+        with pytest.raises(FMICallException):
+            p.fmu.exitInitializationMode()
+        return p.error_lines()
+    finally:
+        p.free()
+
+
 def test_a_link_too_long_for_its_mass_matrix_is_the_same_error_in_both_twins(c_unzipped, python_plant):
     """length 1e200: beta^2 underflows to 0, the C's division gives inf and the mass matrix is singular;
     the Python plant divides as C does (it raised ZeroDivisionError)."""
-    first = {}
-    for folder in (c_unzipped, python_plant):
-        p = Plant(folder, logging_on=True)
-        try:
-            p.fmu.setupExperiment()
-            p.fmu.enterInitializationMode()
-            p.set(length=1e200)
-            with pytest.raises(FMICallException):
-                p.fmu.exitInitializationMode()
-            first[folder] = p.error_lines()[-1]
-        finally:
-            p.free()
+    first = {folder: _exit_initialisation_errors(folder, length=1e200)[-1] for folder in (c_unzipped, python_plant)}
     assert first[c_unzipped] == first[python_plant]
     assert first[c_unzipped].endswith("the mass matrix is singular: check parameters 'hub_inertia', 'tip_mass', "
                                       "'density', 'length'"), first
@@ -709,18 +709,7 @@ def test_a_link_too_long_for_its_mass_matrix_is_the_same_error_in_both_twins(c_u
 def test_bad_parameter_messages_are_the_python_plants(c_unzipped, python_plant, name, value):
     """fmi2ExitInitializationMode's first error is the same text in both twins (numbers as Python's
     repr: 'got -0.1', 'got 1.0', not %.17g)."""
-    first = {}
-    for folder in (c_unzipped, python_plant):
-        p = Plant(folder, logging_on=True)
-        try:
-            p.fmu.setupExperiment()
-            p.fmu.enterInitializationMode()
-            p.set(**{name: value})
-            with pytest.raises(FMICallException):
-                p.fmu.exitInitializationMode()
-            first[folder] = p.error_lines()[0]
-        finally:
-            p.free()
+    first = {folder: _exit_initialisation_errors(folder, **{name: value})[0] for folder in (c_unzipped, python_plant)}
     assert first[c_unzipped] == first[python_plant]
     assert first[c_unzipped].startswith(f"parameter '{name}' must")
 
