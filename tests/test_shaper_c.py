@@ -392,7 +392,12 @@ for kind, modes, period, options in json.load(sys.stdin):
         out.append([[float(t).hex() for t in s.times], [float(a).hex() for a in s.amplitudes]])
     except shapers.ShaperError as e:
         out.append(str(e))
-json.dump(out, sys.stdout)
+try:                                    # what numpy really dispatches to in this process
+    from numpy._core._multiarray_umath import __cpu_features__ as features
+except ImportError:
+    from numpy.core._multiarray_umath import __cpu_features__ as features
+json.dump({"designs": out, "on": sorted(k for k in ("X86_V4", "AVX512_ICL", "AVX512_SPR") if features.get(k))},
+          sys.stdout)
 """
 
 
@@ -400,18 +405,25 @@ def test_python_designs_do_not_depend_on_numpys_cpu_features(cmath):
     """With numpy's AVX-512 code paths and OpenBLAS's optimised kernels off (NO_SIMD_ENV, a subprocess),
     the Python design gives the same bits as with them on (this process) and as the C, for every case
     above: its scalars never go through numpy's SIMD exp/power or a BLAS product (which do differ by an
-    ulp on a CPU with AVX-512), so the bits are the C library's on any CPU."""
+    ulp on a CPU with AVX-512), so the bits are the C library's on any CPU. The subprocess reports that
+    the features really are off. On a CPU without AVX-512 (this machine's kind) both sides take the same
+    paths, and the test checks only the bits against the C; the earlier machine with AVX-512 is where
+    the difference was seen (about 5 % of designs an ulp off before the design moved to math.*)."""
     if platform.machine() not in ("x86_64", "AMD64"):
+        # numpy's SIMD baseline elsewhere (NEON on aarch64) cannot be switched off: nothing to compare
         pytest.skip("the SIMD switches named are x86-64 ones")
     cases = [c for c in single_mode_cases() + multi_mode_cases() + digitised_cases() + error_cases()
              if all(math.isfinite(x) for m in c[1] for x in m) and (c[2] is None or math.isfinite(c[2]))]
     res = subprocess.run([sys.executable, "-c", _EXACT_SCRIPT], input=json.dumps(cases), capture_output=True,
                          text=True, env={**os.environ, **NO_SIMD_ENV})
     if res.returncode != 0 and "cannot disable" in res.stderr.lower():
+        # a numpy built with AVX-512 in its baseline: its SIMD paths cannot be switched off at all
         pytest.skip(f"this numpy cannot switch those features off: {res.stderr.strip().splitlines()[-1]}")
     assert res.returncode == 0, res.stderr
+    run = json.loads(res.stdout)
+    assert run["on"] == [], f"NPY_DISABLE_CPU_FEATURES did not switch {run['on']} off: the check would be void"
     designed = 0
-    for (kind, modes, period, options), without in zip(cases, json.loads(res.stdout)):
+    for (kind, modes, period, options), without in zip(cases, run["designs"]):
         here = py_design(kind, modes, period, **options)
         c = cmath.design(kind, modes, period, **options)
         if isinstance(without, str) or isinstance(here, str) or isinstance(c, str):
