@@ -48,7 +48,8 @@ def add_rig_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help=f"tachometer noise seed (default {d.seed})")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                    help="a plant parameter, as the plant FMU names it (length=0.6); repeatable")
-    p.add_argument("--events", type=output_file(), metavar="F.jsonl", help="append events (sessions, faults) to this file")
+    p.add_argument("--events", type=output_file(), metavar="F.jsonl",
+                   help="append events (sessions, faults) to this file")
     p.add_argument("--trace", type=output_file(), metavar="F.csv", help="write one row per tick to this file")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds")
     p.set_defaults(handler=cmd_rig)

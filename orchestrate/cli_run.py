@@ -28,7 +28,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
                    help="run the native set: every project Python FMU replaced by its C twin (plant_c, "
                         "controller_c, shaper_c, command_c); --replace entries win")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
-                   help="set a parameter or input start value, parsed per its declared type; repeatable (a later one for the same variable wins)")
+                   help="set a parameter or input start value, parsed per its declared type; repeatable "
+                        "(a later one for the same variable wins)")
     p.add_argument("--parameters", type=Path, metavar="F.ssv",
                    help="parameter set applied over the SSD bindings (names COMPONENT.VARIABLE)")
     p.add_argument("--stop-time", type=float, metavar="S")

@@ -109,9 +109,9 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
     parameters: an .ssv file with names 'component.variable'. stop_time, step, algorithm override the
     system's. pacer.wait_until(t) is called once per communication point before anything is set or
     stepped (real-time pacing); an SmsiError it raises ends the run after that point is evaluated and
-    logged (the FMUs have stepped to t already); progress(k, n) is called now and then with the tick reached. Sinks are
-    opened with the plan's facts (outputs, units, periods, ...), the parameters, and `meta` (the caller's
-    description of the run), and always closed.
+    logged (the FMUs have stepped to t already); progress(k, n) is called now and then with the tick
+    reached. Sinks are opened with the plan's facts (outputs, units, periods, ...), the parameters, and
+    `meta` (the caller's description of the run), and always closed.
     Raises SmsiError (SystemDescriptionError before the run, SimulationError during it, with the
     partial MasterResult as `.result`).
     """

@@ -47,6 +47,18 @@ class ParameterError(ValueError):
     """A bad plant parameter; the message names it."""
 
 
+def check_positive(name: str, v) -> None:
+    """ParameterError naming `name` unless v is positive and finite (plant_c's check_positive)."""
+    if not (math.isfinite(v) and v > 0):
+        raise ParameterError(f"parameter '{name}' must be positive and finite, got {v!r}")
+
+
+def check_theta0(theta0) -> None:
+    """ParameterError unless the initial hub angle is finite (plant_c's check_theta0)."""
+    if not math.isfinite(theta0):
+        raise ParameterError(f"parameter 'theta0' must be finite, got {theta0!r}")
+
+
 @dataclass(frozen=True)
 class PhysicalParams:
     length: float = 0.50            # m        link 2 of the paper's rig, 50 cm
@@ -69,9 +81,7 @@ class PhysicalParams:
 
     def validated(self) -> "PhysicalParams":
         for name in ("length", "width", "thickness", "youngs_modulus", "density"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ParameterError(f"parameter '{name}' must be positive and finite, got {v!r}")
+            check_positive(name, getattr(self, name))
         for name in ("hub_inertia", "tip_mass", "hub_friction"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

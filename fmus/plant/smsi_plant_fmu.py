@@ -4,7 +4,8 @@ Steps by exact zero-order hold (matrix exponential cached per step size): the `t
 doStep(t, h) holds over [t, t+h). Outputs depend on the state only (no direct feedthrough). Before
 exitInitializationMode builds the model, the outputs are those of the initial state [theta0, 0, ...]
 (hub_angle = theta0, tip_arc = length * theta0, the rest 0), as in plant_c: a read that needs a bad
-theta0 or length fails naming it; every bad parameter is reported by exitInitializationMode, naming it (fmus/fmu_support.py says how errors reach the host).
+theta0 or length fails naming it; every bad parameter is reported by exitInitializationMode, naming it
+(fmus/fmu_support.py says how errors reach the host).
 
 The model, the discretisation and the step are plant_c's arithmetic in plain floats (models.py, zoh.py,
 linalg.py), so this FMU and plant_c give the same bits, and the same messages.
@@ -16,7 +17,7 @@ from pythonfmu import Fmi2Slave
 from smsi_plant_lib.fmu_support import check_finite, choice, fail, fmi_call, register_interface
 from smsi_plant_lib.plant.interface import INTERFACE
 from smsi_plant_lib.plant.models import OUTPUT_NAMES, build_model
-from smsi_plant_lib.plant.params import MAX_MODES, ParameterError, PhysicalParams
+from smsi_plant_lib.plant.params import MAX_MODES, ParameterError, PhysicalParams, check_positive, check_theta0
 from smsi_plant_lib.plant.zoh import ZohError, ZohStepper
 
 _HUB_ANGLE, _TIP_ARC = OUTPUT_NAMES.index("hub_angle"), OUTPUT_NAMES.index("tip_arc")
@@ -49,10 +50,9 @@ class plant(Fmi2Slave):
                 n_modes=self.n_modes, zetas=tuple(getattr(self, f"zeta{i}") for i in range(1, MAX_MODES + 1)),
             ).validated()
             model = build_model(choice(self, "formulation"), params)
+            check_theta0(self.theta0)
         except ParameterError as error:
             fail(str(error))
-        if not math.isfinite(self.theta0):
-            fail(f"parameter 'theta0' must be finite, got {self.theta0!r}")
         x = [0.0] * model.n_states
         x[0] = float(self.theta0)
         return model, x
@@ -64,13 +64,13 @@ class plant(Fmi2Slave):
         # names it (and fails the read only: the parameter may still be corrected)
         if i not in (_HUB_ANGLE, _TIP_ARC):
             return 0.0
-        if not math.isfinite(self.theta0):
-            fail(f"parameter 'theta0' must be finite, got {self.theta0!r}")
-        if i == _HUB_ANGLE:
-            return self.theta0
-        if not (math.isfinite(self.length) and self.length > 0):
-            fail(f"parameter 'length' must be positive and finite, got {self.length!r}")
-        return self.length * self.theta0
+        try:
+            check_theta0(self.theta0)
+            if i == _TIP_ARC:
+                check_positive("length", self.length)
+        except ParameterError as error:
+            fail(str(error))
+        return self.theta0 if i == _HUB_ANGLE else self.length * self.theta0
 
     @fmi_call
     def exit_initialization_mode(self):

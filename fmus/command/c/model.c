@@ -238,11 +238,8 @@ fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2Stri
 
 fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
 {
-    fmi2Status status;
-
     if (vr != vr_table) {
         return fmu_unknown_vr(comp, "String", vr);
     }
-    status = fmu_set_string_parameter(comp, "table", &comp->data.table, value);
-    return status;
+    return fmu_set_string_parameter(comp, "table", &comp->data.table, value);
 }

@@ -93,6 +93,16 @@ static int check_positive(ModelInstance *comp, const char *name, double v)
     return 0;
 }
 
+/* theta0 only needs to be finite (it is the initial hub angle) */
+static int check_theta0(ModelInstance *comp)
+{
+    if (isfinite(comp->data.theta0)) {
+        return 1;
+    }
+    bad_real(comp, "parameter '%s' must be finite, got %s", "theta0", comp->data.theta0);
+    return 0;
+}
+
 static int check_non_negative(ModelInstance *comp, const char *name, double v)
 {
     if (isfinite(v) && v >= 0.0) {
@@ -309,8 +319,7 @@ fmi2Status model_exit_initialization(ModelInstance *comp)
             return fmi2Error;
         }
     }
-    if (!isfinite(m->theta0)) {
-        bad_real(comp, "parameter '%s' must be finite, got %s", "theta0", m->theta0);
+    if (!check_theta0(comp)) {
         return fmi2Error;
     }
     memset(m->x, 0, sizeof m->x);
@@ -383,11 +392,7 @@ static fmi2Status read_output(ModelInstance *comp, int k, fmi2Real *value)
     if (!m->built && (k == 0 || k == 3)) {
         /* initialisation: a read that needs a bad theta0 or length names it and fails the read only (the
            parameter may still be corrected), in the Python plant's order and words */
-        if (!isfinite(m->theta0)) {
-            bad_real(comp, "parameter '%s' must be finite, got %s", "theta0", m->theta0);
-            return fmi2Error;
-        }
-        if (k == 3 && !check_positive(comp, "length", m->length)) {
+        if (!check_theta0(comp) || (k == 3 && !check_positive(comp, "length", m->length))) {
             return fmi2Error;
         }
     }
