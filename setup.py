@@ -17,5 +17,6 @@ setup(
     package_dir={installed: folder for folder, installed in FOLDERS.items()},
     # C sources of the native FMUs (compiled by the FMU build, shipped in the FMUs)
     package_data={"smsi.fmus": ["*/c/*.c", "*/c/*.h", "c/*.c", "c/*.h"],
-                  },
+                  # the compiled tick loop (orchestrate/compiled_loop.py builds it into the cache)
+                  "smsi.orchestrate": ["c/*.c"]},
 )

@@ -1,7 +1,7 @@
 """`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
 
     smsi run [NAME|PATH] --out DIR [--native] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
-             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
+             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--loop auto|python|c] [--no-log]
              [--realtime [FACTOR]] [--strict SECONDS]
     smsi compare DIR1 DIR2 ... --out FILE.png
 """
@@ -35,6 +35,9 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--stop-time", type=float, metavar="S")
     p.add_argument("--step", type=float, metavar="H", help="base communication step (s)")
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
+    p.add_argument("--loop", choices=("auto", "python", "c"), default="auto",
+                   help="which tick loop runs: c (compiled, every FMU native), python, or auto (c when it "
+                        "can; summary.json says which ran)")
     p.add_argument("--no-log", action="store_true",
                    help="write no results (summary.json only): for timing runs")
     p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
@@ -71,7 +74,7 @@ def cmd_run(args) -> int:
             replace = with_native(args.system, args.replace)
         result = run(args.system, args.out, replace=replace, sets=args.sets,
                      parameters=args.parameters, stop_time=args.stop_time, step=args.step,
-                     algorithm=args.algorithm, log=not args.no_log, pacer=pacer)
+                     algorithm=args.algorithm, log=not args.no_log, pacer=pacer, loop=args.loop)
     s = result.summary
     m = s.get("metrics", {})
     rtf = s.get("realtime_factor")

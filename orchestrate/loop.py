@@ -9,6 +9,11 @@ Initialisation: setupExperiment(start), parameters and start values set, enterIn
 Gauss-Seidel evaluation (outputs propagated in dependency order), exitInitializationMode. Then, per
 tick k = 0..N: pacer.wait_until(t_k), the tick's phase (read, evaluate, set; see master.py), the sinks
 receive every logged output at t_k, and every due component steps over [t_k, t_k + its period).
+
+`loop`: which loop runs those ticks. "auto" (default): the compiled one (compiled_loop.py: the same
+ticks in C, bit-identical, returning to Python in chunks) when every FMU is an FMI 2 native library
+and the loop library is built or can be; else this module's Python loop, the reason in `loop_note`.
+"python" or "c" force one (c when it cannot run: SmsiError). `loop_ran` says which ran.
 """
 from __future__ import annotations
 
@@ -45,9 +50,15 @@ def _evaluate(phase: Phase, t: float, jacobi: bool) -> None:
 class Simulation:
     """The instances of one Plan; see the module docstring."""
 
-    def __init__(self, plan: Plan, logging_on: bool = True):
+    def __init__(self, plan: Plan, logging_on: bool = True, loop: str = "auto"):
         self.plan = plan
         self.logging_on = logging_on
+        if loop not in ("auto", "python", "c"):
+            raise SmsiError(f"loop must be auto, python or c, got {loop!r}")
+        self.loop = loop
+        self.loop_ran = None      # "c" or "python", once a run has started its loop
+        self.loop_note = None     # why the Python loop ran, when it did
+        self._compiled = None     # (the CompiledLoop or None, the note): chosen once per instantiation
         self.instantiated = False
         self.runs = 0
         self.points = 0           # communication points evaluated in the last run
@@ -65,6 +76,7 @@ class Simulation:
             n.inst.instantiate(logging_on=self.logging_on)
             n.bind()
         self.instantiated = True
+        self._compiled = None
 
     def initialise(self, parameters: Mapping[str, Mapping[str, Any]]) -> None:
         """Instantiate (first run) or reset (later runs), set `parameters` ({component: {var: value}})."""
@@ -95,6 +107,17 @@ class Simulation:
         `points` and `steps` say how far it got, also when an error (SmsiError) is raised.
         """
         self.initialise(parameters)
+        if self._compiled is None:
+            from .compiled_loop import choose
+            self._compiled = choose(self, self.loop)
+        compiled, self.loop_note = self._compiled
+        self.loop_ran = "python" if compiled is None else "c"
+        if compiled is not None:
+            loop0 = time.perf_counter()
+            try:
+                return compiled.run(sinks, pacer, progress)
+            finally:
+                self.loop_time_s = time.perf_counter() - loop0
         plan = self.plan
         schedule = plan.schedule
         n_steps = schedule.n_steps
@@ -149,3 +172,4 @@ class Simulation:
         for n in self.plan.nodes:
             n.inst.close()
         self.instantiated = False
+        self._compiled = None

@@ -89,6 +89,8 @@ class MasterResult:
     points_logged: int = 0               # communication points evaluated (and written to any sinks)
     wall_time_s: float = 0.0             # configure to clean-up, everything (see the module docstring)
     loop_time_s: float = 0.0             # the communication-point loop only
+    loop: str | None = None              # which loop ran the ticks: "c" or "python" (loop.Simulation)
+    loop_note: str | None = None         # why the Python loop ran, when it did
     error: str | None = None
     fmu_messages: dict[str, list[tuple[int, str, str]]] = field(default_factory=dict)
 
@@ -101,7 +103,7 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
                replace=None, sets: Iterable[str] = (), parameters=None,
                stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
                progress: Callable[[int, int], None] | None = None, logging_on: bool = True,
-               meta: Mapping[str, Any] | None = None) -> MasterResult:
+               meta: Mapping[str, Any] | None = None, loop: str = "auto") -> MasterResult:
     """Run `system` to its stop time, writing every communication point to `sinks`.
 
     replace: {component: path} or ['COMPONENT=PATH.fmu']; the new FMU must provide every connector the
@@ -111,7 +113,8 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
     stepped (real-time pacing); an SmsiError it raises ends the run after that point is evaluated and
     logged (the FMUs have stepped to t already); progress(k, n) is called now and then with the tick
     reached. Sinks are opened with the plan's facts (outputs, units, periods, ...), the parameters, and
-    `meta` (the caller's description of the run), and always closed.
+    `meta` (the caller's description of the run), and always closed. loop: auto | python | c (see
+    loop.Simulation).
     Raises SmsiError (SystemDescriptionError before the run, SimulationError during it, with the
     partial MasterResult as `.result`).
     """
@@ -125,7 +128,7 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
                           parameters=params, outputs=plan.outputs, units=plan.units)
     sink_meta = {"scenario": system.name, "source": str(system.source), **plan.facts(),
                  "parameters": params, **(meta or {})}
-    simulation = Simulation(plan, logging_on=logging_on)
+    simulation = Simulation(plan, logging_on=logging_on, loop=loop)
     opened: list = []
     try:
         for s in sinks:
@@ -147,6 +150,7 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
     finally:
         result.points_logged, result.steps_done = simulation.points, simulation.steps
         result.loop_time_s = simulation.loop_time_s
+        result.loop, result.loop_note = simulation.loop_ran, simulation.loop_note
         result.fmu_messages = simulation.messages()
         simulation.close()
         close_errors = []

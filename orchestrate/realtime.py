@@ -57,6 +57,7 @@ class SignalStop:
     """A pacer that does not pace: SIGINT or SIGTERM (inside `signals()`) ends the run at the next
     communication point, after that point is logged (loop.py), never inside an FMU's code; a plain
     Ctrl-C would raise KeyboardInterrupt wherever the loop is and lose the summary."""
+    paces = False                             # the compiled loop may run many points per wait_until
 
     def __init__(self):
         self._signal = None                   # the name of a signal received (signals())
@@ -92,6 +93,7 @@ class SignalStop:
 
 class RealtimePacer(SignalStop):
     """See the module docstring."""
+    paces = True                              # wait_until before every point (compiled_loop.py)
 
     def __init__(self, factor: float = 1.0, strict: float | None = None, spin: float = DEFAULT_SPIN_S,
                  clock=time.monotonic_ns):

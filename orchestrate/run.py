@@ -13,7 +13,8 @@ DIR/results.csv    time + one column per output COMPONENT.VARIABLE, repr-exact f
 DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the last sink closed: model
                    descriptions, instantiation, initialisation, the loop and the clean-up, finalising
                    the MCAP and CSV included; loop_time_s is the loop alone), realtime_factor (simulated seconds per
-                   wall-clock second: > 1 is faster than real time), algorithm, macro_step, metrics{...}
+                   wall-clock second: > 1 is faster than real time), algorithm, loop (the tick loop that
+                   ran: "c" or "python"; loop_note says why python when auto chose it), macro_step, metrics{...}
                    (see metrics.py), and start_time, base_step, communication_points, periods,
                    parameters, units, files, unit_conversions (each value and connection converted
                    between units, as configure.py applied it), notes (what --replace dropped or
@@ -101,10 +102,11 @@ def run(system, out_dir, *, fmu_dirs=None, **options) -> RunResult:
 def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=None,
                stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
                log: bool = True, progress: bool | None = None, pacer=None,
-               plots: bool = True) -> RunResult:
+               plots: bool = True, loop: str = "auto") -> RunResult:
     """Run a System into `out_dir`; see the module docstring.
 
     progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
+    loop: auto | python | c, which tick loop runs (loop.Simulation); summary.json "loop" says which ran.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -135,7 +137,7 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     try:
         master = run_master(system, sinks=sinks, pacer=pacer, replace=replace, sets=sets,
                             parameters=parameters, stop_time=stop_time, step=step, algorithm=algorithm,
-                            progress=callback, meta=run_metadata(system, replace=replace, sets=sets,
+                            progress=callback, loop=loop, meta=run_metadata(system, replace=replace, sets=sets,
                                                                  parameters=parameters, stop_time=stop_time,
                                                                  step=step, algorithm=algorithm))
     except Exception as e:  # SmsiError above all; anything else is still recorded, then re-raised
@@ -214,6 +216,7 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
             "loop_time_s": master.loop_time_s,
             "realtime_factor": (sim_time / wall) if wall > 0 else None,
             "algorithm": master.algorithm,
+            "loop": master.loop,
             "macro_step": sch.macro_step,
             "metrics": compute_metrics(data) if data is not None and len(data["time"]) else {},
             "start_time": sch.start_time,
@@ -227,6 +230,8 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
             "notes": list(master.system.replacement_notes),
             "fmus": component_files(master.system),
         })
+        if master.loop_note:
+            s["loop_note"] = master.loop_note
         if error is not None:
             s["communication_points"] = master.points_logged
             s["failed_at"] = sch.time(master.steps_done)
