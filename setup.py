@@ -18,5 +18,5 @@ setup(
     # C sources of the native FMUs (compiled by the FMU build, shipped in the FMUs)
     package_data={"smsi.fmus": ["*/c/*.c", "*/c/*.h", "c/*.c", "c/*.h"],
                   # the compiled tick loop (orchestrate/compiled_loop.py builds it into the cache)
-                  "smsi.orchestrate": ["c/*.c"]},
+                  "smsi.orchestrate": ["c/*.c", "c/*.h"]},
 )

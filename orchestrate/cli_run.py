@@ -1,7 +1,7 @@
 """`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
 
     smsi run [NAME|PATH] --out DIR [--native] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
-             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--loop auto|python|c] [--no-log]
+             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--loop auto|python|c] [--no-log] [--no-plots]
              [--realtime [FACTOR]] [--strict SECONDS]
     smsi compare DIR1 DIR2 ... --out FILE.png
 """
@@ -39,7 +39,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
                    help="which tick loop runs: c (compiled, every FMU native), python, or auto (c when it "
                         "can; summary.json says which ran)")
     p.add_argument("--no-log", action="store_true",
-                   help="write no results (summary.json only): for timing runs")
+                   help="write no results files (summary.json only, its metrics still computed): for timing runs")
+    p.add_argument("--no-plots", action="store_true", help="write no panels.png (results and summary only)")
     p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
                    help="pace the communication points on the wall clock, FACTOR simulated seconds per "
                         "second (default 1; hardware in the loop needs 1); SIGINT/SIGTERM end it cleanly")
@@ -74,7 +75,8 @@ def cmd_run(args) -> int:
             replace = with_native(args.system, args.replace)
         result = run(args.system, args.out, replace=replace, sets=args.sets,
                      parameters=args.parameters, stop_time=args.stop_time, step=args.step,
-                     algorithm=args.algorithm, log=not args.no_log, pacer=pacer, loop=args.loop)
+                     algorithm=args.algorithm, log=not args.no_log, pacer=pacer, loop=args.loop,
+                     plots=not args.no_plots)
     s = result.summary
     m = s.get("metrics", {})
     rtf = s.get("realtime_factor")

@@ -31,9 +31,7 @@ import numpy as np
 from .errors import SmsiError
 
 C_DIR = Path(__file__).resolve().parent / "c"
-SOURCES = (C_DIR / "tick_loop.c", C_DIR / "csv_rows.c")
-# the shared exact-repr unit of the C FMUs (repr(float) in C, tested against Python)
-PYREPR_DIR = Path(__file__).resolve().parent.parent / "fmus" / "c"
+SOURCES = (C_DIR / "tick_loop.c", C_DIR / "csv_rows.c", C_DIR / "fast_repr.c", C_DIR / "fast_repr.h")
 # -ffp-contract=off: start + k * base and y * factor + offset round twice, as in Python (no FMA).
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-std=c99", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 LIBRARY_NAME = "libsmsi_tick_loop.so"
@@ -88,7 +86,7 @@ class Failure(ctypes.Structure):
 def library_key() -> str:
     """Hash of what the library is built from: its C sources, the flags, the platform."""
     h = hashlib.sha256()
-    for p in (*SOURCES, PYREPR_DIR / "pyrepr.c", PYREPR_DIR / "pyrepr.h"):
+    for p in SOURCES:
         h.update(p.name.encode() + b"\0" + hashlib.sha256(p.read_bytes()).digest())
     h.update(" ".join(GCC_FLAGS + [sys.platform, platform.machine()]).encode())
     return h.hexdigest()[:16]
@@ -117,6 +115,8 @@ def library() -> ctypes.CDLL:
     lib.smsi_run_chunk.argtypes = [ctypes.POINTER(TickPlan), ctypes.POINTER(ctypes.c_longlong),
                                    ctypes.c_longlong, ctypes.c_int, ctypes.POINTER(ctypes.c_longlong),
                                    ctypes.POINTER(ctypes.c_longlong), ctypes.POINTER(Failure)]
+    lib.smsi_repr_double.restype = ctypes.c_int
+    lib.smsi_repr_double.argtypes = [ctypes.c_char_p, ctypes.c_double]
     lib.smsi_csv_rows.restype = ctypes.c_longlong
     lib.smsi_csv_rows.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong, ctypes.c_int,
                                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong]
@@ -134,8 +134,8 @@ def _build(directory: Path, path: Path) -> None:
             return
         with tempfile.TemporaryDirectory(prefix=".build-loop-", dir=directory) as tmp:
             out = Path(tmp) / LIBRARY_NAME
-            cmd = ["gcc", *GCC_FLAGS, "-I", str(PYREPR_DIR), "-o", str(out), *map(str, SOURCES),
-                   str(PYREPR_DIR / "pyrepr.c"), "-lm"]
+            cmd = ["gcc", *GCC_FLAGS, "-I", str(C_DIR), "-o", str(out),
+                   *(str(p) for p in SOURCES if p.suffix == ".c"), "-lm"]
             done = subprocess.run(cmd, capture_output=True, text=True)
             if done.returncode:
                 first = (done.stderr.strip().splitlines() or ["gcc failed"])[0]

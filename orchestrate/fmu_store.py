@@ -5,7 +5,9 @@ The FMUs are built once into a per-user cache, ``<user cache dir>/smsi/fmus/<key
 (platformdirs: ``~/.cache/smsi`` on Linux, honouring ``$XDG_CACHE_HOME``), never into the working
 folder. ``key`` is a content hash of everything a build reads: the FMU sources (``fmus/**/*.py|c|h``),
 the build code (``orchestrate/build.py``), and the Python, pythonfmu and fmpy versions; a change to any
-of them is a new key, so a source change rebuilds and mtimes never matter. Building takes a lock file
+of them is a new key, so a source change rebuilds and mtimes never matter. The hash is computed once
+per state of those files and stamped in the cache (``source_key``): a run stats the sources and reads
+one small file instead of hashing every source and importing pythonfmu. Building takes a lock file
 in the cache and writes each FMU to a temporary file renamed into place, so processes building at
 once (parallel tests, dask workers) wait for each other and never see half an FMU.
 
@@ -44,21 +46,80 @@ NO_GCC_MESSAGE = (f"smsi: the native FMUs ({', '.join(C_PARTS)}) cannot be built
 # ------------------------------------------------------------------------------------------ the cache
 
 
-def source_key() -> str:
+def _key_files() -> list[tuple[str, Path]]:
+    """What a build reads, by the name the key gives it: the FMU sources and the build code."""
+    files = sorted((f"fmus/{p.relative_to(FMUS).as_posix()}", p)
+                   for pattern in ("*.py", "*.c", "*.h") for p in FMUS.rglob(pattern) if "__pycache__" not in p.parts)
+    files.append(("orchestrate/build.py", Path(__file__).resolve().parent / "build.py"))
+    return files
+
+
+def content_key() -> str:
     """Content hash of the FMU sources, the build code and the tool versions (see the module docstring)."""
     import fmpy
     import pythonfmu
 
     h = hashlib.sha256()
-    files = sorted((f"fmus/{p.relative_to(FMUS).as_posix()}", p)
-                   for pattern in ("*.py", "*.c", "*.h") for p in FMUS.rglob(pattern) if "__pycache__" not in p.parts)
-    files.append(("orchestrate/build.py", Path(__file__).resolve().parent / "build.py"))
-    for name, p in files:
+    for name, p in _key_files():
         h.update(name.encode() + b"\0")
         h.update(hashlib.sha256(p.read_bytes()).digest())
     h.update(f"{sys.version_info[:2]} {sys.platform} pythonfmu {pythonfmu.__version__} "
              f"fmpy {fmpy.__version__}".encode())
     return h.hexdigest()[:16]
+
+
+def _state_signature() -> str:
+    """What content_key depends on, as file states: every key file's (name, size, mtime, ctime, inode)
+    and those of the installed pythonfmu and fmpy packages' __init__.py (a new version is new files),
+    without reading or importing anything."""
+    import importlib.util
+
+    h = hashlib.sha256(f"{sys.version} {sys.platform}".encode())
+    tools = []
+    for package in ("pythonfmu", "fmpy"):
+        spec = importlib.util.find_spec(package)
+        tools.append((package, Path(spec.origin) if spec is not None and spec.origin else None))
+    for name, p in [*_key_files(), *tools]:
+        try:
+            st = p.stat() if p is not None else None
+        except OSError:
+            st = None
+        state = "-" if st is None else f"{st.st_size} {st.st_mtime_ns} {st.st_ctime_ns} {st.st_ino}"
+        h.update(f"{name}\0{p}\0{state}\n".encode())
+    return h.hexdigest()
+
+
+_KEY_MEMO: dict[str, str] = {}
+
+
+def source_key() -> str:
+    """content_key(), computed once per checkout (or install) state: the key is stamped in
+    <cache>/smsi/keys/ with the state signature of the files it was computed from, and used again
+    while the signature is unchanged. Any edit changes a file's size, mtime or ctime (ctime cannot be
+    set back), so an edited source still gets its content hashed again: a new key if the content
+    changed, the same key if it did not (a touch). A run then stats the sources, not reads them."""
+    signature = _state_signature()
+    key = _KEY_MEMO.get(signature)
+    if key is not None:
+        return key
+    stamp = cache_root().parent / "keys" / (hashlib.sha256(str(FMUS).encode()).hexdigest()[:16] + ".txt")
+    try:
+        stamped_signature, stamped_key = stamp.read_text(encoding="ascii").split()
+    except (OSError, ValueError):
+        stamped_signature = stamped_key = None
+    if stamped_signature == signature:
+        key = stamped_key
+    else:
+        key = content_key()
+        try:
+            stamp.parent.mkdir(parents=True, exist_ok=True)
+            tmp = stamp.with_name(f".{stamp.name}.{os.getpid()}")
+            tmp.write_text(f"{signature} {key}\n", encoding="ascii")
+            os.replace(tmp, stamp)
+        except OSError:         # a read-only cache: the key is still right, only computed every time
+            pass
+    _KEY_MEMO[signature] = key
+    return key
 
 
 def cache_root() -> Path:

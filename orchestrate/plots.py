@@ -1,4 +1,4 @@
-"""The paper's four panels for a run, and overlays of several runs (matplotlib, Agg backend).
+"""The paper's four panels for a run, and overlays of several runs (matplotlib, Agg canvas).
 
 (a) hub (rigid-body) angle, deg, with the command / shaped reference dashed
 (b) tip deflection from the rigid-body position, mm (the plant's metres x 1000)
@@ -8,6 +8,11 @@
 
     plot_run("runs/smsi")                       -> runs/smsi/panels.png
     compare(["runs/sm", "runs/smsi"], "fig8-13.png")   (the paper's Figs. 8-13 overlay)
+
+Speed (a run's plots are part of `smsi run`): figures are matplotlib.figure.Figure objects on an Agg
+canvas (no pyplot and its figure manager), laid out with fixed margins instead of constrained_layout
+(which about doubled savefig), and a run's panels are drawn from the arrays the run holds in memory,
+not from results.csv read back. bench/plot_speed.py measures each of these.
 """
 from __future__ import annotations
 
@@ -17,14 +22,10 @@ import math
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .errors import SmsiError  # noqa: E402
-from .metrics import COMMAND, HUB, TIP, TORQUE, find_column  # noqa: E402
+from .errors import SmsiError
+from .metrics import COMMAND, HUB, TIP, TORQUE, find_column
 
 ARC = ("plant.tip_arc", "tip_arc")
 REFERENCE = ("shaper.reference", "reference")
@@ -121,17 +122,29 @@ def _draw(axes, series: dict, label: str | None, with_command: bool, units: dict
         ax.grid(True, lw=0.3)
 
 
-def plot_run(run_dir, out_png=None) -> Path:
-    """The four panels of one run -> DIR/panels.png (or out_png)."""
+def _figure():
+    """A 2 x 2 panel figure on an Agg canvas, fixed margins (see the module docstring)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 7))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 2)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.07, top=0.92, wspace=0.22, hspace=0.32)
+    return fig, axes
+
+
+def plot_run(run_dir, out_png=None, data: dict | None = None, summary: dict | None = None) -> Path:
+    """The four panels of one run -> DIR/panels.png (or out_png); from `data` and `summary` when given
+    (the run's arrays and summary), else from DIR/results.csv and DIR/summary.json."""
     run_dir = Path(run_dir)
-    data = read_results(run_dir)
-    summary = _summary(run_dir)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    data = read_results(run_dir) if data is None else data
+    summary = _summary(run_dir) if summary is None else summary
+    fig, axes = _figure()
     _draw(axes, panel_series(data, summary), None, with_command=True, units=summary.get("units"))
     fig.suptitle(summary.get("scenario", run_dir.name))
     out = Path(out_png) if out_png else run_dir / "panels.png"
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
 
 
@@ -161,7 +174,7 @@ def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None,
         if missing and notes is not None:
             notes.append(f"{d}: no signal for {', '.join(missing)}: left out there")
         runs.append((series, label, summary))
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    fig, axes = _figure()
     for series, label, summary in runs:
         _draw(axes, series, label, with_command=False, units=summary.get("units"))
     for ax in axes.flat:
@@ -169,5 +182,4 @@ def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None,
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out

@@ -24,7 +24,8 @@ DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the l
                    path, or archive and entry, and its sha256); plus "error" if the run failed
 DIR/panels.png     the paper's four panels (plots.plot_run)
 
-With log=False nothing but summary.json is written (no sinks, no metrics, no plots: for benchmarks).
+With log=False nothing but summary.json is written (no results files, no plots: for benchmarks); its
+metrics are still computed, from the points kept in memory. plots=False (`--no-plots`) skips panels.png.
 A failed run still finalises results.mcap / results.csv (the points up to the failure), writes
 summary.json with "error", then raises the SmsiError.
 """
@@ -42,7 +43,7 @@ from .configure import parse_replacements
 from .master import MasterResult, run_master
 from .metrics import compute_metrics
 from .secrets import shown_sets
-from .sinks import CsvSink, McapSink, MemorySink
+from .sinks import MemorySink
 from .fmu_store import component_files
 from .system import System
 
@@ -111,9 +112,10 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
-    memory = MemorySink()
-    sinks = []
+    memory = MemorySink()                        # the metrics' data, with or without files
+    sinks = [memory]
     if log:
+        from .sinks import CsvSink, McapSink
         files = {"mcap": out_dir / "results.mcap", "csv": out_dir / "results.csv"}
         sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
         if hasattr(pacer, "timing_sink"):                 # a real-time run: the MCAP /timing channel
@@ -147,7 +149,7 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
         if bar is not None:
             bar.close()
 
-    data = memory.arrays() if (log and memory.meta) else None
+    data = memory.arrays() if memory.meta else None
     summary = _summary(system, master, data, files, error, stop_time, algorithm)
     if hasattr(pacer, "summary"):
         from .realtime import timing_summary
@@ -156,8 +158,7 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     if error is None and log and plots and data is not None and len(data["time"]):
         try:
             from .plots import plot_run
-            _write_summary(out_dir, summary)          # the plots read the run's parameters from it
-            files["panels"] = plot_run(out_dir)
+            files["panels"] = plot_run(out_dir, data=data, summary=_clean(summary))
         except Exception as e:  # a plotting problem must not lose the run
             summary["plot_error"] = f"{type(e).__name__}: {e}"
     summary["files"] = {k: p.name for k, p in files.items() if p.exists()}

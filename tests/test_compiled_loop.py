@@ -6,8 +6,12 @@ loop="c", which runs any FMI 2 FMU); chunks that still let a signal or a pacer e
 the Python loop runs instead."""
 from __future__ import annotations
 
+import ctypes
 import json
+import math
 import os
+import random
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -174,7 +178,7 @@ def test_without_gcc_the_python_loop_runs_with_the_reason(monkeypatch, tmp_path)
 def test_the_library_is_built_once_into_its_own_cache_folder_per_source_version(monkeypatch, tmp_path):
     source = tmp_path / "tick_loop.c"
     source.write_bytes(compiled_loop.SOURCES[0].read_bytes())
-    monkeypatch.setattr(compiled_loop, "SOURCES", (source, compiled_loop.SOURCES[1]))
+    monkeypatch.setattr(compiled_loop, "SOURCES", (source, *compiled_loop.SOURCES[1:]))
     key = compiled_loop.library_key()
     source.write_bytes(source.read_bytes() + b"\n/* an edit */\n")
     assert compiled_loop.library_key() != key
@@ -197,3 +201,32 @@ def test_cli_loop_option_and_summary(fmu_dir, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", "run", "smsi", "--loop", "fortran",
                           "--out", str(tmp_path / "x")], capture_output=True, text=True, env=env, timeout=300)
     assert bad.returncode == 2 and "invalid choice: 'fortran'" in bad.stderr
+
+
+def _repr_c(values):
+    lib = compiled_loop.library()
+    buf = ctypes.create_string_buffer(40)
+    out = []
+    for x in values:
+        lib.smsi_repr_double(buf, x)
+        out.append(buf.value.decode())
+    return out
+
+
+def test_fast_repr_writes_pythons_repr_of_every_kind_of_double():
+    """c/fast_repr.c (results.csv's floats) against Python's repr: random bit patterns (every exponent,
+    subnormals), random values of every decade a run logs, every power of two and of ten, decimals of
+    1 to 17 digits, the grid k / 1000 and the edges (zeros, infinities, the extremes, 1e16, 1e-4)."""
+    rnd = random.Random(16)
+    values = [0.0, -0.0, 1.0, -1.0, 0.1, 1e16, 9.999999999999999e15, 1e-4, 9.99999999999e-5, 5e-324, -5e-324,
+              2.2250738585072014e-308, 2.225073858507201e-308, 1.7976931348623157e308, math.inf, -math.inf,
+              123456789012345680.0, 1e22, 1e23, 0.3, 2.0 ** 63, 2.0 ** 64]
+    values += [struct.unpack("<d", struct.pack("<Q", rnd.getrandbits(64)))[0] for _ in range(100_000)]
+    values += [rnd.uniform(-10, 10) * 10.0 ** rnd.randint(-12, 12) for _ in range(100_000)]
+    values += [2.0 ** e for e in range(-1074, 1024)] + [-(10.0 ** e) for e in range(-323, 309)]
+    values += [float(f"{rnd.randint(1, 10 ** d)}e{rnd.randint(-30, 30)}") for d in range(1, 18) for _ in range(1000)]
+    values += [k / 1000 for k in range(20_000)]
+    values = [x for x in values if not math.isnan(x)]
+    mismatches = [(x, c) for x, c in zip(values, _repr_c(values)) if c != repr(x)]
+    assert mismatches == []
+    assert _repr_c([math.nan, -math.nan]) == ["nan", "nan"]

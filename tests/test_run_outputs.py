@@ -14,6 +14,8 @@ from mcap.reader import make_reader
 sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
 
 from toyfmus import toy_system  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mcap_messages import decode, idl_fields  # noqa: E402
 
 from smsi.orchestrate import cli_run, metrics, plots  # noqa: E402
 from smsi.orchestrate.errors import SimulationError, SmsiError  # noqa: E402
@@ -35,8 +37,8 @@ def read_mcap(path):
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        messages = [(channel.topic, message.log_time, message.publish_time, json.loads(message.data))
-                    for _, channel, message in reader.iter_messages(log_time_order=True)]
+        messages = [(channel.topic, message.log_time, message.publish_time, decode(schema, channel, message.data))
+                    for schema, channel, message in reader.iter_messages(log_time_order=True)]
     with open(path, "rb") as f:
         attachments = list(make_reader(f).iter_attachments())
     with open(path, "rb") as f:
@@ -99,9 +101,9 @@ def test_mcap_channels_messages_and_times(toy_run):
     topics = sorted(c.topic for c in summary.channels.values())
     assert topics == ["gain", "integ", "src"]
     for c in summary.channels.values():
-        schema = json.loads(summary.schemas[c.schema_id].data)
-        assert c.message_encoding == "json" and summary.schemas[c.schema_id].encoding == "jsonschema"
-        assert list(schema["properties"]) == {"src": ["y"], "gain": ["y"], "integ": ["x"]}[c.topic]
+        schema = summary.schemas[c.schema_id]
+        assert c.message_encoding == "cdr" and schema.encoding == "omgidl" and schema.name == f"smsi::{c.topic}"
+        assert [f[0] for f in idl_fields(schema.data.decode())] == {"src": ["y"], "gain": ["y"], "integ": ["x"]}[c.topic]
     assert summary.statistics.message_count == 3 * 11                 # per channel: communication points
     for topic in topics:
         times = [lt for tp, lt, pt, _ in messages if tp == topic]

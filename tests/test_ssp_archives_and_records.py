@@ -229,11 +229,9 @@ def test_mcap_metadata_is_plain_text_and_schemas_carry_units_and_descriptions(to
     runrec = metadata["run"]
     assert runrec["algorithm"] == "gauss-seidel" and runrec["base_step"] == "0.1" and runrec["n_steps"] == "10"
     assert json.loads(runrec["periods"]) == {"src": 0.1, "gain": 0.1}
-    schemas = {s.name: json.loads(s.data) for s in summary.schemas.values()}
-    assert schemas["smsi.src"]["properties"]["y"] == {"type": "number", "unit": "m",
-                                                      "description": "position of the source, gain * t"}
-    assert schemas["smsi.gain"]["properties"]["y"] == {"type": "number", "unit": "m",
-                                                       "description": "the input times k"}
+    schemas = {s.name: s.data.decode() for s in summary.schemas.values()}
+    assert '@unit("m") double y;  // position of the source, gain * t' in schemas["smsi::src"]
+    assert '@unit("m") double y;  // the input times k' in schemas["smsi::gain"]
 
 
 def test_wall_time_runs_to_the_last_sink_closed(toy_folder, monkeypatch):

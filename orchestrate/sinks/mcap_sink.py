@@ -1,29 +1,66 @@
-"""results.mcap: one JSON channel per component (topic = component name), schema listing its outputs.
+"""results.mcap: one channel per component (topic = component name), its outputs as the message fields.
 
-Each channel's JSON schema gives every output its type, and the "unit" and "description" its FMU's
-model description declares (for the outputs that declare them).
+Encoding (encoding="cdr", the default): each channel's schema is OMG IDL (schema encoding "omgidl",
+message encoding "cdr", both of which Foxglove reads and plots), one struct per component in module
+smsi, every output a field with its unit as the IDL4 standard annotation @unit("rad") and its
+description as a comment:
 
-Each communication point is one message per component, {"output": value, ...}, with
-log_time = publish_time = simulation time in integer nanoseconds (round(t * 1e9)), so two identical runs
-give identical files. The system description is attached ("application/xml"); the parameter values
-(SSD bindings and every override, as set) are the metadata record "parameters", and the run settings
-(algorithm, steps, periods, the overrides given, the unit conversions applied) the record "run".
-MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a number
-as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or mapping
-as JSON. The writer is finished in close(), which the master calls also after a failure, so a failed
-run leaves a complete, readable file with the points up to the failure.
+    module smsi { struct plant {
+        @unit("rad") double hub_angle;  // Hub angle theta
+        ...
+    }; };
+
+A message is little-endian plain CDR: the 4-byte encapsulation header 00 01 00 00, then the fields in
+order, a Real as float64 aligned to 8 and an Integer or Boolean as int32 aligned to 4 (alignment counted
+from after the header), so every message of a channel has the same size and a whole chunk of messages
+is laid out at once by a numpy structured array (mcap_writer.py): about 1.6 us of CPU per point of the
+`smsi` scenario where JSON text through mcap's Writer cost 58 (bench/logging_speed.py, one loaded run). A component whose
+output names are not IDL identifiers (a.b, der(x), q[1]) keeps the JSON channel below, with the exact
+names; encoding="json" gives every channel that.
+
+JSON channel: schema encoding "jsonschema" (every output its type, and its "unit" and "description"),
+message encoding "json", {"output": value, ...} written with repr-exact floats.
+
+Each communication point is one message per component with log_time = publish_time = simulation time
+in integer nanoseconds (round(t * 1e9)) and sequence = the point's index, so two identical runs give
+identical files. Chunks hold CHUNK_ROWS points each (lz4 by default: measured 2.6x cheaper than zstd
+level 1 for a file 20 % larger, bench/logging_speed.py; zstd or none on request), cut by the point
+count alone, so the file does not depend on how the points arrived (one at a time from the Python loop,
+blocks from the compiled one). The system description is attached ("application/xml"); the parameter
+values (SSD bindings and every override, as set) are the metadata record "parameters", and the run
+settings (algorithm, steps, periods, the overrides given, the unit conversions applied) the record
+"run". MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a
+number as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or
+mapping as JSON. The file is finished in close(), which the master calls also after a failure, so a
+failed run leaves a complete, readable file with the points up to the failure.
 """
 from __future__ import annotations
 
 import json
+import keyword
 import math
 import numbers
+import re
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
+
+from .mcap_writer import ChunkWriter
 
 _JSON_TYPE = {"Real": "number", "Integer": "integer", "Boolean": "integer"}
+# Points per MCAP chunk (each chunk compressed on its own).
+CHUNK_ROWS = 4096
+CDR_HEADER = b"\x00\x01\x00\x00"          # plain CDR, little endian, no options
+_IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+# IDL keywords (case-insensitive in IDL): not usable as a field name
+_IDL_KEYWORDS = {w.lower() for w in (
+    "abstract any alias attribute bitfield bitmask bitset boolean case char component connector const "
+    "consumes context custom default double exception emits enum eventtype factory false finder fixed float "
+    "getraises getter home import in inout interface local long manages map mirrorport module multiple native "
+    "Object octet oneway out primarykey private port porttype provides public publishes raises readonly "
+    "setraises setter sequence short string struct supports switch true truncatable typedef typeid typename "
+    "typeprefix unsigned union uses ValueBase valuetype void wchar wstring int8 uint8 int16 int32 int64 "
+    "uint16 uint32 uint64").split()}
 
 
 def sim_time_ns(t: float) -> int:
@@ -54,46 +91,129 @@ def _property(type_name: str, unit: str | None, description: str | None) -> dict
     return prop
 
 
+def idl_name(text: str) -> bool:
+    """Whether `text` can be an IDL identifier as it is (a field or struct name Foxglove shows unchanged)."""
+    return bool(_IDENTIFIER.match(text)) and text.lower() not in _IDL_KEYWORDS and not keyword.iskeyword(text)
+
+
+def _idl_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def idl_schema(struct: str, names, types, units: dict, descriptions: dict) -> str:
+    """The OMG IDL of one channel (see the module docstring)."""
+    lines = ["module smsi {", f"  struct {struct} {{"]
+    for n, ty in zip(names, types):
+        unit = units.get(n)
+        note = " ".join(str(descriptions.get(n) or "").split())
+        field = f"{'@unit(' + _idl_string(unit) + ') ' if unit else ''}{'double' if ty == 'Real' else 'long'} {n};"
+        lines.append(f"    {field}" + (f"  // {note}" if note else ""))
+    lines += ["  };", "};", ""]
+    return "\n".join(lines)
+
+
+class _CdrLayout:
+    """Where one channel's fields sit in its CDR message, and the numpy fields of its records."""
+
+    def __init__(self, cid: int, names, types, first_column: int):
+        self.cid = cid
+        self.columns = list(range(first_column, first_column + len(names)))
+        self.is_int = [t != "Real" for t in types]
+        offsets, at = [], 0
+        for is_int in self.is_int:
+            size = 4 if is_int else 8
+            at = (at + size - 1) // size * size
+            offsets.append(at)
+            at += size
+        self.value_offsets = offsets          # from after the 4-byte header
+        self.payload = 4 + at
+        self.record = 1 + 8 + 2 + 4 + 8 + 8 + self.payload   # opcode, length, channel, sequence, 2 times
+
+
+def _record_dtype(layouts: list[_CdrLayout]) -> tuple[np.dtype, list[int]]:
+    """One numpy record per point: every CDR channel's Message record back to back; their offsets."""
+    names, formats, offsets, starts = [], [], [], []
+    at = 0
+    for lay in layouts:
+        starts.append(at)
+        for field, fmt, off in (("op", "u1", 0), ("len", "<u8", 1), ("ch", "<u2", 9), ("seq", "<u4", 11),
+                                ("lt", "<u8", 15), ("pt", "<u8", 23), ("hdr", "V4", 31)):
+            names.append(f"{field}{lay.cid}")
+            formats.append(fmt)
+            offsets.append(at + off)
+        for j, (is_int, off) in enumerate(zip(lay.is_int, lay.value_offsets)):
+            names.append(f"v{lay.cid}_{j}")
+            formats.append("<i4" if is_int else "<f8")
+            offsets.append(at + 35 + off)
+        at += lay.record
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": at}), starts
+
+
 class McapSink:
-    def __init__(self, path, compression: str = "zstd"):
+    def __init__(self, path, compression: str = "lz4", encoding: str = "cdr"):
+        if compression not in ("zstd", "lz4", "none"):
+            raise ValueError(f"compression must be zstd, lz4 or none, got {compression!r}")
+        if encoding not in ("cdr", "json"):
+            raise ValueError(f"encoding must be cdr or json, got {encoding!r}")
         self.path = Path(path)
-        self.compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                            "none": CompressionType.NONE}[compression]
+        self.compression = "" if compression == "none" else compression
+        self.encoding = encoding
         self._f = None
-        self._w = None
-        self._channels: dict[str, tuple[int, list[str]]] = {}
-        self._seq = 0
+        self._w: ChunkWriter | None = None
 
     def open(self, system, meta):
+        from . import columns
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
-        self._w = Writer(self._f, compression=self.compression)
-        self._w.start(profile="", library="smsi")
+        self._w = w = ChunkWriter(self._f, self.compression)
+        w.start(profile="", library="smsi")
+        self._cdr: list[_CdrLayout] = []
+        self._json: list[tuple[int, list[int], list[str], tuple | None]] = []
+        self._order = list(meta["outputs"])
+        first = 0
+        structs = set()
         for comp, names in meta["outputs"].items():
+            types = meta.get("output_types", {}).get(comp, ["Real"] * len(names))
+            at, first = first, first + len(names)
             if not names:
                 continue
-            types = meta.get("output_types", {}).get(comp, ["Real"] * len(names))
-            schema = {
-                "title": comp, "type": "object",
-                "properties": {n: _property(ty, meta.get("units", {}).get(f"{comp}.{n}"),
-                                            meta.get("descriptions", {}).get(f"{comp}.{n}"))
-                               for n, ty in zip(names, types)},
-                "required": list(names),
-            }
-            sid = self._w.register_schema(name=f"smsi.{comp}", encoding="jsonschema",
-                                          data=json.dumps(schema).encode())
-            cid = self._w.register_channel(topic=comp, message_encoding="json", schema_id=sid)
-            self._channels[comp] = (cid, list(names), self._template(names, types))
+            units = {n: meta.get("units", {}).get(f"{comp}.{n}") for n in names}
+            descriptions = {n: meta.get("descriptions", {}).get(f"{comp}.{n}") for n in names}
+            struct = re.sub(r"\W", "_", comp, flags=re.ASCII)
+            struct = struct if idl_name(struct) and struct not in structs else f"c{len(structs)}_{struct}"
+            if (self.encoding == "cdr" and all(map(idl_name, names))
+                    and len({n.lower() for n in names}) == len(names)          # IDL names ignore case
+                    and all(t in ("Real", "Integer", "Boolean") for t in types)):
+                structs.add(struct)
+                sid = w.register_schema(name=f"smsi::{struct}", encoding="omgidl",
+                                        data=idl_schema(struct, names, types, units, descriptions).encode())
+                cid = w.register_channel(topic=comp, message_encoding="cdr", schema_id=sid)
+                self._cdr.append(_CdrLayout(cid, names, types, at))
+            else:
+                schema = {"title": comp, "type": "object",
+                          "properties": {n: _property(ty, units[n], descriptions[n]) for n, ty in zip(names, types)},
+                          "required": list(names)}
+                sid = w.register_schema(name=f"smsi.{comp}", encoding="jsonschema", data=json.dumps(schema).encode())
+                cid = w.register_channel(topic=comp, message_encoding="json", schema_id=sid)
+                self._json.append((cid, list(range(at, at + len(names))), list(names), self._template(names, types)))
+        self._dtype, self._starts = _record_dtype(self._cdr)
+        self._n_columns = len(columns(meta))
         if meta.get("ssd_text"):
-            self._w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
-                                   media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
-        self._w.add_metadata("parameters", {k: metadata_text(v) for k, v in meta.get("parameters", {}).items()})
+            w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
+                             media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
+        w.add_metadata("parameters", {k: metadata_text(v) for k, v in meta.get("parameters", {}).items()})
         run = {k: meta[k] for k in ("scenario", "source", "algorithm", "start_time", "stop_time",
                                     "base_step", "macro_step", "n_steps") if k in meta}
         run["periods"] = meta.get("periods", {})
         run["overrides"] = meta.get("overrides", {})
         run["unit_conversions"] = meta.get("unit_conversions", [])
-        self._w.add_metadata("run", {k: metadata_text(v) for k, v in run.items()})
+        w.add_metadata("run", {k: metadata_text(v) for k, v in run.items()})
+        self._seq = 0                   # points received
+        self._blocks: list[tuple[np.ndarray, np.ndarray]] = []   # points not yet in a chunk
+        self._row_times: list[float] = []
+        self._row_values: list[list] = []
+        self._pending = 0
+        self._extras: list[tuple[int, int, int, bytes]] = []    # add(): (channel, time ns, sequence, data)
 
     @staticmethod
     def _template(names, types):
@@ -108,23 +228,110 @@ class McapSink:
             return text, None
         return text, tuple(float.__repr__ if t == "Real" else int.__repr__ for t in types)
 
+    # -- points in -----------------------------------------------------------------------------------
     def write(self, t, values_by_component):
-        ns = sim_time_ns(t)
-        add = self._w.add_message
-        seq = self._seq
-        for comp, (cid, names, template) in self._channels.items():
-            values = values_by_component[comp]
-            if template is not None and all(map(math.isfinite, values)):
-                text, formats = template
-                if formats is None:
-                    data = (text % tuple(map(float.__repr__, values))).encode()
-                else:
-                    data = (text % tuple([f(v) for f, v in zip(formats, values)])).encode()
-            else:
-                data = json.dumps(dict(zip(names, values))).encode()
-            add(cid, ns, data, ns, seq)
-        self._seq = seq + 1
+        row = []
+        for c in self._order:
+            row.extend(values_by_component[c])
+        self._row_times.append(t)
+        self._row_values.append(row)
+        self._seq += 1
+        self._pending += 1
+        if self._pending >= CHUNK_ROWS:
+            self._cut(final=False)
 
+    def write_rows(self, times, rows, int_columns=None):
+        """Many points at once: times[i] and rows[i] (every logged output, in column order)."""
+        self._gather()
+        self._blocks.append((np.array(times, dtype=float), np.array(rows, dtype=float)))
+        self._seq += len(times)
+        self._pending += len(times)
+        if self._pending >= CHUNK_ROWS:
+            self._cut(final=False)
+
+    def _gather(self) -> None:
+        if self._row_times:
+            rows = np.array(self._row_values, dtype=float).reshape(len(self._row_times), self._n_columns)
+            self._blocks.append((np.array(self._row_times, dtype=float), rows))
+            self._row_times, self._row_values = [], []
+
+    def _cut(self, final: bool) -> None:
+        """Write every full chunk of pending points (and the rest too when final)."""
+        self._gather()
+        if not self._blocks and not self._extras:
+            return
+        if self._blocks:
+            times = np.concatenate([b[0] for b in self._blocks])
+            rows = np.concatenate([b[1] for b in self._blocks])
+        else:
+            times, rows = np.empty(0), np.empty((0, self._n_columns))
+        first_seq = self._seq - len(times)
+        n_full = len(times) // CHUNK_ROWS * CHUNK_ROWS
+        end = len(times) if final else n_full
+        for a in range(0, end, CHUNK_ROWS):
+            b = min(a + CHUNK_ROWS, end)
+            self._chunk(times[a:b], rows[a:b], first_seq + a)
+        if final and end == 0:
+            self._chunk(times[:0], rows[:0], first_seq)
+        self._blocks = [(times[end:], rows[end:])] if end < len(times) else []
+        self._pending = len(times) - end
+
+    def _chunk(self, times, rows, first_seq: int) -> None:
+        n = len(times)
+        ns = np.rint(times * 1e9).astype(np.uint64)
+        seq = np.arange(first_seq, first_seq + n, dtype=np.uint64)
+        index: dict[int, tuple] = {}
+        table = np.zeros(n, dtype=self._dtype)
+        size = self._dtype.itemsize
+        for lay, start in zip(self._cdr, self._starts):
+            c = lay.cid
+            table[f"op{c}"] = 5                           # Opcode.MESSAGE
+            table[f"len{c}"] = lay.record - 9
+            table[f"ch{c}"] = c
+            table[f"seq{c}"] = seq.astype(np.uint32)
+            table[f"lt{c}"] = ns
+            table[f"pt{c}"] = ns
+            table[f"hdr{c}"] = np.void(CDR_HEADER)
+            for j, col in enumerate(lay.columns):
+                table[f"v{c}_{j}"] = rows[:, col]
+            index[c] = (ns, np.arange(n, dtype=np.uint64) * size + start)
+        parts = [table.tobytes()]
+        at = n * size
+        for cid, cols, names, template in self._json:
+            offsets = []
+            for i in range(n):
+                data = self._json_text(names, cols, template, rows[i])
+                head = _message_head(cid, int(seq[i]), int(ns[i]), len(data))
+                offsets.append(at)
+                parts += [head, data]
+                at += len(head) + len(data)
+            index[cid] = (ns, np.array(offsets, dtype=np.uint64))
+        if self._extras:                                  # what add() gave since the last chunk
+            by_channel: dict[int, tuple[list, list]] = {}
+            for cid, t_ns, s, data in self._extras:
+                head = _message_head(cid, s, t_ns, len(data))
+                times_, offs = by_channel.setdefault(cid, ([], []))
+                times_.append(t_ns)
+                offs.append(at)
+                parts += [head, data]
+                at += len(head) + len(data)
+            for cid, (times_, offs) in by_channel.items():
+                index[cid] = (np.array(times_, dtype=np.uint64), np.array(offs, dtype=np.uint64))
+            self._extras = []
+        self._w.add_chunk(b"".join(parts), index)
+
+    @staticmethod
+    def _json_text(names, cols, template, row) -> bytes:
+        values = [row[j] for j in cols]
+        if template is not None and all(map(math.isfinite, values)):
+            text, formats = template
+            if formats is None:
+                return (text % tuple(map(float.__repr__, values))).encode()
+            return (text % tuple([f(int(v)) if f is int.__repr__ else f(v)
+                                  for f, v in zip(formats, values)])).encode()
+        return json.dumps(dict(zip(names, values))).encode()
+
+    # -- other channels (the /timing channel of a real-time run) ----------------------------------------
     def add_channel(self, topic: str, properties: dict) -> int:
         """Register one more JSON channel (e.g. /timing) after open(); its id for add()."""
         schema = {"title": topic, "type": "object", "properties": properties, "required": list(properties)}
@@ -133,16 +340,21 @@ class McapSink:
         return self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
 
     def add(self, channel_id: int, t: float, data: bytes) -> None:
-        """One message on a channel from add_channel, at simulation time t."""
-        ns = sim_time_ns(t)
-        self._w.add_message(channel_id, ns, data, ns, max(self._seq - 1, 0))   # the point write() just logged
+        """One message on a channel from add_channel, at simulation time t (for the point just written)."""
+        self._extras.append((channel_id, sim_time_ns(t), max(self._seq - 1, 0), bytes(data)))
 
     def close(self):
         try:
             if self._w is not None:
+                self._cut(final=True)
                 self._w.finish()
         finally:
             self._w = None
             if self._f is not None:
                 self._f.close()
                 self._f = None
+
+
+def _message_head(cid: int, seq: int, t_ns: int, size: int) -> bytes:
+    import struct
+    return struct.pack("<BQHIQQ", 5, 2 + 4 + 8 + 8 + size, cid, seq, t_ns, t_ns)

@@ -1,0 +1,139 @@
+"""Logging at the loop's speed: results.mcap (CDR channels with units, JSON where names are not IDL
+identifiers), results.csv from the compiled loop's rows, metrics with --no-log, --no-plots."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mcap_messages import decode, idl_fields  # noqa: E402
+
+from smsi.orchestrate.native import with_native  # noqa: E402
+from smsi.orchestrate.run import run  # noqa: E402
+from smsi.orchestrate.sinks import CsvSink, McapSink  # noqa: E402
+from smsi.orchestrate.sinks import mcap_sink  # noqa: E402
+
+META = {"outputs": {"arm": ["angle", "count", "on", "rate"], "odd": ["a.b", "der(x)"]},
+        "output_types": {"arm": ["Real", "Integer", "Boolean", "Real"], "odd": ["Real", "Real"]},
+        "units": {"arm.angle": "rad", "arm.rate": 'rad/s "x"', "odd.a.b": "m"},
+        "descriptions": {"arm.angle": "the angle\nof the arm"}}
+INT_COLUMNS = np.array([False, True, True, False, False, False])
+
+
+def _rows(n):
+    k = np.arange(n, dtype=float)
+    return k * 0.001, np.column_stack([np.sin(k) * 1e-3, k % 7 - 3, k % 2, k / 3, -k * 0.1, 1 / (k + 1)])
+
+
+def _write(path, times, rows, blocks: bool, **kw):
+    sink = McapSink(path, **kw)
+    sink.open(None, META)
+    if blocks:
+        for a in range(0, len(times), 1000):
+            sink.write_rows(times[a:a + 1000], rows[a:a + 1000], INT_COLUMNS)
+    else:
+        for t, r in zip(times.tolist(), rows.tolist()):
+            sink.write(t, {"arm": [r[0], int(r[1]), int(r[2]), r[3]], "odd": [r[4], r[5]]})
+    sink.close()
+
+
+def _messages(path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        msgs = [(c.topic, m.log_time, m.sequence, decode(s, c, m.data), s, c, m.data)
+                for s, c, m in reader.iter_messages(log_time_order=True)]
+    return summary, msgs
+
+
+@pytest.mark.parametrize("compression", ["lz4", "zstd", "none"])
+def test_mcap_channels_decode_to_the_values_written(tmp_path, compression):
+    n = mcap_sink.CHUNK_ROWS + 1234                 # more than one chunk
+    times, rows = _rows(n)
+    _write(tmp_path / "r.mcap", times, rows, blocks=True, compression=compression)
+    summary, msgs = _messages(tmp_path / "r.mcap")
+    assert summary.statistics.message_count == 2 * n and summary.statistics.chunk_count == 2
+    arm = [m for m in msgs if m[0] == "arm"]
+    odd = [m for m in msgs if m[0] == "odd"]
+    assert [m[1] for m in arm] == [int(round(t * 1e9)) for t in times] and [m[2] for m in arm] == list(range(n))
+    got = np.array([[d["angle"], d["count"], d["on"], d["rate"]] for _, _, _, d, *_ in arm])
+    assert got.tobytes() == rows[:, :4].tobytes()
+    assert all(isinstance(d["count"], int) for _, _, _, d, *_ in arm)
+    assert [[d["a.b"], d["der(x)"]] for _, _, _, d, *_ in odd] == rows[:, 4:].tolist()
+    with open(tmp_path / "r.mcap", "rb") as f:        # a streaming reader (no index) reads it all too
+        records = list(StreamReader(f).records)
+    assert sum(type(r).__name__ == "Message" for r in records) == 2 * n
+
+
+def test_cdr_schema_is_omg_idl_with_units_and_the_json_channel_keeps_odd_names(tmp_path):
+    times, rows = _rows(10)
+    _write(tmp_path / "r.mcap", times, rows, blocks=True)
+    summary, msgs = _messages(tmp_path / "r.mcap")
+    channels = {c.topic: (c, summary.schemas[c.schema_id]) for c in summary.channels.values()}
+    arm, arm_schema = channels["arm"]
+    assert (arm.message_encoding, arm_schema.encoding, arm_schema.name) == ("cdr", "omgidl", "smsi::arm")
+    assert idl_fields(arm_schema.data.decode()) == [("angle", "double", "rad"), ("count", "long", None),
+                                                    ("on", "long", None), ("rate", "double", 'rad/s "x"')]
+    assert "// the angle of the arm" in arm_schema.data.decode()
+    odd, odd_schema = channels["odd"]
+    assert (odd.message_encoding, odd_schema.encoding) == ("json", "jsonschema")
+    assert json.loads(odd_schema.data)["properties"]["a.b"] == {"type": "number", "unit": "m"}
+
+
+def test_cdr_messages_decode_with_an_independent_cdr_reader(tmp_path):
+    """ROS 2's CDR (mcap_ros2) reads our messages as the same plain CDR: float64 8-aligned, int32
+    4-aligned after the 4-byte header (the layout Foxglove's CDR reader expects)."""
+    from mcap_ros2._dynamic import generate_dynamic
+    times, rows = _rows(50)
+    _write(tmp_path / "r.mcap", times, rows, blocks=True)
+    _, msgs = _messages(tmp_path / "r.mcap")
+    decoder = generate_dynamic("smsi/msg/Arm", "float64 angle\nint32 count\nint32 on\nfloat64 rate")["smsi/msg/Arm"]
+    arm = [m for m in msgs if m[0] == "arm"]
+    for (_, _, _, ours, _, _, data), row in zip(arm, rows):
+        theirs = decoder(data)
+        assert (theirs.angle, theirs.count, theirs.on, theirs.rate) == (ours["angle"], ours["count"], ours["on"],
+                                                                       ours["rate"])
+        assert theirs.angle == row[0] and theirs.rate == row[3]
+
+
+def test_mcap_bytes_do_not_depend_on_how_the_points_arrived(tmp_path):
+    times, rows = _rows(mcap_sink.CHUNK_ROWS * 2 + 17)
+    _write(tmp_path / "rows.mcap", times, rows, blocks=True)
+    _write(tmp_path / "points.mcap", times, rows, blocks=False)
+    assert (tmp_path / "rows.mcap").read_bytes() == (tmp_path / "points.mcap").read_bytes()
+
+
+def test_csv_rows_from_the_c_formatter_are_the_python_text(tmp_path):
+    meta = {"outputs": {"arm": ["angle", "count", "on", "rate"]}, "output_types": META["output_types"]}
+    times, rows = _rows(3000)
+    rows = rows[:, :4].copy()
+    rows[::7, 0] = 1e-300 * np.arange(len(rows[::7]))
+    rows[::11, 3] = -2.0 ** -1074
+    texts = {}
+    for mode in ("rows", "points"):
+        sink = CsvSink(tmp_path / f"{mode}.csv")
+        sink.open(None, meta)
+        if mode == "rows":
+            sink.write_rows(times, rows, INT_COLUMNS[:4])
+        else:
+            for t, r in zip(times.tolist(), rows.tolist()):
+                sink.write(t, {"arm": [r[0], int(r[1]), int(r[2]), r[3]]})
+        sink.close()
+        texts[mode] = (tmp_path / f"{mode}.csv").read_text()
+    assert texts["rows"] == texts["points"]
+    assert texts["rows"].splitlines()[2] == f"0.001,{float(np.sin(1.0)) * 1e-3!r},-2,1,{1 / 3!r}"
+
+
+def test_no_log_still_computes_the_metrics_and_no_plots_skips_the_figure(fmu_dir, tmp_path):
+    replace = with_native("smsi", fmu_dir=fmu_dir)
+    logged = run("smsi", tmp_path / "logged", fmu_dirs=[fmu_dir], replace=replace, progress=False, plots=False)
+    bare = run("smsi", tmp_path / "bare", fmu_dirs=[fmu_dir], replace=replace, progress=False, log=False)
+    assert bare.summary["metrics"] == logged.summary["metrics"] and "tip_residual_peak" in bare.summary["metrics"]
+    assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == ["summary.json"]
+    assert sorted(p.name for p in (tmp_path / "logged").iterdir()) == ["results.csv", "results.mcap", "summary.json"]
