@@ -47,9 +47,16 @@ NO_GCC_MESSAGE = (f"smsi: the native FMUs ({', '.join(C_PARTS)}) cannot be built
 
 
 def _key_files() -> list[tuple[str, Path]]:
-    """What a build reads, by the name the key gives it: the FMU sources and the build code."""
-    files = sorted((f"fmus/{p.relative_to(FMUS).as_posix()}", p)
-                   for pattern in ("*.py", "*.c", "*.h") for p in FMUS.rglob(pattern) if "__pycache__" not in p.parts)
+    """What a build reads, by the name the key gives it: the FMU sources (fmus/**/*.py|c|h) and the
+    build code. One os.walk (a run calls this a few times: three rglob passes cost ten times more)."""
+    files = []
+    for folder, dirs, names in os.walk(FMUS):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        rel = os.path.relpath(folder, FMUS).replace(os.sep, "/")
+        for name in names:
+            if name.endswith((".py", ".c", ".h")):
+                files.append((f"fmus/{name}" if rel == "." else f"fmus/{rel}/{name}", Path(folder) / name))
+    files.sort()
     files.append(("orchestrate/build.py", Path(__file__).resolve().parent / "build.py"))
     return files
 
