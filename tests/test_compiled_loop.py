@@ -230,3 +230,19 @@ def test_fast_repr_writes_pythons_repr_of_every_kind_of_double():
     mismatches = [(x, c) for x, c in zip(values, _repr_c(values)) if c != repr(x)]
     assert mismatches == []
     assert _repr_c([math.nan, -math.nan]) == ["nan", "nan"]
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_linear_transformation_on_a_connection_is_the_same_arithmetic(algorithm):
+    """y * factor + offset, rounded twice (no fused multiply-add) as Python computes it."""
+    from smsi.orchestrate.system import Connection
+
+    def system():
+        s = toy_system("chain", algorithm=algorithm, src__gain=0.1)
+        s.connections[0] = Connection("src", "y", "gain", "u", factor=1 / 3, offset=0.1)
+        return s
+    out = _both(system)
+    (rc, sc), (rp, sp) = out["c"], out["python"]
+    assert rc.loop == "c" and sc.rows == sp.rows and sc.times == sp.times
+    if algorithm == "gauss-seidel":                                  # gain.y = k u, k = 1: u as transformed
+        assert [r[1] for r in sc.rows] == [r[0] * (1 / 3) + 0.1 for r in sc.rows]
