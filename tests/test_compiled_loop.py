@@ -246,3 +246,27 @@ def test_a_linear_transformation_on_a_connection_is_the_same_arithmetic(algorith
     assert rc.loop == "c" and sc.rows == sp.rows and sc.times == sp.times
     if algorithm == "gauss-seidel":                                  # gain.y = k u, k = 1: u as transformed
         assert [r[1] for r in sc.rows] == [r[0] * (1 / 3) + 0.1 for r in sc.rows]
+
+
+def test_sigint_ends_a_compiled_run_at_the_next_chunk_with_its_points_logged(fmu_dir):
+    """A real SIGINT (sent from the progress callback, between two chunks) through SignalStop."""
+    import signal
+
+    from smsi.orchestrate.fmu_store import open_system
+    from smsi.orchestrate.realtime import Interrupted, SignalStop
+    sent = []
+
+    def progress(k, n):
+        if k > 0 and not sent:
+            sent.append(k)
+            os.kill(os.getpid(), signal.SIGINT)
+    pacer, sink = SignalStop(), MemorySink()
+    with open_system("smsi", [fmu_dir]) as system:
+        with pytest.raises(Interrupted) as e:
+            with pacer.signals():
+                run_master(system, sinks=[sink], replace=with_native("smsi", fmu_dir=fmu_dir), pacer=pacer,
+                           progress=progress)
+    result = e.value.result
+    assert str(e.value).startswith(f"interrupted by SIGINT at t={sent[0] * 0.001:g} s") and e.value.exit_status == 130
+    assert result.loop == "c" and (result.points_logged, result.steps_done) == (sent[0] + 1, sent[0])
+    assert len(sink.times) == sent[0] + 1
