@@ -13,8 +13,8 @@ description as a comment:
 A message is little-endian plain CDR: the 4-byte encapsulation header 00 01 00 00, then the fields in
 order, a Real as float64 aligned to 8 and an Integer or Boolean as int32 aligned to 4 (alignment counted
 from after the header), so every message of a channel has the same size and a whole chunk of messages
-is laid out at once by a numpy structured array (mcap_writer.py): about 1.6 us of CPU per point of the
-`smsi` scenario where JSON text through mcap's Writer cost 58 (bench/logging_speed.py, one loaded run). A component whose
+is laid out at once by a numpy structured array (mcap_writer.py): about 0.6 us of CPU per point of the
+`smsi` scenario where JSON text through mcap's Writer cost 47 (bench/logging_speed.py). A component whose
 output names are not IDL identifiers (a.b, der(x), q[1]) keeps the JSON channel below, with the exact
 names; encoding="json" gives every channel that.
 
@@ -23,8 +23,8 @@ message encoding "json", {"output": value, ...} written with repr-exact floats.
 
 Each communication point is one message per component with log_time = publish_time = simulation time
 in integer nanoseconds (round(t * 1e9)) and sequence = the point's index, so two identical runs give
-identical files. Chunks hold CHUNK_ROWS points each (lz4 by default: measured 2.6x cheaper than zstd
-level 1 for a file 20 % larger, bench/logging_speed.py; zstd or none on request), cut by the point
+identical files. Chunks hold CHUNK_ROWS points each (lz4 by default: 0.6 against zstd level 1's 1.0 us
+per point, for a file 20 % larger, bench/logging_speed.py; zstd or none on request), cut by the point
 count alone, so the file does not depend on how the points arrived (one at a time from the Python loop,
 blocks from the compiled one). The system description is attached ("application/xml"); the parameter
 values (SSD bindings and every override, as set) are the metadata record "parameters", and the run
