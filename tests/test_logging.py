@@ -45,7 +45,7 @@ def _write(path, times, rows, blocks: bool, **kw):
 
 def _messages(path):
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         msgs = [(c.topic, m.log_time, m.sequence, decode(s, c, m.data), s, c, m.data)
                 for s, c, m in reader.iter_messages(log_time_order=True)]
@@ -66,8 +66,8 @@ def test_mcap_channels_decode_to_the_values_written(tmp_path, compression):
     assert got.tobytes() == rows[:, :4].tobytes()
     assert all(isinstance(d["count"], int) for _, _, _, d, *_ in arm)
     assert [[d["a.b"], d["der(x)"]] for _, _, _, d, *_ in odd] == rows[:, 4:].tolist()
-    with open(tmp_path / "r.mcap", "rb") as f:        # a streaming reader (no index) reads it all too
-        records = list(StreamReader(f).records)
+    with open(tmp_path / "r.mcap", "rb") as f:        # a streaming reader (no index) reads it all too,
+        records = list(StreamReader(f, validate_crcs=True).records)    # checking the summary's CRC
     assert sum(type(r).__name__ == "Message" for r in records) == 2 * n
 
 
