@@ -15,9 +15,10 @@ In-process rows (run_master of this tree, wall time, the best round: on a loaded
 preempted one): "loop" is the summary's loop_time_s of a run without sinks; "with results" adds what
 the results cost: the run with MCAP + CSV (+ the metrics' memory) minus the same round's run without
 sinks, outside the loop included (the files' finalisation). Whole-process rows run `python -m
-smsi.orchestrate.cli run smsi --native ...` (bytecode cached, as in a user's install) and report the child's CPU time (user + system, median:
-on a shared machine the wall time mostly measures the other processes). Start-up: CPU time of the
-command's imports, and of with_native("smsi") (the FMU lookup a --native run does). OMSimulator's loop
+smsi.orchestrate.cli run smsi --native ...` (bytecode cached, as in a user's install) and report the
+child's CPU time (user + system, median: on a shared machine the wall time mostly measures the other
+processes). Start-up: CPU time of the command's imports, and of with_native("smsi") (the FMU lookup a
+--native run does). OMSimulator's loop
 rows need its Python API (`from OMSimulator import OMSimulator`); its whole-process rows its CLI
 (--stopTime=5; results: --resultFile=FILE.csv; extra arguments with --oms-args).
 Usage: python bench/vs_omsimulator.py [--rounds N] [--oms PATH] [--oms-args "..."] [--before SRC]
@@ -137,8 +138,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="smsi_vs_oms_") as tmp:
         d = Path(tmp)
         archive = d / "smsi-native.ssp"
-        subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", "pack", "smsi", "--native", "--out", str(archive)],
-                       check=True, capture_output=True)
+        subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", "pack", "smsi", "--native",
+                        "--out", str(archive)], check=True, capture_output=True)
         env_before = before_env(args.before, d) if args.before else None
         extra = shlex.split(args.oms_args)
         in_process(system, replace, "c", d)                                  # warm up (the loop library)

@@ -157,7 +157,8 @@ class RealtimePacer(SignalStop):
 def timing_summary(pacer, data) -> dict:
     """summary.json `timing`: the pacer's figures, and under `datagrams` each hil component's counters
     on both sides ({component: {"adapter": {...}, "rig": {...}}}), as its outputs held at the last
-    logged point (the rig's as of its last REPORT); empty without logged data (--no-log)."""
+    logged point (the rig's as of its last REPORT); also with --no-log, which keeps these columns in
+    memory (run.summary_columns)."""
     from smsi.fmus.hil.protocol import COUNTER_NAMES
     from smsi.fmus.hil.window import SIDES, counter_dict_of, counter_output
 

@@ -112,7 +112,8 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
-    memory = MemorySink()                        # the metrics' data, with or without files
+    # the metrics' data, with or without files (without: only the columns the summary reads)
+    memory = MemorySink() if log else MemorySink(keep=summary_columns)
     sinks = [memory]
     if log:
         from .sinks import CsvSink, McapSink
@@ -166,6 +167,20 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     if error is not None:
         raise error
     return result
+
+
+def summary_columns(names) -> list[str]:
+    """The columns summary.json reads: the metrics' (metrics.find_column, as compute_metrics finds them)
+    and each hil component's datagram counters (realtime.timing_summary)."""
+    from .metrics import COMMAND, HUB, TIP, TORQUE, find_column
+    from smsi.fmus.hil.protocol import COUNTER_NAMES
+    from smsi.fmus.hil.window import SIDES, counter_output
+
+    present = dict.fromkeys(names)
+    keep = {find_column(present, group) for group in (HUB, TIP, TORQUE, COMMAND)} - {None}
+    counters = {counter_output(side, n) for side in SIDES for n in COUNTER_NAMES}
+    keep |= {n for n in names if n.rpartition(".")[2] in counters}
+    return [n for n in names if n in keep]
 
 
 def run_metadata(system: System, *, replace=None, sets=(), parameters=None, stop_time=None, step=None,

@@ -135,5 +135,7 @@ def test_no_log_still_computes_the_metrics_and_no_plots_skips_the_figure(fmu_dir
     logged = run("smsi", tmp_path / "logged", fmu_dirs=[fmu_dir], replace=replace, progress=False, plots=False)
     bare = run("smsi", tmp_path / "bare", fmu_dirs=[fmu_dir], replace=replace, progress=False, log=False)
     assert bare.summary["metrics"] == logged.summary["metrics"] and "tip_residual_peak" in bare.summary["metrics"]
+    assert sorted(bare.data) == ["command.command", "controller.torque", "plant.hub_angle", "plant.tip_deflection",
+                                 "time"]                      # without files only what the summary reads
     assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == ["summary.json"]
     assert sorted(p.name for p in (tmp_path / "logged").iterdir()) == ["results.csv", "results.mcap", "summary.json"]

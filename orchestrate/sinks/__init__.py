@@ -16,6 +16,7 @@ A run with no sinks logs nothing (the benchmark mode).
 """
 from __future__ import annotations
 
+from array import array
 from typing import Mapping, Protocol, Sequence
 
 import numpy as np
@@ -36,42 +37,53 @@ def columns(meta: dict) -> list[str]:
 
 class MemorySink:
     """Keeps every point in memory; `arrays()` gives {'time': ..., 'plant.hub_angle': ...} as numpy arrays.
-    (`times` and `rows` give them as lists.)"""
+    (`times` and `rows` give them as lists.) keep(column names) -> the names to keep (default: all):
+    a run without results files keeps only what its summary reads, 8 bytes per kept value and point."""
 
-    def __init__(self):
+    def __init__(self, keep=None):
         self.meta: dict = {}
+        self.keep = keep
         self._blocks: list[tuple[np.ndarray, np.ndarray]] = []
-        self._times: list[float] = []
-        self._rows: list[list[float]] = []
+        self._times = array("d")
+        self._values = array("d")
         self._order: list[str] = []
-        self._n = 0
+        self._names: list[str] = []
+        self._index = None          # the kept columns' positions (None: all)
 
     def open(self, system, meta):
         self.meta = meta
         self._order = list(meta["outputs"])
-        self._n = len(columns(meta))
+        names = columns(meta)
+        if self.keep is not None:
+            kept = set(self.keep(names))
+            self._index = np.array([i for i, n in enumerate(names) if n in kept], dtype=np.intp)
+            names = [n for n in names if n in kept]
+        self._names = names
 
     def write(self, t, values_by_component):
         row = []
         for c in self._order:
             row.extend(values_by_component[c])
         self._times.append(t)
-        self._rows.append(row)
+        self._values.extend(row if self._index is None else [row[i] for i in self._index])
 
     def write_rows(self, times, rows, int_columns=None):
         self._gather()
-        self._blocks.append((np.array(times, dtype=float), np.array(rows, dtype=float)))
+        rows = np.asarray(rows, dtype=float)
+        self._blocks.append((np.array(times, dtype=float),
+                             rows.copy() if self._index is None else rows[:, self._index]))
 
     def _gather(self) -> None:
         if self._times:
-            self._blocks.append((np.array(self._times, dtype=float),
-                                 np.array(self._rows, dtype=float).reshape(len(self._times), self._n)))
-            self._times, self._rows = [], []
+            self._blocks.append((np.frombuffer(self._times, dtype=float).copy(),
+                                 np.frombuffer(self._values, dtype=float).reshape(len(self._times),
+                                                                                  len(self._names)).copy()))
+            self._times, self._values = array("d"), array("d")
 
     def _all(self) -> tuple[np.ndarray, np.ndarray]:
         self._gather()
         if not self._blocks:
-            return np.empty(0), np.empty((0, self._n))
+            return np.empty(0), np.empty((0, len(self._names)))
         if len(self._blocks) > 1:
             self._blocks = [(np.concatenate([b[0] for b in self._blocks]),
                              np.concatenate([b[1] for b in self._blocks]))]
@@ -89,10 +101,9 @@ class MemorySink:
         pass
 
     def arrays(self) -> dict[str, np.ndarray]:
-        cols = columns(self.meta) if self.meta else []
         times, data = self._all()
         out = {"time": times}
-        for i, name in enumerate(cols):
+        for i, name in enumerate(self._names):
             out[name] = data[:, i]
         return out
 
