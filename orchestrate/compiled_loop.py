@@ -108,9 +108,13 @@ def library() -> ctypes.CDLL:
         return _LIBRARY
     directory = library_dir()
     path = directory / LIBRARY_NAME
-    if not path.is_file():
-        _build(directory, path)
-    lib = ctypes.CDLL(str(path))
+    try:
+        if not path.is_file():
+            _build(directory, path)
+        lib = ctypes.CDLL(str(path))
+    except OSError as e:            # an unwritable cache, a library that does not load
+        raise LoopUnavailable(f"cannot build or load the compiled loop in {directory}: "
+                              f"{e.strerror or e}") from None
     lib.smsi_run_chunk.restype = ctypes.c_int
     lib.smsi_run_chunk.argtypes = [ctypes.POINTER(TickPlan), ctypes.POINTER(ctypes.c_longlong),
                                    ctypes.c_longlong, ctypes.c_int, ctypes.POINTER(ctypes.c_longlong),

@@ -270,3 +270,13 @@ def test_sigint_ends_a_compiled_run_at_the_next_chunk_with_its_points_logged(fmu
     assert str(e.value).startswith(f"interrupted by SIGINT at t={sent[0] * 0.001:g} s") and e.value.exit_status == 130
     assert result.loop == "c" and (result.points_logged, result.steps_done) == (sent[0] + 1, sent[0])
     assert len(sink.times) == sent[0] + 1
+
+
+def test_an_unwritable_cache_falls_back_to_the_python_loop_with_the_reason(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setattr(compiled_loop, "_LIBRARY", None)
+    monkeypatch.setattr(compiled_loop, "library_dir", lambda: blocker / "loop")
+    monkeypatch.setattr(compiled_loop, "native_problem", lambda plan: None)
+    result = run_master(toy_system("chain"))
+    assert result.loop == "python" and result.loop_note.startswith("cannot build or load the compiled loop in ")
