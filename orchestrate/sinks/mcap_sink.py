@@ -23,8 +23,9 @@ message encoding "json", {"output": value, ...} written with repr-exact floats.
 
 Each communication point is one message per component with log_time = publish_time = simulation time
 in integer nanoseconds (round(t * 1e9)) and sequence = the point's index, so two identical runs give
-identical files. Chunks hold CHUNK_ROWS points each (lz4 by default: 0.6 against zstd level 1's 1.0 us
-per point, for a file 20 % larger, bench/logging_speed.py; zstd or none on request), cut by the point
+identical files. Chunks hold CHUNK_ROWS points each (lz4 by default: compressing a chunk of the `smsi`
+scenario costs 0.22 us per point against zstd level 1's 0.58, for 2.9x smaller than raw against 4.0x;
+zstd or none on request), cut by the point
 count alone, so the file does not depend on how the points arrived (one at a time from the Python loop,
 blocks from the compiled one). The system description is attached ("application/xml"); the parameter
 values (SSD bindings and every override, as set) are the metadata record "parameters", and the run
