@@ -11,10 +11,10 @@ results, and the start-up inside the process. Columns, each measured here, inter
   OMSimulator    found on PATH or given with --oms PATH, running the archive `smsi pack smsi --native`
                  writes; without it, one line says so and the column is skipped
 
-In-process rows (run_master of this tree, wall time, the best round: on a loaded machine the least
-preempted one): "loop" is the summary's loop_time_s of a run without sinks; "with results" adds what
-the results cost: the run with MCAP + CSV (+ the metrics' memory) minus the same round's run without
-sinks, outside the loop included (the files' finalisation). Whole-process rows run `python -m
+In-process rows (run_master of this tree): "loop" is the summary's loop_time_s of a run without sinks
+(wall time, the best round: on a loaded machine the least preempted one); "with results" adds what the
+results cost: the CPU time of the run with MCAP + CSV (+ the metrics' memory) minus that of the same
+round's run without sinks, the files' finalisation included (median). Whole-process rows run `python -m
 smsi.orchestrate.cli run smsi --native ...` (bytecode cached, as in a user's install) and report the
 child's CPU time (user + system, median: on a shared machine the wall time mostly measures the other
 processes). Start-up: CPU time of the command's imports, and of with_native("smsi") (the FMU lookup a
@@ -51,10 +51,14 @@ IMPORTS = ("import time; t0 = time.process_time(); import smsi.orchestrate.cli, 
 
 
 def in_process(system, replace, loop: str, d: Path) -> tuple[float, float]:
+    """(the loop's wall time without sinks, that plus the CPU time the sinks added to the whole run)."""
+    c0 = time.process_time()
     bare = run_master(system, replace=replace, loop=loop)
+    c1 = time.process_time()
     sinks = [McapSink(d / "r.mcap"), CsvSink(d / "r.csv"), MemorySink()]
-    logged = run_master(system, sinks=sinks, replace=replace, loop=loop)
-    return bare.loop_time_s, bare.loop_time_s + (logged.wall_time_s - bare.wall_time_s)
+    run_master(system, sinks=sinks, replace=replace, loop=loop)
+    c2 = time.process_time()
+    return bare.loop_time_s, bare.loop_time_s + max(0.0, (c2 - c1) - (c1 - c0))
 
 
 def child_cpu() -> float:
@@ -174,8 +178,8 @@ def main(argv=None) -> int:
     columns = ["smsi (c)", "smsi (python)", "before", "OMSimulator"]
     columns = [c for c in columns if any(c in r for r in rows.values())]
     print(f"native smsi scenario, {STOP:g} s at {STEP * 1e3:g} ms ({TICKS} ticks), {args.rounds} rounds on "
-          f"{os.uname().nodename} ({os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}); ms; loop rows: wall, "
-          f"best round; other rows: CPU, median; ratio = column / smsi (c), per round (median)")
+          f"{os.uname().nodename} ({os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}); ms; loop without results: "
+          f"wall, best round; other rows: with CPU time, median; ratio = column / smsi (c), per round (median)")
     print(f"{'':<36}" + "".join(f"{c:>26}" for c in columns))
     for row, cols in rows.items():
         ours = cols.get("smsi (c)")
@@ -185,7 +189,7 @@ def main(argv=None) -> int:
             if not v:
                 cells.append(f"{'-':>26}")
                 continue
-            agg = min if row.startswith("simulate loop") else statistics.median
+            agg = min if row == "simulate loop, no results" else statistics.median
             text = f"{agg(v) * 1e3:.1f}"
             if c != "smsi (c)" and ours and len(ours) == len(v):
                 text += f" ({statistics.median(a / b for a, b in zip(v, ours)):.1f}x)"
