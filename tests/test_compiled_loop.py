@@ -280,3 +280,29 @@ def test_an_unwritable_cache_falls_back_to_the_python_loop_with_the_reason(monke
     monkeypatch.setattr(compiled_loop, "native_problem", lambda plan: None)
     result = run_master(toy_system("chain"))
     assert result.loop == "python" and result.loop_note.startswith("cannot build or load the compiled loop in ")
+
+
+def test_a_study_on_the_native_set_runs_the_compiled_loop_with_the_python_loops_metrics(fmu_dir):
+    from smsi.orchestrate.fmu_store import open_system
+    from smsi.orchestrate.studies.montecarlo import prepare_montecarlo
+    from smsi.orchestrate.studies.runner import FMU_THREAD, SampleRunner
+
+    with open_system("smsi", [fmu_dir]) as system:
+        study = prepare_montecarlo(system, samples=3, vary=["plant.tip_mass=0.02:0.08"], seed=1,
+                                   replace=with_native("smsi", fmu_dir=fmu_dir), stop_time=1.0)
+    task = study.task()
+    variant = next(iter(task.variants.values()))
+    values = [v for _, v in study.sample_values(range(3))]
+
+    def records(loop):
+        runner = SampleRunner(task, study.fmu_bytes)
+        if loop:
+            runner.simulation.loop = loop
+        try:
+            out = [runner.run(variant, v) for v in values]
+            return out, runner.simulation.loop_ran
+        finally:
+            runner.close()
+    auto, ran = FMU_THREAD.call(records, None)
+    python, _ = FMU_THREAD.call(records, "python")
+    assert ran == "c" and auto == python and auto[0]["tip_residual_peak"] != auto[1]["tip_residual_peak"]
