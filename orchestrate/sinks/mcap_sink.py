@@ -194,8 +194,7 @@ class McapSink:
                 schema = {"title": comp, "type": "object",
                           "properties": {n: _property(ty, units[n], descriptions[n]) for n, ty in zip(names, types)},
                           "required": list(names)}
-                sid = w.register_schema(name=f"smsi.{comp}", encoding="jsonschema", data=json.dumps(schema).encode())
-                cid = w.register_channel(topic=comp, message_encoding="json", schema_id=sid)
+                cid = self.register_json(comp, f"smsi.{comp}", json.dumps(schema).encode())
                 self._json.append((cid, list(range(at, at + len(names))), list(names), self._template(names, types)))
         self._dtype, self._starts = _record_dtype(self._cdr)
         self._n_columns = len(columns(meta))
@@ -333,15 +332,19 @@ class McapSink:
         return json.dumps(dict(zip(names, values))).encode()
 
     # -- other channels (the /timing channel of a real-time run) ----------------------------------------
+    def register_json(self, topic: str, schema_name: str, schema: bytes) -> int:
+        """Register a JSON channel (schema encoding jsonschema); its id for add()."""
+        sid = self._w.register_schema(name=schema_name, encoding="jsonschema", data=schema)
+        return self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+
     def add_channel(self, topic: str, properties: dict) -> int:
         """Register one more JSON channel (e.g. /timing) after open(); its id for add()."""
         schema = {"title": topic, "type": "object", "properties": properties, "required": list(properties)}
-        sid = self._w.register_schema(name=f"smsi{topic.replace('/', '.')}", encoding="jsonschema",
-                                      data=json.dumps(schema).encode())
-        return self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        return self.register_json(topic, f"smsi{topic.replace('/', '.')}", json.dumps(schema).encode())
 
     def add(self, channel_id: int, t: float, data: bytes) -> None:
-        """One message on a channel from add_channel, at simulation time t (for the point just written)."""
+        """One message on a channel from add_channel or register_json, at simulation time t (sequence:
+        the point just written); it goes into the next chunk written, the last one at close()."""
         self._extras.append((channel_id, sim_time_ns(t), max(self._seq - 1, 0), bytes(data)))
 
     def close(self):
