@@ -136,9 +136,11 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
     except SmsiError as e:
         result.error = str(e)
         e.result = result
+        _report_fault(opened, plan, simulation.points, result.error)
         raise
     except Exception as e:  # an unexpected failure (a sink, a bug): recorded, re-raised as it is
         result.error = f"{type(e).__name__}: {e}"
+        _report_fault(opened, plan, simulation.points, result.error)
         try:
             e.result = result
         except AttributeError:
@@ -159,3 +161,16 @@ def run_master(system: System, *, sinks: Sequence[Sink] = (), pacer: Pacer | Non
         if close_errors and result.error is None:
             raise SmsiError(f"cannot finalise results: {close_errors[0]}")
     return result
+
+
+def _report_fault(sinks, plan: Plan, points: int, text: str) -> None:
+    """Sinks with a `fault(t, name, message)` method (the MCAP's and the live view's /log) receive the
+    error that ends the run, at the last point logged (the start time if none was); never raises."""
+    s = plan.schedule
+    t = s.start_time + max(points - 1, 0) * s.base_step
+    for sink in sinks:
+        if hasattr(sink, "fault"):
+            try:
+                sink.fault(t, "run", text)
+            except Exception:  # a sink that cannot take it must not hide the run's own error
+                pass

@@ -143,7 +143,14 @@ def test_failing_component_leaves_finalised_files_and_an_error_summary(tmp_path)
     _, rows = read_csv(out / "results.csv")
     assert [r[0] for r in rows] == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
     mcap_summary, messages, _, _ = read_mcap(out / "results.mcap")    # finished: has a summary section
-    assert mcap_summary is not None and mcap_summary.statistics.message_count == 3 * 6
+    assert mcap_summary is not None and mcap_summary.statistics.message_count == 3 * 6 + 1
+    # the failure itself is the last message: /log, Foxglove's log schema, at the last point's time
+    topic, log_time, _, log = messages[-1]
+    assert topic == "/log" and log_time == 500_000_000
+    assert log["level"] == 4 and log["name"] == "run" and log["message"] == summary["error"]
+    assert log["timestamp"] == {"sec": 0, "nsec": 500_000_000}
+    schema = next(mcap_summary.schemas[c.schema_id] for c in mcap_summary.channels.values() if c.topic == "/log")
+    assert schema.name == "foxglove.Log" and schema.encoding == "jsonschema"
     assert not (out / "panels.png").exists()
 
 
@@ -154,7 +161,7 @@ def test_nan_output_leaves_the_points_before_it(tmp_path):
     _, rows = read_csv(out / "results.csv")
     assert len(rows) == 3
     _, messages, _, _ = read_mcap(out / "results.mcap")
-    assert len(messages) == 3 * 3
+    assert len(messages) == 3 * 3 + 1 and messages[-1][0] == "/log" and "NaN" in messages[-1][3]["message"]
     assert "NaN" in json.loads((out / "summary.json").read_text())["error"]
 
 

@@ -6,6 +6,8 @@
                                        component name to its outputs' values, in meta['outputs'][name]
                                        order
     close()                            once, always (also after a failure): finalise the file
+    fault(t, name, message)            optional: the error that ends a run, at the last point's time,
+                                       before close() (the /log channel: see channels.py)
 
 A run with no sinks logs nothing (the benchmark / "no logging" mode).
 """

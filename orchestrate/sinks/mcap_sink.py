@@ -11,7 +11,8 @@ give identical files. The system description is attached ("application/xml"); th
 MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a number
 as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or mapping
 as JSON. The writer is finished in close(), which the master calls also after a failure, so a failed
-run leaves a complete, readable file with the points up to the failure.
+run leaves a complete, readable file with the points up to the failure, and the failure itself on
+/log (a foxglove.Log message at the last point's time; see channels.py for every channel's schema).
 """
 from __future__ import annotations
 
@@ -23,11 +24,7 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-_JSON_TYPE = {"Real": "number", "Integer": "integer", "Boolean": "integer"}
-
-
-def sim_time_ns(t: float) -> int:
-    return int(round(t * 1e9))
+from .channels import ChannelSpec, component_channels, extra_channel, log_channel, log_message, sim_time_ns
 
 
 def metadata_text(value) -> str:
@@ -44,16 +41,6 @@ def metadata_text(value) -> str:
     return json.dumps(value, default=str)
 
 
-def _property(type_name: str, unit: str | None, description: str | None) -> dict:
-    """The JSON-schema property of one output: its type, and its unit and description if declared."""
-    prop = {"type": _JSON_TYPE.get(type_name, "number")}
-    if unit:
-        prop["unit"] = unit
-    if description:
-        prop["description"] = description
-    return prop
-
-
 class McapSink:
     def __init__(self, path, compression: str = "zstd"):
         self.path = Path(path)
@@ -61,7 +48,8 @@ class McapSink:
                             "none": CompressionType.NONE}[compression]
         self._f = None
         self._w = None
-        self._channels: dict[str, tuple[int, list[str]]] = {}
+        self._channels: dict[str, tuple[int, object]] = {}    # component -> (channel id, encoder)
+        self._log = None                                       # /log's channel id, once a fault came
         self._seq = 0
 
     def open(self, system, meta):
@@ -69,21 +57,8 @@ class McapSink:
         self._f = open(self.path, "wb")
         self._w = Writer(self._f, compression=self.compression)
         self._w.start(profile="", library="smsi")
-        for comp, names in meta["outputs"].items():
-            if not names:
-                continue
-            types = meta.get("output_types", {}).get(comp, ["Real"] * len(names))
-            schema = {
-                "title": comp, "type": "object",
-                "properties": {n: _property(ty, meta.get("units", {}).get(f"{comp}.{n}"),
-                                            meta.get("descriptions", {}).get(f"{comp}.{n}"))
-                               for n, ty in zip(names, types)},
-                "required": list(names),
-            }
-            sid = self._w.register_schema(name=f"smsi.{comp}", encoding="jsonschema",
-                                          data=json.dumps(schema).encode())
-            cid = self._w.register_channel(topic=comp, message_encoding="json", schema_id=sid)
-            self._channels[comp] = (cid, list(names), self._template(names, types))
+        for spec in component_channels(meta):
+            self._channels[spec.component] = (self._register(spec), spec.encode)
         if meta.get("ssd_text"):
             self._w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
                                    media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
@@ -95,47 +70,35 @@ class McapSink:
         run["unit_conversions"] = meta.get("unit_conversions", [])
         self._w.add_metadata("run", {k: metadata_text(v) for k, v in run.items()})
 
-    @staticmethod
-    def _template(names, types):
-        """(a %-format producing exactly json.dumps(dict(zip(names, values))) for finite values, and
-        None if every output is Real (float.__repr__ them all) else each output's formatter: json
-        writes floats with float.__repr__ and ints with int.__repr__ too); None (use json.dumps) for
-        channels with other types."""
-        if not all(t in ("Real", "Integer", "Boolean") for t in types):
-            return None
-        text = "{" + ", ".join(json.dumps(n).replace("%", "%%") + ": %s" for n in names) + "}"
-        if all(t == "Real" for t in types):
-            return text, None
-        return text, tuple(float.__repr__ if t == "Real" else int.__repr__ for t in types)
+    def _register(self, spec: ChannelSpec) -> int:
+        sid = self._w.register_schema(name=spec.schema_name, encoding="jsonschema", data=spec.schema)
+        return self._w.register_channel(topic=spec.topic, message_encoding="json", schema_id=sid)
 
     def write(self, t, values_by_component):
         ns = sim_time_ns(t)
         add = self._w.add_message
         seq = self._seq
-        for comp, (cid, names, template) in self._channels.items():
-            values = values_by_component[comp]
-            if template is not None and all(map(math.isfinite, values)):
-                text, formats = template
-                if formats is None:
-                    data = (text % tuple(map(float.__repr__, values))).encode()
-                else:
-                    data = (text % tuple([f(v) for f, v in zip(formats, values)])).encode()
-            else:
-                data = json.dumps(dict(zip(names, values))).encode()
-            add(cid, ns, data, ns, seq)
+        for comp, (cid, encode) in self._channels.items():
+            add(cid, ns, encode(values_by_component[comp]), ns, seq)
         self._seq = seq + 1
 
     def add_channel(self, topic: str, properties: dict) -> int:
         """Register one more JSON channel (e.g. /timing) after open(); its id for add()."""
-        schema = {"title": topic, "type": "object", "properties": properties, "required": list(properties)}
-        sid = self._w.register_schema(name=f"smsi{topic.replace('/', '.')}", encoding="jsonschema",
-                                      data=json.dumps(schema).encode())
-        return self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        return self._register(extra_channel(topic, properties))
 
     def add(self, channel_id: int, t: float, data: bytes) -> None:
         """One message on a channel from add_channel, at simulation time t."""
         ns = sim_time_ns(t)
         self._w.add_message(channel_id, ns, data, ns, max(self._seq - 1, 0))   # the point write() just logged
+
+    def fault(self, t: float, name: str, message: str) -> None:
+        """The run's fault on /log (foxglove.Log, level error) at simulation time t; the channel is
+        registered with the first fault, so a run without one keeps its file as before."""
+        if self._w is None:
+            return
+        if self._log is None:
+            self._log = self._register(log_channel())
+        self.add(self._log, t, log_message(sim_time_ns(t), "error", message, name))
 
     def close(self):
         try:

@@ -6,6 +6,8 @@ so an ordinary run pays nothing for it and its files stay bit-identical. Message
 """
 from __future__ import annotations
 
+from .channels import TIMING_PROPERTIES, TIMING_TOPIC, timing_message
+
 
 class TimingSink:
     def __init__(self, mcap, pacer):
@@ -14,13 +16,10 @@ class TimingSink:
         self._cid = None
 
     def open(self, system, meta):
-        self._cid = self.mcap.add_channel("/timing", {
-            "lateness": {"type": "number", "unit": "s"}, "overruns": {"type": "integer"}})
+        self._cid = self.mcap.add_channel(TIMING_TOPIC, TIMING_PROPERTIES)
 
     def write(self, t, values_by_component):
-        pacer = self.pacer
-        self.mcap.add(self._cid, t, b'{"lateness": %s, "overruns": %d}' % (repr(pacer.last).encode(),
-                                                                          pacer.overruns))
+        self.mcap.add(self._cid, t, timing_message(self.pacer))
 
     def close(self):
         pass
