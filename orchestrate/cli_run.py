@@ -2,7 +2,7 @@
 
     smsi run [NAME|PATH] --out DIR [--native] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
              [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
-             [--realtime [FACTOR]] [--strict SECONDS]
+             [--realtime [FACTOR]] [--strict SECONDS] [--live [HOST:]PORT [--live-rate HZ]]
     smsi compare DIR1 DIR2 ... --out FILE.png
 """
 from __future__ import annotations
@@ -11,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from .cli_types import live_address, positive_float
 from .errors import SmsiError
 from .outputs import output_file, output_folder, plot_suffixes
 
@@ -43,8 +44,29 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--strict", type=float, default=None, metavar="SECONDS",
                    help="with --realtime: a point later than this ends the run with an error "
                         "(default: catch up, best effort)")
+    p.add_argument("--live", type=live_address, default=None, metavar="[HOST:]PORT",
+                   help="serve the run's channels live to Foxglove (WebSocket) on HOST:PORT (default host "
+                        "127.0.0.1; 0: any free port, printed); see docs/live-view.md")
+    p.add_argument("--live-rate", type=positive_float, default=None, metavar="HZ",
+                   help="with --live: messages per channel per simulated second (default 50)")
     p.set_defaults(handler=cmd_run)
     return p
+
+
+def start_live(address, command: str):
+    """Bind the live view's server (before any work: a port in use is a one-line error here), print
+    where it is ('smsi run: live view on ws://HOST:PORT', the chosen port for port 0) and warn when the
+    address is not loopback."""
+    from .sinks.live_sink import LiveServer, is_loopback_host
+    host, port = address
+    server = LiveServer(host, port, name=f"smsi {command}")
+    print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket)",
+          flush=True)
+    if not is_loopback_host(host):
+        print(f"smsi: warning: --live {LiveServer.where(host, server.port)} is not a loopback address: "
+              f"anyone who can reach it sees the live view (the server has no authentication)",
+              file=sys.stderr, flush=True)
+    return server
 
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
@@ -64,14 +86,24 @@ def cmd_run(args) -> int:
     from .realtime import RealtimePacer, SignalStop
     # SIGINT/SIGTERM end every run at a communication point, its results and summary written
     pacer = RealtimePacer(args.realtime, strict=args.strict) if args.realtime is not None else SignalStop()
-    with pacer.signals():
-        replace = args.replace or None
-        if args.native:
-            from .native import with_native
-            replace = with_native(args.system, args.replace)
-        result = run(args.system, args.out, replace=replace, sets=args.sets,
-                     parameters=args.parameters, stop_time=args.stop_time, step=args.step,
-                     algorithm=args.algorithm, log=not args.no_log, pacer=pacer)
+    if args.live_rate is not None and args.live is None:
+        raise SmsiError("--live-rate needs --live")
+    if args.live is not None and args.no_log:
+        raise SmsiError("--live needs the run's channels: it cannot be combined with --no-log")
+    live = start_live(args.live, "run") if args.live is not None else None
+    try:
+        with pacer.signals():
+            replace = args.replace or None
+            if args.native:
+                from .native import with_native
+                replace = with_native(args.system, args.replace)
+            result = run(args.system, args.out, replace=replace, sets=args.sets,
+                         parameters=args.parameters, stop_time=args.stop_time, step=args.step,
+                         algorithm=args.algorithm, log=not args.no_log, pacer=pacer,
+                         live=live, live_rate=args.live_rate)
+    finally:
+        if live is not None:
+            live.close()
     s = result.summary
     m = s.get("metrics", {})
     rtf = s.get("realtime_factor")

@@ -101,11 +101,15 @@ def run(system, out_dir, *, fmu_dirs=None, **options) -> RunResult:
 def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=None,
                stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
                log: bool = True, progress: bool | None = None, pacer=None,
-               plots: bool = True) -> RunResult:
+               plots: bool = True, live=None, live_rate: float | None = None) -> RunResult:
     """Run a System into `out_dir`; see the module docstring.
 
     progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
+    live: a sinks.live_sink.LiveServer to publish the run's channels on, every 1/live_rate s of
+    simulated time (default 50 Hz); the caller stops the server. Needs log=True.
     """
+    if live is not None and not log:
+        raise SmsiError("--live needs the run's channels: it cannot be combined with --no-log")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
@@ -116,6 +120,9 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
         sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
         if hasattr(pacer, "timing_sink"):                 # a real-time run: the MCAP /timing channel
             sinks.append(pacer.timing_sink(sinks[0]))
+        if live is not None:
+            from .sinks.live_sink import DEFAULT_RATE, LiveSink
+            sinks.append(LiveSink(live, DEFAULT_RATE if live_rate is None else live_rate, pacer))
     # remove results of an earlier run in the same directory, so nothing stale is left beside a new summary
     for name in ("results.mcap", "results.csv", "panels.png", "summary.json"):
         (out_dir / name).unlink(missing_ok=True)

@@ -1,0 +1,261 @@
+"""`smsi run --live` (sinks/live_sink.py): a real Foxglove WebSocket client (tests/live_client.py) on
+loopback, port 0 everywhere. What the live view must show is what results.mcap holds: the same
+channels (topics, schema names, JSON schemas with units) and, at each time it publishes, the same
+message bytes. Clients that leave, never read, or come two at a time never stop or slow the run; a
+port in use is one line before anything runs; nothing is left behind (threads, sockets, fds)."""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+import hil_harness as h
+from live_client import Client
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
+
+from toyfmus import toy_system  # noqa: E402
+
+from smsi.orchestrate.cli_types import live_address  # noqa: E402
+from smsi.orchestrate.errors import SimulationError  # noqa: E402
+from smsi.orchestrate.realtime import RealtimePacer  # noqa: E402
+from smsi.orchestrate.run import run  # noqa: E402
+from smsi.orchestrate.sinks.live_sink import LiveServer, is_loopback_host  # noqa: E402
+
+
+def mcap_channels_and_messages(path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = {c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].data.decode(),
+                              c.message_encoding) for c in summary.channels.values()}
+        messages = {(ch.topic, m.log_time): m.data for _, ch, m in reader.iter_messages()}
+    return channels, messages
+
+
+def assert_live_equals_mcap(client: Client, mcap_path: Path, stride_ns: int) -> int:
+    """Every advertised channel is the MCAP's (plus /log, which the MCAP has only after a fault), and
+    every message received is byte for byte the MCAP's on that topic at that time, on the decimation
+    grid. Returns how many messages were compared."""
+    channels, messages = mcap_channels_and_messages(mcap_path)
+    advertised = {t: (c["schemaName"], c["schema"], c["encoding"]) for t, c in client.channels.items()}
+    assert set(advertised) == set(channels) | {"/log"}
+    for topic, spec in channels.items():
+        assert advertised[topic] == spec, topic
+    assert advertised["/log"][0] == "foxglove.Log"
+    compared = 0
+    for topic, log_time, payload in client.messages:
+        if topic == "/log":
+            continue
+        assert log_time % stride_ns == 0, (topic, log_time)
+        assert messages[(topic, log_time)] == payload, (topic, log_time)
+        compared += 1
+    return compared
+
+
+# --- the command line --------------------------------------------------------------------------------
+
+def test_live_address_parsing():
+    assert live_address("8765") == ("127.0.0.1", 8765)
+    assert live_address("0") == ("127.0.0.1", 0)
+    assert live_address("0.0.0.0:9000") == ("0.0.0.0", 9000)
+    assert live_address("[::1]:9000") == ("::1", 9000)
+    for bad in ("x", "::1:9000", ":9000", "70000", "-1"):
+        with pytest.raises(Exception):
+            live_address(bad)
+    assert is_loopback_host("127.0.0.1") and is_loopback_host("::1") and is_loopback_host("localhost")
+    assert not is_loopback_host("0.0.0.0") and not is_loopback_host("192.0.2.1") and not is_loopback_host("host")
+
+
+def test_a_non_loopback_address_is_served_only_with_a_warning(monkeypatch, capsys):
+    """Not bound for real (the test must not open a socket beyond loopback): the server is a stand-in."""
+    from smsi.orchestrate import cli_run
+    from smsi.orchestrate.sinks import live_sink
+
+    class Standin:
+        where = staticmethod(LiveServer.where)
+
+        def __init__(self, host, port, name):
+            self.host, self.port, self.url = host, 4321, f"ws://{host}:4321"
+    monkeypatch.setattr(live_sink, "LiveServer", Standin)
+    cli_run.start_live(("0.0.0.0", 0), "run")
+    out, err = capsys.readouterr()
+    assert out == "smsi run: live view on ws://0.0.0.0:4321 (Foxglove: Open connection, Foxglove WebSocket)\n"
+    assert err.startswith("smsi: warning: --live 0.0.0.0:4321 is not a loopback address")
+    assert len(err.splitlines()) == 1
+    cli_run.start_live(("127.0.0.1", 0), "run")
+    assert capsys.readouterr().err == ""
+
+
+def test_cli_run_live_serves_the_mcap_channels_with_equal_values(fmu_dir, tmp_path):
+    """A real-time run of the paper's scenario; the client connects when the CLI prints the port."""
+    out = tmp_path / "out"
+    args = ["run", "smsi", "--out", out, "--stop-time", 2.0, "--realtime", "--live", "0"]
+    with h.popen_smsi(args, h.env_for(fmu_dir)) as proc:
+        line = proc.stdout.readline()
+        assert line.startswith("smsi run: live view on ws://127.0.0.1:"), line
+        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        assert port > 0
+        with Client(port) as client:
+            client.wait_subscribed()
+            rest, err = proc.communicate(timeout=120)
+            client.wait_closed()                        # the run's end closes the server
+        assert proc.returncode == 0, err
+    assert client.error is None and client.closed_by_server
+    assert client.server_info["name"] == "smsi run"
+    compared = assert_live_equals_mcap(client, out / "results.mcap", stride_ns=20_000_000)
+    topics = {t for t, _, _ in client.messages}
+    assert {"plant", "controller", "shaper", "command", "/timing"} <= topics
+    # decimated to 50 Hz of a 1 kHz loop: about 2 s x 50 per channel once subscribed, never every point
+    per_channel = [sum(1 for t, _, _ in client.messages if t == topic) for topic in topics]
+    assert max(per_channel) <= 101 and min(per_channel) >= 20, per_channel
+    assert compared >= 5 * 20
+    # the units the viewer shows are the model descriptions' (the MCAP's: compared above)
+    plant = json.loads(client.channels["plant"]["schema"])
+    assert plant["properties"]["hub_angle"]["unit"] == "rad" and plant["properties"]["tip_arc"]["unit"] == "m"
+
+
+def test_a_port_in_use_fails_before_the_run_with_one_line(fmu_dir, tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out = tmp_path / "out"
+        done = h.run_smsi(["run", "smsi", "--out", out, "--stop-time", 0.1, "--live", port], h.env_for(fmu_dir))
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"smsi: error: --live 127.0.0.1:{port}: cannot serve"), done.stderr
+    assert "in use" in lines[0]
+    assert done.stdout == "" and not out.exists()                  # nothing written, nothing half-done
+
+
+def test_live_needs_logging_and_the_rate_needs_live(fmu_dir, tmp_path):
+    env = h.env_for(fmu_dir)
+    for args, needle in ((["--live", "0", "--no-log"], "--live needs the run's channels"),
+                         (["--live-rate", "10"], "--live-rate needs --live"),
+                         (["--live", "0", "--live-rate", "0"], "argument --live-rate: must be positive")):
+        done = h.run_smsi(["run", "smsi", "--out", tmp_path / "o", "--stop-time", 0.1, *args], env)
+        assert done.returncode == 2 and needle in done.stderr and len(done.stderr.splitlines()) == 1, done.stderr
+        assert not (tmp_path / "o").exists()
+
+
+# --- in-process: clients that leave, never read, come in twos; what is left behind ----------------
+
+def _tcp_inodes() -> set[str]:
+    inodes = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            with open(name) as f:
+                inodes |= {line.split()[9] for line in f.readlines()[1:]}
+        except OSError:
+            pass
+    return inodes
+
+
+def _process_state():
+    """(threads, open fds, fds that are TCP sockets) of this process."""
+    fds = {}
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            fds[fd] = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            pass
+    tcp = _tcp_inodes()
+    sockets = {fd for fd, link in fds.items() if link.startswith("socket:[") and link[8:-1] in tcp}
+    return len(os.listdir("/proc/self/task")), len(fds), sockets
+
+
+@pytest.fixture
+def warm_sdk():
+    """The SDK starts one I/O runtime (threads, fds) with its first server, for the process's life: start
+    and stop one first, so what a test measures after is what its own server left."""
+    LiveServer("127.0.0.1", 0).close()
+
+
+def _toy_live_run(tmp_path, server):
+    """1.5 s of a 1 kHz toy loop, in real time."""
+    system = toy_system("chain", step=0.001, stop_time=1.5)
+    return run(system, tmp_path / "out", pacer=RealtimePacer(1.0), live=server, plots=False)
+
+
+def test_clients_that_leave_or_never_read_do_not_stop_the_run(tmp_path, warm_sdk):
+    threads0, fds0, tcp0 = _process_state()
+    server = LiveServer("127.0.0.1", 0)
+    try:
+        reader = Client(server.port)
+        second = Client(server.port)
+        stalled = Client(server.port, read=False)
+        leaver = Client(server.port)
+        done = {}
+
+        def leave_mid_run():
+            leaver.wait_messages(10)
+            leaver.close()
+            done["left_at"] = len(reader.messages)
+        t = threading.Thread(target=leave_mid_run)
+        t.start()
+        result = _toy_live_run(tmp_path, server)
+        t.join(30)
+    finally:
+        server.close()
+    for c in (reader, second):
+        c.wait_closed()
+    for c in (reader, second, stalled):          # the stalled one never reads: it cannot see the close
+        c.close()
+    assert result.summary["steps"] == 1500 and "error" not in result.summary
+    assert result.summary["timing"]["points"] == 1501
+    assert done["left_at"] < len(reader.messages)                  # the others went on after it left
+    for c in (reader, second):
+        assert c.error is None and c.closed_by_server
+        assert assert_live_equals_mcap(c, tmp_path / "out" / "results.mcap", stride_ns=20_000_000) >= 3 * 50
+    # the two reading clients saw the same messages once both were subscribed
+    common = set(m[:2] for m in reader.messages) & set(m[:2] for m in second.messages)
+    assert len(common) >= 3 * 50
+    assert len(stalled.messages) < len(reader.messages)
+    # nothing left behind: the server's socket and every connection closed, no thread more than before
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", server.port), timeout=2).close()
+    deadline = time.monotonic() + 10
+    while True:
+        threads, fds, tcp = _process_state()
+        if (threads, fds, tcp) == (threads0, fds0, tcp0) or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    assert (threads, fds, tcp) == (threads0, fds0, tcp0)
+
+
+def test_a_fault_is_a_log_message_live_and_in_the_mcap(tmp_path, warm_sdk):
+    with LiveServer("127.0.0.1", 0) as server, Client(server.port) as client:
+        system = toy_system("chain", step=0.01, stop_time=1.0, src__fail_at=0.5)
+        with pytest.raises(SimulationError, match="fmi2Discard in doStep at t=0.5 s") as e:
+            run(system, tmp_path / "out", pacer=RealtimePacer(1.0), live=server, plots=False,
+                live_rate=100.0)
+        client.wait_messages(1 + 3 * 10)
+        deadline = time.monotonic() + 10
+        while not client.decoded("/log") and time.monotonic() < deadline:
+            time.sleep(0.01)
+    (log_time, log), = client.decoded("/log")
+    assert log["level"] == 4 and log["message"] == str(e.value) and log["name"] == "run"
+    assert log_time == 500_000_000 and log["timestamp"] == {"sec": 0, "nsec": 500_000_000}
+    _, messages = mcap_channels_and_messages(tmp_path / "out" / "results.mcap")
+    live_log = next(p for t, _, p in client.messages if t == "/log")
+    assert messages[("/log", 500_000_000)] == live_log
+    assert assert_live_equals_mcap(client, tmp_path / "out" / "results.mcap", stride_ns=10_000_000) >= 3 * 10
+
+
+def test_rate_sets_the_stride_on_simulated_time(tmp_path, warm_sdk):
+    """--live-rate 10 on a 1 ms loop: every 100th point (0, 0.1 s, ...), whatever the wall clock does."""
+    with LiveServer("127.0.0.1", 0) as server, Client(server.port, topics={"src"}) as client:
+        system = toy_system("chain", step=0.001, stop_time=1.0)
+        run(system, tmp_path / "out", pacer=RealtimePacer(1.0), live=server, plots=False, live_rate=10.0)
+        client.wait_messages(5)
+    times = [t for t, _ in client.decoded("src")]
+    assert times and all(t % 100_000_000 == 0 for t in times)
+    assert len(times) == len(set(times)) and 5 <= len(times) <= 11
