@@ -6,23 +6,34 @@ text and times), decimated for viewing.
     run(system, out, live=server, live_rate=50) # run.py adds a LiveSink(server, rate, pacer)
     server.close()                              # clients disconnected, the listening socket closed
 
-Decimation: every max(1, round(1 / (rate * base_step)))-th communication point is published (50 Hz of
-simulated time by default: every 20th point of a 1 kHz loop; in a --realtime run that is 50 Hz of
-wall-clock time), starting with the first, on every channel alike, so each message equals the MCAP's
-at the same log time. /timing (real-time runs) is decimated alike; /log (the run's fault) is not.
+Decimation: every max(1, round(1 / (rate * base_step)))-th communication point is due (50 Hz of
+simulated time by default: every 20th point of a 1 kHz loop), starting with the first, on every
+channel alike, so each message equals the MCAP's at the same log time; a due point is skipped when
+the last one went out less than half a period ago on the wall clock, so an unpaced run far faster
+than real time sends at most 2 x rate messages per wall-clock second and channel (a --realtime run
+at factor 1 publishes every due point). /timing (real-time runs) is decimated alike; /log (the run's
+fault) is not.
 
-The loop never waits for a client: a point not due costs a countdown; a due one, per channel, a check
-for a subscriber (the SDK's has_sinks) and, only if there is one, the message text and one log() call
-that queues it for the SDK's own threads (each client has a bounded queue whose oldest messages are
-dropped when the client does not read: see the SDK's message_backlog_size). bench/live_cost.py
-measures the cost per point.
+The loop never waits for a client: a point not due costs a countdown; a due one a check for a
+subscriber (the SDK's has_sinks, per channel) and, only if there is one, a copy of the values handed
+to the sink's publisher thread (a deque and an Event). That thread encodes the messages and logs them
+to the SDK, whose own threads send them (each client has a bounded queue whose oldest messages are
+dropped when the client does not read: the SDK's message_backlog_size). Handing a Foxglove log() call
+to another thread matters: it costs 10-40 us of wall time per message (waking the SDK's I/O thread),
+too much for a 1 kHz loop's tick. If the publisher falls PENDING points behind (an unpaced run far
+faster than real time), further points are not published (counted in `dropped`). bench/live_cost.py
+measures all of it.
 
 The SDK runs one process-wide I/O runtime (two threads, a few file descriptors) from the first server
-started until the process exits; close() stops this server's socket and connections, not that runtime.
+started until the process exits; LiveServer.close() stops this server's socket and connections, not
+that runtime; LiveSink.close() ends the publisher thread after publishing what is pending.
 """
 from __future__ import annotations
 
 import math
+import threading
+from collections import deque
+from time import monotonic as _monotonic
 
 from ..errors import SmsiError
 from .channels import (TIMING_PROPERTIES, TIMING_TOPIC, ChannelSpec, component_channels, extra_channel,
@@ -30,6 +41,7 @@ from .channels import (TIMING_PROPERTIES, TIMING_TOPIC, ChannelSpec, component_c
 
 DEFAULT_RATE = 50.0          # Hz per channel
 DEFAULT_HOST = "127.0.0.1"
+PENDING = 10_000             # points handed to the publisher thread and not yet published, at most
 
 
 def is_loopback_host(host: str) -> bool:
@@ -117,7 +129,8 @@ def _wait_until_released(host: str, port: int, timeout: float = 2.0) -> None:
 
 
 class LiveSink:
-    """The run's channels on a LiveServer, every `stride`-th point (see the module docstring)."""
+    """The run's channels on a LiveServer, every `stride`-th point, published by its own thread (see
+    the module docstring)."""
 
     def __init__(self, server: LiveServer, rate: float = DEFAULT_RATE, pacer=None):
         if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
@@ -126,39 +139,96 @@ class LiveSink:
         self.rate = float(rate)
         self.pacer = pacer if hasattr(pacer, "timing_sink") else None      # a real-time run: /timing
         self.stride = 1
+        self.dropped = 0                   # points not published: the publisher was PENDING behind
         self._countdown = 1
-        self._channels: list = []
+        self._min_gap = 0.5 / self.rate    # s of wall-clock time between two published points, at least
+        self._last_wall = -math.inf
+        self._channels: list = []          # (foxglove Channel, encoder), one per component
+        self._components: list[str] = []
+        self._watched: list = []           # has_sinks of every channel but /log
         self._timing = None
         self._log = None
+        self._pending: deque = deque()
+        self._wake = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._closing = False
 
     def open(self, system, meta):
         self.stride = max(1, round(1.0 / (self.rate * meta["base_step"])))
         self._countdown = 1                                   # the first point is published
-        self._channels = [(self.server.channel(spec), spec.component, spec.encode)
-                          for spec in component_channels(meta)]
+        self._last_wall = -math.inf
+        specs = component_channels(meta)
+        self._channels = [(self.server.channel(spec), spec.encode) for spec in specs]
+        self._components = [spec.component for spec in specs]
         if self.pacer is not None:
             self._timing = self.server.channel(extra_channel(TIMING_TOPIC, TIMING_PROPERTIES))
         self._log = self.server.channel(log_channel())
+        self._watched = [ch.has_sinks for ch, _ in self._channels] + \
+                        ([self._timing.has_sinks] if self._timing is not None else [])
+        self._closing = False
+        self._thread = threading.Thread(target=self._publish, name="smsi-live-view", daemon=True)
+        self._thread.start()
 
     def write(self, t, values_by_component):
+        """The loop's side: a countdown; at a due point watched by a client, a copy of the values
+        handed to the publisher (no encoding, no I/O, no waiting here)."""
         self._countdown -= 1
         if self._countdown:
             return
         self._countdown = self.stride
-        ns = None
-        for ch, comp, encode in self._channels:
-            if ch.has_sinks():
-                if ns is None:
-                    ns = sim_time_ns(t)
-                ch.log(encode(values_by_component[comp]), log_time=ns)
-        timing = self._timing
-        if timing is not None and timing.has_sinks():
-            timing.log(timing_message(self.pacer), log_time=sim_time_ns(t))
+        if not any(watched() for watched in self._watched):
+            return
+        now = _monotonic()
+        if now - self._last_wall < self._min_gap:            # an unpaced run faster than real time
+            return
+        self._last_wall = now
+        pending = self._pending
+        if len(pending) >= PENDING:
+            self.dropped += 1
+            return
+        pacer = self.pacer
+        pending.append((t, [tuple(values_by_component[c]) for c in self._components],
+                        None if pacer is None else (pacer.last, pacer.overruns)))
+        self._wake.set()
 
     def fault(self, t, name, message):
-        if self._log is not None:
-            ns = sim_time_ns(t)
-            self._log.log(log_message(ns, "error", message, name), log_time=ns)
+        self._pending.append((t, name, message))
+        self._wake.set()
+
+    def _publish(self) -> None:
+        """The publisher thread: encode and log what write() handed over, in order, until close()."""
+        pending, wake = self._pending, self._wake
+        channels, timing, log = self._channels, self._timing, self._log
+        while True:
+            wake.wait()
+            wake.clear()
+            while pending:
+                t, rows, extra = pending.popleft()
+                ns = sim_time_ns(t)
+                if isinstance(rows, str):                     # a fault: (t, name, message)
+                    log.log(log_message(ns, "error", extra, rows), log_time=ns)
+                    continue
+                for (ch, encode), row in zip(channels, rows):
+                    if ch.has_sinks():
+                        ch.log(encode(row), log_time=ns)
+                if timing is not None and timing.has_sinks():
+                    timing.log(timing_message(_Timing(*extra)), log_time=ns)
+            if self._closing:
+                return
 
     def close(self):
-        pass                               # the channels live as long as the server (LiveServer.close)
+        """Publish what is pending, then end the publisher thread (the channels live as long as the
+        server: LiveServer.close)."""
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            self._closing = True
+            self._wake.set()
+            thread.join()
+
+
+class _Timing:
+    """The pacer's two figures at a published point, as channels.timing_message reads them."""
+    __slots__ = ("last", "overruns")
+
+    def __init__(self, last, overruns):
+        self.last, self.overruns = last, overruns
