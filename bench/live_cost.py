@@ -10,15 +10,16 @@ MemorySink, so the values are built in all three and the difference is the live 
    the round's own baseline. The client is another process (`live_cost.py --client PORT`: the
    `websockets` package, a test extra), so its reading never takes this process's GIL; the loop starts
    once it has subscribed to every channel.
-2. The loop thread's CPU time per tick (time.thread_time over the run, setup included, the same in
-   all three): what the live view costs the loop's own thread, whatever the machine's other load.
+2. The loop thread's CPU time per tick (time.thread_time from the last sink opened to its close:
+   the loop, plus the FMUs' initialisation and clean-up, the same in all three): what the live view
+   costs the loop's own thread, whatever the machine's other load.
 3. Lateness: the same runs paced by --realtime (RealtimePacer, factor 1): p50 / p99 / max lateness
    without a live view and with a client watching, alternating.
 
 The process runs under SCHED_FIFO (priority 10) where it may (root or CAP_SYS_NICE), as a HIL bench
 runs and as tests/hil_harness.py runs the real-time tests: on this shared 2-core machine ordinary
 scheduling leaves even an empty paced loop milliseconds late at p99, which hides everything else;
---no-fifo keeps ordinary scheduling. The client process inherits the policy.
+--no-fifo keeps ordinary scheduling. The client process (a viewer) runs with ordinary scheduling.
 
 Usage: python bench/live_cost.py [--rounds N] [--stop-time S] [--realtime-stop-time S] [--no-fifo]
 Goal (issue 17): at most 1 us per tick added, no added lateness at p99.
@@ -26,6 +27,7 @@ Goal (issue 17): at most 1 us per tick added, no added lateness at p99.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import statistics
@@ -48,11 +50,24 @@ from smsi.orchestrate.sinks.live_sink import LiveServer, LiveSink  # noqa: E402
 def client_main(port: int) -> int:
     """A Foxglove client in its own process: subscribe to everything advertised, read until closed,
     print how many messages came."""
+    try:                                   # a viewer is an ordinary program: no real-time priority
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (PermissionError, OSError, AttributeError):
+        pass
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
     count = 0
-    with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], compression=None,
-                 max_queue=4096) as ws:
+    end = time.monotonic() + 60
+    while True:                            # refused until the run's channels exist (LiveServer.start)
+        try:
+            ws = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], compression=None,
+                         max_queue=4096)
+            break
+        except ConnectionRefusedError:
+            if time.monotonic() > end:
+                raise
+            time.sleep(0.01)
+    with ws:
         sub = 1
         try:
             while True:
@@ -93,9 +108,25 @@ class Subscribed:
         self.live.close()
 
 
+class Stopwatch:
+    """The last sink: this thread's CPU time from its open() (every other sink open, the live view
+    serving and subscribed) to its close() (the loop, the FMUs' initialisation and clean-up, which
+    are the same in every configuration, and the other sinks closed)."""
+
+    def open(self, system, meta):
+        self.cpu = time.thread_time()
+
+    def write(self, t, values):
+        pass
+
+    def close(self):
+        self.cpu = time.thread_time() - self.cpu
+
+
 def one_run(system, config: str, pacer=None) -> tuple[float, float, object]:
-    """(wall seconds per tick of the loop, CPU seconds per tick of this thread over the whole run, the
+    """(wall seconds per tick of the loop, CPU seconds per tick of this thread (Stopwatch), the
     pacer) for one configuration: none, idle (no client), client."""
+    gc.collect()        # the garbage of the runs before (every run's MemorySink rows) is not this run's pause
     sinks = [MemorySink()]
     server = client = None
     if config != "none":
@@ -107,10 +138,10 @@ def one_run(system, config: str, pacer=None) -> tuple[float, float, object]:
             sinks.append(Subscribed(live))
         else:
             sinks.append(live)
+    watch = Stopwatch()
+    sinks.append(watch)
     try:
-        cpu0 = time.thread_time()
         result = run_master(system, sinks=sinks, pacer=pacer)
-        cpu = time.thread_time() - cpu0
     finally:
         if server is not None:
             server.close()
@@ -118,7 +149,8 @@ def one_run(system, config: str, pacer=None) -> tuple[float, float, object]:
             received = int(client.communicate(timeout=30)[0].strip() or 0)
             if received == 0:
                 raise RuntimeError("the client received nothing")
-    live = getattr(sinks[-1], "live", sinks[-1])
+    cpu = watch.cpu
+    live = getattr(sinks[-2], "live", sinks[-2])
     if getattr(live, "dropped", 0):
         print(f"  ({config}: {live.dropped} points not published: the publisher fell behind)")
     return result.loop_time_s / result.points_logged, cpu / result.points_logged, pacer

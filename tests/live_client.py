@@ -3,7 +3,8 @@ as the Foxglove app does: subprotocol foxglove.sdk.v1 (or foxglove.websocket.v1)
 `advertise` as JSON text, `subscribe` sent back, messages as binary frames
 (opcode 0x01, u32 subscription id, u64 log time in ns, little-endian, then the payload).
 
-    with Client(port) as c:          # connects, subscribes to everything advertised, reads in a thread
+    with Client(port) as c:          # connects (in its thread, trying again while refused), subscribes
+                                     # to everything advertised, reads
         ...
     c.channels                       # topic -> the advertised channel (id, encoding, schemaName, schema)
     c.messages                       # [(topic, log_time_ns, payload bytes)], in arrival order
@@ -39,16 +40,34 @@ class Client:
         self._next_sub = 1
         self._read = read
         self._subscribed = threading.Event()
-        sock = socket.create_connection((host, port), timeout=timeout)
-        if not read:
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        self._connected = threading.Event()
+        self._address, self._timeout = (host, port), timeout
         self._exit = contextlib.ExitStack()
-        self.ws = self._exit.enter_context(connect(f"ws://{host}:{port}", sock=sock, subprotocols=SUBPROTOCOLS,
-                                                   open_timeout=timeout, max_queue=1 if not read else 4096,
-                                                   compression=None))
+        self.ws = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="foxglove-test-client", daemon=True)
         self._thread.start()
+
+    def _connect(self) -> bool:
+        """Connect, trying again while the server refuses (it serves once the run's channels exist)."""
+        end = time.monotonic() + self._timeout
+        while not self._stop.is_set():
+            try:
+                sock = socket.create_connection(self._address, timeout=self._timeout)
+            except ConnectionRefusedError:
+                if time.monotonic() > end:
+                    raise
+                time.sleep(0.01)
+                continue
+            if not self._read:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            host, port = self._address
+            self.ws = self._exit.enter_context(connect(
+                f"ws://{host}:{port}", sock=sock, subprotocols=SUBPROTOCOLS, open_timeout=self._timeout,
+                max_queue=1 if not self._read else 4096, compression=None))
+            self._connected.set()
+            return True
+        return False
 
     # -- the protocol ------------------------------------------------------------------------------
     def _subscribe(self, channels) -> None:
@@ -84,6 +103,8 @@ class Client:
 
     def _run(self) -> None:
         try:
+            if not self._connect():
+                return
             while not self._stop.is_set():
                 if not self._read and self._subscribed.is_set():
                     self._stop.wait(0.05)                  # subscribed: never read again

@@ -176,7 +176,9 @@ def _process_state():
 def warm_sdk():
     """The SDK starts one I/O runtime (threads, fds) with its first server, for the process's life: start
     and stop one first, so what a test measures after is what its own server left."""
-    LiveServer("127.0.0.1", 0).close()
+    server = LiveServer("127.0.0.1", 0)
+    server.start([])
+    server.close()
 
 
 def _toy_live_run(tmp_path, server):

@@ -2,8 +2,9 @@
 results.mcap has them (channels.py: the same topics, schema names, JSON schemas with units, message
 text and times), decimated for viewing.
 
-    server = LiveServer("127.0.0.1", 8765)      # binds now: a port in use fails here, before any work
-    run(system, out, live=server, live_rate=50) # run.py adds a LiveSink(server, rate, pacer)
+    server = LiveServer("127.0.0.1", 8765)      # reserves the port now: in use fails here, before any work
+    run(system, out, live=server, live_rate=50) # run.py adds a LiveSink(server, rate, pacer); its open()
+                                                # creates the channels, then serves them (LiveServer)
     server.close()                              # clients disconnected, the listening socket closed
 
 Decimation: every max(1, round(1 / (rate * base_step)))-th communication point is due (50 Hz of
@@ -30,13 +31,14 @@ that runtime; LiveSink.close() ends the publisher thread after publishing what i
 """
 from __future__ import annotations
 
+import errno
 import math
 import threading
 from collections import deque
 from time import monotonic as _monotonic
 
 from ..errors import SmsiError
-from .channels import (TIMING_PROPERTIES, TIMING_TOPIC, ChannelSpec, component_channels, extra_channel,
+from .channels import (TIMING_PROPERTIES, TIMING_TOPIC, component_channels, extra_channel,
                        log_channel, log_message, sim_time_ns, timing_message)
 
 DEFAULT_RATE = 50.0          # Hz per channel
@@ -57,19 +59,23 @@ def is_loopback_host(host: str) -> bool:
 
 class LiveServer:
     """One Foxglove WebSocket server with its own SDK context (so two servers in a process, or a
-    server and the SDK's other sinks, never see each other's channels); see the module docstring."""
+    server and the SDK's other sinks, never see each other's channels).
+
+    Constructing it reserves the address (a socket bound, not listening: a port in use fails here;
+    .port is the chosen one for port 0); start(specs) creates the channels and only then serves
+    them. The order matters: foxglove-sdk advertises a channel created while a client is connected
+    before recording it for that client, and a client answering at once is told 'Unknown channel
+    ID' and never gets that channel (seen with 0.30.3); a client that connects once the channels
+    exist is sent them all before its messages are read. Until start() a client is refused (the
+    Foxglove app tries again by itself)."""
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = 8765, name: str = "smsi"):
-        import foxglove
-        self.context = foxglove.Context()
-        self.host = host
-        try:
-            self._server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
-        except RuntimeError as e:
-            reason = str(e).removeprefix("FoxgloveError: ")
-            raise SmsiError(f"--live {self.where(host, port)}: cannot serve the live view there: {reason}") from None
-        self.port = self._server.port
+        self.host, self.name = host, name
+        self.context = None
+        self._server = None
         self._channels: list = []
+        self._reserved = _reserve(host, port)
+        self.port = self._reserved.getsockname()[1]
 
     @staticmethod
     def where(host: str, port: int) -> str:
@@ -79,18 +85,32 @@ class LiveServer:
     def url(self) -> str:
         return f"ws://{self.where(self.host, self.port)}"
 
-    def channel(self, spec: ChannelSpec):
-        """A foxglove Channel for `spec`: JSON messages, the spec's schema name and JSON schema."""
+    def start(self, specs) -> list:
+        """Serve `specs` (channels.ChannelSpec): one foxglove Channel each, JSON messages with the
+        spec's schema name and JSON schema, in order. A second start() serves a new set (the clients
+        of the first are disconnected: they reconnect)."""
         import foxglove
-        ch = foxglove.Channel(spec.topic, message_encoding="json", context=self.context,
-                              schema=foxglove.Schema(name=spec.schema_name, encoding="jsonschema",
-                                                     data=spec.schema))
-        self._channels.append(ch)
-        return ch
+        if self._server is not None:
+            self._stop()
+        self.context = foxglove.Context()
+        self._channels = [foxglove.Channel(spec.topic, message_encoding="json", context=self.context,
+                                           schema=foxglove.Schema(name=spec.schema_name, encoding="jsonschema",
+                                                                  data=spec.schema))
+                          for spec in specs]
+        if self._reserved is not None:
+            self._reserved.close()
+            self._reserved = None
+        try:
+            self._server = foxglove.start_server(name=self.name, host=self.host, port=self.port,
+                                                 context=self.context)
+        except RuntimeError as e:           # another process took the port between reserving and now
+            self.close()
+            reason = str(e).removeprefix("FoxgloveError: ")
+            raise SmsiError(f"--live {self.where(self.host, self.port)}: cannot serve the live view there: "
+                            f"{reason}") from None
+        return list(self._channels)
 
-    def close(self) -> None:
-        """Unadvertise every channel, disconnect the clients, close the socket (returns once it is
-        closed: the same port can be served again at once); idempotent."""
+    def _stop(self) -> None:
         channels, self._channels = self._channels, []
         for ch in channels:
             ch.close()
@@ -99,11 +119,39 @@ class LiveServer:
             self._server = None
             _wait_until_released(self.host, self.port)
 
+    def close(self) -> None:
+        """Unadvertise every channel, disconnect the clients, close the socket (returns once it is
+        closed: the same port can be served again at once); idempotent."""
+        self._stop()
+        if self._reserved is not None:
+            self._reserved.close()
+            self._reserved = None
+
     def __enter__(self) -> "LiveServer":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _reserve(host: str, port: int):
+    """A TCP socket bound to (host, port) with SO_REUSEADDR as the SDK binds (so a port held only by
+    connections closing is not 'in use'), not listening; SmsiError naming the address if it cannot."""
+    import socket
+    where = LiveServer.where(host, port)
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+    except OSError as e:
+        raise SmsiError(f"--live {where}: cannot resolve {host}: {e.strerror or e}") from None
+    sock = socket.socket(family, kind, proto)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(address)
+    except OSError as e:
+        sock.close()
+        reason = "address already in use" if e.errno == errno.EADDRINUSE else (e.strerror or str(e))
+        raise SmsiError(f"--live {where}: cannot serve the live view there: {reason}") from None
+    return sock
 
 
 def _wait_until_released(host: str, port: int, timeout: float = 2.0) -> None:
@@ -158,11 +206,12 @@ class LiveSink:
         self._countdown = 1                                   # the first point is published
         self._last_wall = -math.inf
         specs = component_channels(meta)
-        self._channels = [(self.server.channel(spec), spec.encode) for spec in specs]
+        extra = [extra_channel(TIMING_TOPIC, TIMING_PROPERTIES)] if self.pacer is not None else []
+        channels = self.server.start(specs + extra + [log_channel()])
+        self._channels = [(ch, spec.encode) for ch, spec in zip(channels, specs)]
         self._components = [spec.component for spec in specs]
-        if self.pacer is not None:
-            self._timing = self.server.channel(extra_channel(TIMING_TOPIC, TIMING_PROPERTIES))
-        self._log = self.server.channel(log_channel())
+        self._timing = channels[len(specs)] if extra else None
+        self._log = channels[-1]
         self._watched = [ch.has_sinks for ch, _ in self._channels] + \
                         ([self._timing.has_sinks] if self._timing is not None else [])
         self._closing = False
