@@ -104,7 +104,8 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
                plots: bool = True, live=None, live_rate: float | None = None) -> RunResult:
     """Run a System into `out_dir`; see the module docstring.
 
-    progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
+    progress: None = a tqdm bar only when stderr is a terminal (a real-time run: the status line,
+    status_line.py); True / False force it on / off.
     live: a sinks.live_sink.LiveServer to publish the run's channels on, every 1/live_rate s of
     simulated time (default 50 Hz); the caller stops the server. Needs log=True.
     """
@@ -130,7 +131,10 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     from .timegrid import make_schedule
     bar = None
     callback = None
-    if progress is not False:
+    if log and hasattr(pacer, "timing_sink") and progress is not False and (progress or sys.stderr.isatty()):
+        from .status_line import StatusLine            # a real-time run: the status line, not the bar
+        sinks.append(StatusLine(pacer))
+    elif progress is not False:
         try:
             n = make_schedule(system, stop_time=stop_time, step=step).n_steps
         except SmsiError:
