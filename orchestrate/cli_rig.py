@@ -3,9 +3,11 @@
     smsi rig --host 127.0.0.1 --port P --key K [--rate 1000] [--watchdog 50] [--ideal]
              [--counts-per-rev N] [--tach-noise S] [--tip-latency S] [--torque-limit U]
              [--limit-angle RAD] [--seed N] [--set NAME=VALUE ...] [--events F] [--trace F] [--duration S]
+             [--live [HOST:]PORT [--live-rate HZ]]
 
 Prints one line when it listens ("smsi rig: listening on HOST:PORT ..."; with --port 0 that is where
-the chosen port is read). The plant parameters are the plant FMU's (--set length=0.6, same names and
+the chosen port is read), then, with --live, the live view's ("smsi rig: live view on ws://...";
+rig/live_view.py). The plant parameters are the plant FMU's (--set length=0.6, same names and
 types, e.g. formulation=rigid-eq20).
 """
 from __future__ import annotations
@@ -14,7 +16,7 @@ import math
 import signal
 
 from .errors import SmsiError
-from .cli_types import udp_port
+from .cli_types import live_address, positive_float, udp_port
 from .outputs import output_file
 
 
@@ -52,6 +54,11 @@ def add_rig_parser(sub) -> None:
                    help="append events (sessions, faults) to this file")
     p.add_argument("--trace", type=output_file(), metavar="F.csv", help="write one row per tick to this file")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds")
+    p.add_argument("--live", type=live_address, default=None, metavar="[HOST:]PORT",
+                   help="serve the rig's own view to Foxglove (WebSocket) on HOST:PORT (default host 127.0.0.1; "
+                        "0: any free port, printed): applied torque, sensors, watchdog, counters, faults")
+    p.add_argument("--live-rate", type=positive_float, default=None, metavar="HZ",
+                   help="with --live: messages per channel per second (default 50)")
     p.set_defaults(handler=cmd_rig)
 
 
@@ -109,14 +116,33 @@ def rig_config(args):
 
 
 def cmd_rig(args) -> int:
+    config = rig_config(args)
+    if args.live_rate is not None and args.live is None:
+        raise SmsiError("--live-rate needs --live")
+    server = None
+    if args.live is not None:
+        from .sinks.live_sink import LiveServer
+        server = LiveServer(*args.live, name="smsi rig")      # reserved now: a port in use stops here
+    try:
+        return _serve(args, config, server)
+    finally:
+        if server is not None:
+            server.close()
+
+
+def _serve(args, config, server) -> int:
     from .realtime import reduce_timer_slack
     from .rig.emulator import RigEmulator, RigError
-
-    config = rig_config(args)
     try:
         rig = RigEmulator(config)
     except RigError as e:
         raise SmsiError(str(e)) from None
+    view = None
+    if server is not None:
+        from .rig.live_view import RigLiveView
+        from .sinks.live_sink import DEFAULT_RATE
+        view = RigLiveView(server, args.live_rate or DEFAULT_RATE, rig_rate=config.rate)
+        rig.monitor = view
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: rig.stop())
     reduce_timer_slack()
@@ -129,7 +155,14 @@ def cmd_rig(args) -> int:
         f"tip latency {s.tip_latency:g} s, torque limit {s.torque_limit:g}, limit angle {s.limit_angle:g} rad")
     print(f"smsi rig: listening on {host}:{port} ({config.rate:g} Hz, watchdog {config.watchdog * 1000:g} ms, "
           f"{'key' if config.key else 'no key (loopback only)'}; {what})", flush=True)
-    rig.run()
+    if view is not None:
+        from .cli_run import live_banner
+        live_banner(server, "rig")
+    try:
+        rig.run()
+    finally:
+        if view is not None:
+            view.close()
     c = rig.link.counters
     print(f"smsi rig: stopped; datagrams sent {c.sent}, received {c.received}, dropped {c.dropped}, "
           f"tick overruns {rig.overruns}", flush=True)

@@ -57,16 +57,23 @@ def start_live(address, command: str):
     """Bind the live view's server (before any work: a port in use is a one-line error here), print
     where it is ('smsi run: live view on ws://HOST:PORT', the chosen port for port 0) and warn when the
     address is not loopback."""
-    from .sinks.live_sink import LiveServer, is_loopback_host
+    from .sinks.live_sink import LiveServer
     host, port = address
     server = LiveServer(host, port, name=f"smsi {command}")
+    live_banner(server, command)
+    return server
+
+
+def live_banner(server, command: str) -> None:
+    """'smsi COMMAND: live view on ws://HOST:PORT ...' on stdout, and a warning line on stderr when the
+    address is not loopback."""
+    from .sinks.live_sink import LiveServer, is_loopback_host
     print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket)",
           flush=True)
-    if not is_loopback_host(host):
-        print(f"smsi: warning: --live {LiveServer.where(host, server.port)} is not a loopback address: "
+    if not is_loopback_host(server.host):
+        print(f"smsi: warning: --live {LiveServer.where(server.host, server.port)} is not a loopback address: "
               f"anyone who can reach it sees the live view (the server has no authentication)",
               file=sys.stderr, flush=True)
-    return server
 
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:

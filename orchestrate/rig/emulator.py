@@ -115,6 +115,7 @@ class RigEmulator:
         self.ticks = 0                   # since the session started
         self.sessions = 0                # sessions granted so far (the trace's `session` column)
         self._armed = 0                  # the last session that applied a command
+        self.monitor = None              # e.g. rig/live_view.py: .tick(rig, now) after each tick, .fault(...)
         self.overruns = 0                # ticks run late, more than one tick after their deadline
         self._events = open(config.events, "a", encoding="utf-8") if config.events else None
         self._trace = open(config.trace, "w", encoding="utf-8") if config.trace else None
@@ -178,6 +179,8 @@ class RigEmulator:
                               f"{self.applied!r},{self.true[0]!r},{self.true[1]!r},{self.true[2]!r},"
                               f"{m[0]!r},{m[1]!r},{m[2]!r},{self.status | (p.STATUS_FAULT if link.fault else 0)},"
                               f"{link.fault}\n")
+        if self.monitor is not None:
+            self.monitor.tick(self, now)
 
     # -- the link --------------------------------------------------------------------------------------
     def _send(self, data: bytes, address) -> None:
@@ -229,9 +232,12 @@ class RigEmulator:
         self._event("fault", fault=p.FAULT_NAMES[link.fault], session=self.sessions, rig_time=self.ticks * self.dt,
                     latched_at=latched, last_command_ns=link.last_applied_ns, torque_zero_ns=now,
                     since_last_command=(now - link.last_applied_ns) / 1e9)
-        print(f"smsi rig: fault latched: {p.FAULT_NAMES[link.fault]} at rig time {latched:.6g} s, "
-              f"{(now - link.last_applied_ns) / 1e6:.1f} ms after the last applied command; torque is zero "
-              f"until a reset", file=sys.stderr, flush=True)
+        text = (f"fault latched: {p.FAULT_NAMES[link.fault]} at rig time {latched:.6g} s, "
+                f"{(now - link.last_applied_ns) / 1e6:.1f} ms after the last applied command; torque is zero "
+                f"until a reset")
+        print(f"smsi rig: {text}", file=sys.stderr, flush=True)
+        if self.monitor is not None:
+            self.monitor.fault(self, now, text)
         if self.peer is not None:
             self._send(link.report(), self.peer)
 

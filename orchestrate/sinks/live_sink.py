@@ -176,18 +176,56 @@ def _wait_until_released(host: str, port: int, timeout: float = 2.0) -> None:
         time.sleep(0.002)
 
 
+class Publisher:
+    """A thread calling publish(item) for every item submit() hands it, in order: what a loop that
+    must not wait (a run's, the rig's) uses to get messages encoded and logged elsewhere. submit()
+    is a deque append and an Event set; past PENDING items not yet published it refuses (counted in
+    `dropped`). close() publishes what is pending, then ends the thread."""
+
+    def __init__(self, publish, name: str = "smsi-live-view"):
+        self._publish = publish
+        self.dropped = 0
+        self._pending: deque = deque()
+        self._wake = threading.Event()
+        self._closing = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def submit(self, item, force: bool = False) -> bool:
+        if not force and len(self._pending) >= PENDING:
+            self.dropped += 1
+            return False
+        self._pending.append(item)
+        self._wake.set()
+        return True
+
+    def _run(self) -> None:
+        pending, wake, publish = self._pending, self._wake, self._publish
+        while True:
+            wake.wait()
+            wake.clear()
+            while pending:
+                publish(pending.popleft())
+            if self._closing:
+                return
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._closing = True
+            self._wake.set()
+            self._thread.join()
+            self._thread = None
+
+
 class LiveSink:
     """The run's channels on a LiveServer, every `stride`-th point, published by its own thread (see
     the module docstring)."""
 
     def __init__(self, server: LiveServer, rate: float = DEFAULT_RATE, pacer=None):
-        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-            raise SmsiError(f"--live-rate {rate!r}: must be a positive number of messages per second and channel")
         self.server = server
-        self.rate = float(rate)
+        self.rate = check_rate(rate)
         self.pacer = pacer if hasattr(pacer, "timing_sink") else None      # a real-time run: /timing
         self.stride = 1
-        self.dropped = 0                   # points not published: the publisher was PENDING behind
         self._countdown = 1
         self._min_gap = 0.5 / self.rate    # s of wall-clock time between two published points, at least
         self._last_wall = -math.inf
@@ -196,10 +234,12 @@ class LiveSink:
         self._watched: list = []           # has_sinks of every channel but /log
         self._timing = None
         self._log = None
-        self._pending: deque = deque()
-        self._wake = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._closing = False
+        self._publisher: Publisher | None = None
+
+    @property
+    def dropped(self) -> int:
+        """Due points not published: the publisher thread was PENDING points behind."""
+        return self._publisher.dropped if self._publisher is not None else 0
 
     def open(self, system, meta):
         self.stride = max(1, round(1.0 / (self.rate * meta["base_step"])))
@@ -214,9 +254,7 @@ class LiveSink:
         self._log = channels[-1]
         self._watched = [ch.has_sinks for ch, _ in self._channels] + \
                         ([self._timing.has_sinks] if self._timing is not None else [])
-        self._closing = False
-        self._thread = threading.Thread(target=self._publish, name="smsi-live-view", daemon=True)
-        self._thread.start()
+        self._publisher = Publisher(self._publish)
 
     def write(self, t, values_by_component):
         """The loop's side: a countdown; at a due point watched by a client, a copy of the values
@@ -231,48 +269,40 @@ class LiveSink:
         if now - self._last_wall < self._min_gap:            # an unpaced run faster than real time
             return
         self._last_wall = now
-        pending = self._pending
-        if len(pending) >= PENDING:
-            self.dropped += 1
-            return
         pacer = self.pacer
-        pending.append((t, [tuple(values_by_component[c]) for c in self._components],
-                        None if pacer is None else (pacer.last, pacer.overruns)))
-        self._wake.set()
+        self._publisher.submit((t, [tuple(values_by_component[c]) for c in self._components],
+                                None if pacer is None else (pacer.last, pacer.overruns)))
 
     def fault(self, t, name, message):
-        self._pending.append((t, name, message))
-        self._wake.set()
+        if self._publisher is not None:
+            self._publisher.submit((t, None, (name, message)), force=True)
 
-    def _publish(self) -> None:
-        """The publisher thread: encode and log what write() handed over, in order, until close()."""
-        pending, wake = self._pending, self._wake
-        channels, timing, log = self._channels, self._timing, self._log
-        while True:
-            wake.wait()
-            wake.clear()
-            while pending:
-                t, rows, extra = pending.popleft()
-                ns = sim_time_ns(t)
-                if isinstance(rows, str):                     # a fault: (t, name, message)
-                    log.log(log_message(ns, "error", extra, rows), log_time=ns)
-                    continue
-                for (ch, encode), row in zip(channels, rows):
-                    if ch.has_sinks():
-                        ch.log(encode(row), log_time=ns)
-                if timing is not None and timing.has_sinks():
-                    timing.log(timing_message(_Timing(*extra)), log_time=ns)
-            if self._closing:
-                return
+    def _publish(self, item) -> None:
+        """On the publisher thread: one point's messages (or a fault's) encoded and logged."""
+        t, rows, extra = item
+        ns = sim_time_ns(t)
+        if rows is None:                                      # a fault: extra = (name, message)
+            self._log.log(log_message(ns, "error", extra[1], extra[0]), log_time=ns)
+            return
+        for (ch, encode), row in zip(self._channels, rows):
+            if ch.has_sinks():
+                ch.log(encode(row), log_time=ns)
+        timing = self._timing
+        if timing is not None and timing.has_sinks():
+            timing.log(timing_message(_Timing(*extra)), log_time=ns)
 
     def close(self):
         """Publish what is pending, then end the publisher thread (the channels live as long as the
         server: LiveServer.close)."""
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            self._closing = True
-            self._wake.set()
-            thread.join()
+        publisher, self._publisher = self._publisher, None
+        if publisher is not None:
+            publisher.close()
+
+
+def check_rate(rate) -> float:
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise SmsiError(f"--live-rate {rate!r}: must be a positive number of messages per second and channel")
+    return float(rate)
 
 
 class _Timing:
