@@ -17,5 +17,7 @@ setup(
     package_dir={installed: folder for folder, installed in FOLDERS.items()},
     # C sources of the native FMUs (compiled by the FMU build, shipped in the FMUs)
     package_data={"smsi.fmus": ["*/c/*.c", "*/c/*.h", "c/*.c", "c/*.h"],
+                  # the Foxglove layout of the live view (smsi run --live; docs/live-view.md)
+                  "smsi.orchestrate": ["layouts/*.json"],
                   },
 )

@@ -67,8 +67,9 @@ def start_live(address, command: str):
 def live_banner(server, command: str) -> None:
     """'smsi COMMAND: live view on ws://HOST:PORT ...' on stdout, and a warning line on stderr when the
     address is not loopback."""
-    from .sinks.live_sink import LiveServer, is_loopback_host
-    print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket)",
+    from .sinks.live_sink import LAYOUT, LiveServer, is_loopback_host
+    layout = f"; layout: {LAYOUT}" if command == "run" else ""
+    print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket{layout})",
           flush=True)
     if not is_loopback_host(server.host):
         print(f"smsi: warning: --live {LiveServer.where(server.host, server.port)} is not a loopback address: "

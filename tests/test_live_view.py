@@ -27,7 +27,7 @@ from smsi.orchestrate.cli_types import live_address  # noqa: E402
 from smsi.orchestrate.errors import SimulationError  # noqa: E402
 from smsi.orchestrate.realtime import RealtimePacer  # noqa: E402
 from smsi.orchestrate.run import run  # noqa: E402
-from smsi.orchestrate.sinks.live_sink import LiveServer, is_loopback_host  # noqa: E402
+from smsi.orchestrate.sinks.live_sink import LAYOUT, LiveServer, is_loopback_host  # noqa: E402
 
 
 def mcap_channels_and_messages(path):
@@ -87,7 +87,8 @@ def test_a_non_loopback_address_is_served_only_with_a_warning(monkeypatch, capsy
     monkeypatch.setattr(live_sink, "LiveServer", Standin)
     cli_run.start_live(("0.0.0.0", 0), "run")
     out, err = capsys.readouterr()
-    assert out == "smsi run: live view on ws://0.0.0.0:4321 (Foxglove: Open connection, Foxglove WebSocket)\n"
+    assert out == (f"smsi run: live view on ws://0.0.0.0:4321 (Foxglove: Open connection, Foxglove WebSocket; "
+                   f"layout: {LAYOUT})\n")
     assert err.startswith("smsi: warning: --live 0.0.0.0:4321 is not a loopback address")
     assert len(err.splitlines()) == 1
     cli_run.start_live(("127.0.0.1", 0), "run")
@@ -120,6 +121,15 @@ def test_cli_run_live_serves_the_mcap_channels_with_equal_values(fmu_dir, tmp_pa
     # the units the viewer shows are the model descriptions' (the MCAP's: compared above)
     plant = json.loads(client.channels["plant"]["schema"])
     assert plant["properties"]["hub_angle"]["unit"] == "rad" and plant["properties"]["tip_arc"]["unit"] == "m"
+    # the shipped layout plots only what the run serves: every path is a topic's field
+    layout = json.loads(LAYOUT.read_text())
+    assert str(LAYOUT) in line
+    paths = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
+    assert {"plant.hub_angle", "plant.tip_deflection", "controller.torque", "plant.tip_arc", "/timing.lateness"} <= set(paths)
+    for path in paths:
+        topic, _, field = path.rpartition(".")
+        assert field in json.loads(client.channels[topic]["schema"])["properties"], path
+    assert layout["configById"]["Log!faults"]["topicToRender"] == "/log"
 
 
 def test_a_port_in_use_fails_before_the_run_with_one_line(fmu_dir, tmp_path):
@@ -261,3 +271,16 @@ def test_rate_sets_the_stride_on_simulated_time(tmp_path, warm_sdk):
     times = [t for t, _ in client.decoded("src")]
     assert times and all(t % 100_000_000 == 0 for t in times)
     assert len(times) == len(set(times)) and 5 <= len(times) <= 11
+
+
+def test_the_layout_opens_on_the_papers_four_panels_timing_and_faults():
+    """Foxglove's 'Import from file' format: a mosaic tree of panel ids, each configured in configById."""
+    layout = json.loads(LAYOUT.read_text())
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    placed = leaves(layout["layout"])
+    assert sorted(placed) == sorted(layout["configById"]) and len(placed) == len(set(placed)) == 6
+    titles = [layout["configById"][p]["foxglovePanelTitle"] for p in placed]
+    assert titles[:4] == ["Hub angle (rad)", "Tip deflection (m)", "Control input u", "Tip arc (m)"]
+    assert titles[4].startswith("Timing") and titles[5] == "Faults"

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import errno
 import math
+from pathlib import Path
 import threading
 from collections import deque
 from time import monotonic as _monotonic
@@ -42,6 +43,8 @@ from .channels import (TIMING_PROPERTIES, TIMING_TOPIC, component_channels, extr
                        log_channel, log_message, sim_time_ns, timing_message)
 
 DEFAULT_RATE = 50.0          # Hz per channel
+# the Foxglove layout opening on the paper's four panels, the timing and the faults (docs/live-view.md)
+LAYOUT = Path(__file__).resolve().parent.parent / "layouts" / "live-view.json"
 DEFAULT_HOST = "127.0.0.1"
 PENDING = 10_000             # points handed to the publisher thread and not yet published, at most
 
