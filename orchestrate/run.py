@@ -23,6 +23,9 @@ DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the l
                    path, or archive and entry, and its sha256); plus "error" if the run failed
 DIR/panels.png     the paper's four panels (plots.plot_run)
 
+live=LiveServer(...) (sinks/live_sink.py) also serves the run's channels to Foxglove while it runs, and a
+real-time run shows a status line on a terminal (status_line.py): docs/live-view.md.
+
 With log=False nothing but summary.json is written (no sinks, no metrics, no plots: for benchmarks).
 A failed run still finalises results.mcap / results.csv (the points up to the failure), writes
 summary.json with "error", then raises the SmsiError.

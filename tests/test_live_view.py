@@ -109,6 +109,7 @@ def test_cli_run_live_serves_the_mcap_channels_with_equal_values(fmu_dir, tmp_pa
             rest, err = proc.communicate(timeout=120)
             client.wait_closed()                        # the run's end closes the server
         assert proc.returncode == 0, err
+    assert err == ""                                # no status line on a pipe, nothing from the SDK
     assert client.error is None and client.closed_by_server
     assert client.server_info["name"] == "smsi run"
     compared = assert_live_equals_mcap(client, out / "results.mcap", stride_ns=20_000_000)
