@@ -67,8 +67,8 @@ def start_live(address, command: str):
 def live_banner(server, command: str) -> None:
     """'smsi COMMAND: live view on ws://HOST:PORT ...' on stdout, and a warning line on stderr when the
     address is not loopback."""
-    from .sinks.live_sink import LAYOUT, LiveServer, is_loopback_host
-    layout = f"; layout: {LAYOUT}" if command == "run" else ""
+    from .sinks.live_sink import LAYOUT, RIG_LAYOUT, LiveServer, is_loopback_host
+    layout = f"; layout: {LAYOUT if command == 'run' else RIG_LAYOUT}"
     print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket{layout})",
           flush=True)
     if not is_loopback_host(server.host):

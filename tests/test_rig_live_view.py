@@ -15,6 +15,7 @@ from live_client import Client
 
 from smsi.fmus.hil import protocol as p
 from smsi.orchestrate.rig.live_view import RIG_FIELDS
+from smsi.orchestrate.sinks.live_sink import RIG_LAYOUT
 
 
 def start_rig(tmp_path, *options):
@@ -24,6 +25,7 @@ def start_rig(tmp_path, *options):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     listening, live = proc.stdout.readline(), proc.stdout.readline()
     assert "listening on" in listening and "live view on ws://127.0.0.1:" in live, (listening, live)
+    assert f"layout: {RIG_LAYOUT}" in live
     udp_port = int(listening.split("listening on ")[1].split()[0].rsplit(":", 1)[1])
     ws_port = int(live.split("ws://127.0.0.1:")[1].split()[0])
     return proc, trace, udp_port, ws_port
@@ -118,3 +120,18 @@ def test_rig_live_port_in_use_is_one_line_before_the_rig_binds(tmp_path):
     assert len(lines) == 1 and lines[0] == (f"smsi: error: --live 127.0.0.1:{port}: cannot serve the live view "
                                             f"there: address already in use")
     assert not (tmp_path / "e.jsonl").exists()
+
+
+def test_the_rig_layout_plots_only_what_the_rig_serves():
+    layout = json.loads(RIG_LAYOUT.read_text())
+    fields = {"/rig": set(RIG_FIELDS), "/rig/counters": set(p.COUNTER_NAMES)}
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
+    paths = [s["value"] for cfg in layout["configById"].values() for s in cfg.get("paths", [])]
+    assert {"/rig.torque_applied", "/rig.measured_hub_angle", "/rig.watchdog_armed"} <= set(paths)
+    for path in paths:
+        topic, _, field = path.rpartition(".")
+        assert field in fields[topic], path
+    assert layout["configById"]["Log!rigfaults"]["topicToRender"] == "/log"

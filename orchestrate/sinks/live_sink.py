@@ -45,6 +45,7 @@ from .channels import (TIMING_PROPERTIES, TIMING_TOPIC, component_channels, extr
 DEFAULT_RATE = 50.0          # Hz per channel
 # the Foxglove layout opening on the paper's four panels, the timing and the faults (docs/live-view.md)
 LAYOUT = Path(__file__).resolve().parent.parent / "layouts" / "live-view.json"
+RIG_LAYOUT = LAYOUT.with_name("rig-live-view.json")          # smsi rig --live's
 DEFAULT_HOST = "127.0.0.1"
 PENDING = 10_000             # points handed to the publisher thread and not yet published, at most
 
