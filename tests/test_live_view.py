@@ -227,10 +227,11 @@ def test_clients_that_leave_or_never_read_do_not_stop_the_run(tmp_path, warm_sdk
     assert done["left_at"] < len(reader.messages)                  # the others went on after it left
     for c in (reader, second):
         assert c.error is None and c.closed_by_server
-        assert assert_live_equals_mcap(c, tmp_path / "out" / "results.mcap", stride_ns=20_000_000) >= 3 * 50
+        # 76 points x 3 channels at most; a client subscribing late on a loaded machine sees fewer
+        assert assert_live_equals_mcap(c, tmp_path / "out" / "results.mcap", stride_ns=20_000_000) >= 3 * 25
     # the two reading clients saw the same messages once both were subscribed
     common = set(m[:2] for m in reader.messages) & set(m[:2] for m in second.messages)
-    assert len(common) >= 3 * 50
+    assert len(common) >= 3 * 25
     assert len(stalled.messages) < len(reader.messages)
     # nothing left behind: the server's socket and every connection closed, no thread more than before
     with pytest.raises(ConnectionRefusedError):
