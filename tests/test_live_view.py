@@ -286,3 +286,21 @@ def test_the_layout_opens_on_the_papers_four_panels_timing_and_faults():
     titles = [layout["configById"][p]["foxglovePanelTitle"] for p in placed]
     assert titles[:4] == ["Hub angle (rad)", "Tip deflection (m)", "Control input u", "Tip arc (m)"]
     assert titles[4].startswith("Timing") and titles[5] == "Faults"
+
+
+def test_a_failing_publisher_stops_the_view_not_the_caller(capsys):
+    from smsi.orchestrate.sinks.live_sink import Publisher
+    seen = []
+
+    def publish(item):
+        if item == 2:
+            raise ValueError("no such channel")
+        seen.append(item)
+    pub = Publisher(publish)
+    for k in range(5):
+        assert pub.submit(k)
+    pub.close()
+    assert seen == [0, 1] and isinstance(pub.error, ValueError)
+    assert capsys.readouterr().err == ("smsi: warning: the live view stopped publishing: ValueError: "
+                                       "no such channel\n")
+    assert not any(t.name == "smsi-live-view" for t in threading.enumerate())

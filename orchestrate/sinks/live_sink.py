@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import errno
 import math
+import sys
 from pathlib import Path
 import threading
 from collections import deque
@@ -184,11 +185,13 @@ class Publisher:
     """A thread calling publish(item) for every item submit() hands it, in order: what a loop that
     must not wait (a run's, the rig's) uses to get messages encoded and logged elsewhere. submit()
     is a deque append and an Event set; past PENDING items not yet published it refuses (counted in
-    `dropped`). close() publishes what is pending, then ends the thread."""
+    `dropped`). close() publishes what is pending, then ends the thread. If publish() raises, the
+    view stops (the loop does not) and close() prints one warning line."""
 
     def __init__(self, publish, name: str = "smsi-live-view"):
         self._publish = publish
         self.dropped = 0
+        self.error: Exception | None = None   # the first publish() failure: nothing published after it
         self._pending: deque = deque()
         self._wake = threading.Event()
         self._closing = False
@@ -209,16 +212,25 @@ class Publisher:
             wake.wait()
             wake.clear()
             while pending:
-                publish(pending.popleft())
+                item = pending.popleft()
+                if self.error is None:
+                    try:
+                        publish(item)
+                    except Exception as e:  # the view stops; the run or the rig goes on (close() says so)
+                        self.error = e
             if self._closing:
                 return
 
     def close(self) -> None:
+        """Publish what is pending, end the thread; a failure of the view is one warning line."""
         if self._thread is not None:
             self._closing = True
             self._wake.set()
             self._thread.join()
             self._thread = None
+            if self.error is not None:
+                print(f"smsi: warning: the live view stopped publishing: {type(self.error).__name__}: "
+                      f"{self.error}", file=sys.stderr, flush=True)
 
 
 class LiveSink:
