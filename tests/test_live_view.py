@@ -304,3 +304,29 @@ def test_a_failing_publisher_stops_the_view_not_the_caller(capsys):
     assert capsys.readouterr().err == ("smsi: warning: the live view stopped publishing: ValueError: "
                                        "no such channel\n")
     assert not any(t.name == "smsi-live-view" for t in threading.enumerate())
+
+
+def test_a_hil_run_serves_the_links_datagram_counters_as_the_mcap_has_them(fmu_dir, tmp_path):
+    """`--replace plant=hil.fmu` against `smsi rig`: the plant channel carries both sides' counters."""
+    out = tmp_path / "out"
+    with h.Rig(tmp_path) as rig:
+        args = ["run", "smsi", "--out", out, "--stop-time", 1.5, "--live", "0",
+                *h.hil_args(fmu_dir, rig.port, timeout=0.02, max_missed=10)]
+        with h.popen_smsi(args, h.env_for(fmu_dir)) as proc:
+            line = proc.stdout.readline()
+            port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+            with Client(port, topics={"plant", "/timing"}) as client:
+                client.wait_subscribed()
+                _, err = proc.communicate(timeout=180)
+                client.wait_closed()
+    assert proc.returncode == 0, err
+    plant = json.loads(client.channels["plant"]["schema"])["properties"]
+    for side in ("adapter", "rig"):
+        for name in ("sent", "received", "lost", "bad_tag", "late"):
+            assert plant[f"{side}_{name}"]["type"] == "integer"
+    _, messages = mcap_channels_and_messages(out / "results.mcap")
+    received = client.decoded("plant")
+    assert len(received) >= 20
+    for log_time, payload in received:
+        assert json.loads(messages[("plant", log_time)]) == payload
+    assert received[-1][1]["adapter_sent"] > received[0][1]["adapter_sent"] > 0
