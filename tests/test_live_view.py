@@ -126,7 +126,8 @@ def test_cli_run_live_serves_the_mcap_channels_with_equal_values(fmu_dir, tmp_pa
     layout = json.loads(LAYOUT.read_text())
     assert str(LAYOUT) in line
     paths = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
-    assert {"plant.hub_angle", "plant.tip_deflection", "controller.torque", "plant.tip_arc", "/timing.lateness"} <= set(paths)
+    assert {"plant.hub_angle", "plant.tip_deflection", "controller.torque", "plant.tip_arc",
+            "/timing.lateness"} <= set(paths)
     for path in paths:
         topic, _, field = path.rpartition(".")
         assert field in json.loads(client.channels[topic]["schema"])["properties"], path
@@ -142,7 +143,8 @@ def test_a_port_in_use_fails_before_the_run_with_one_line(fmu_dir, tmp_path):
         done = h.run_smsi(["run", "smsi", "--out", out, "--stop-time", 0.1, "--live", port], h.env_for(fmu_dir))
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"smsi: error: --live 127.0.0.1:{port}: cannot serve"), done.stderr
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"smsi: error: --live 127.0.0.1:{port}: cannot serve"), done.stderr
     assert "in use" in lines[0]
     assert done.stdout == "" and not out.exists()                  # nothing written, nothing half-done
 

@@ -13,7 +13,6 @@ from array import array
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import hil_harness as h
 
@@ -67,7 +66,8 @@ def test_the_line_shows_time_p99_overruns_and_the_links_lost_and_dropped():
     line = StatusLine(FakePacer([1e-5] * 98 + [2e-3, 3e-3], overruns=2), stream, clock=lambda: 0.0)
     line.open(None, {"outputs": {"src": ["y"]}, "stop_time": 2.0, "base_step": 0.001})
     text = line.line(0.5, {"src": [1.0]})
-    assert text.startswith("t=0.500/2 s  lateness p99 <= 2.") and text.endswith(" ms  overruns 2")   # no hil: no link
+    # no hil component: no link figures
+    assert text.startswith("t=0.500/2 s  lateness p99 <= 2.") and text.endswith(" ms  overruns 2")
 
 
 def test_it_is_rewritten_in_place_at_most_four_times_a_second_and_cleared_at_the_end():
