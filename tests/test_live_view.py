@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -311,16 +312,24 @@ def test_a_failing_publisher_stops_the_view_not_the_caller(capsys):
 def test_a_hil_run_serves_the_links_datagram_counters_as_the_mcap_has_them(fmu_dir, tmp_path):
     """`--replace plant=hil.fmu` against `smsi rig`: the plant channel carries both sides' counters."""
     out = tmp_path / "out"
-    with h.Rig(tmp_path) as rig:
+    # real-time priority where the tests may, as the HIL tests run (a loaded machine stalls the loop
+    # past the rig's watchdog otherwise: hil_harness.RT_PRIORITY)
+    with h.Rig(tmp_path, realtime=True) as rig:
         args = ["run", "smsi", "--out", out, "--stop-time", 1.5, "--live", "0",
                 *h.hil_args(fmu_dir, rig.port, timeout=0.02, max_missed=10)]
-        with h.popen_smsi(args, h.env_for(fmu_dir)) as proc:
+        proc = subprocess.Popen(h.smsi_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=h.env_for(fmu_dir), preexec_fn=h._realtime_priority)
+        try:
             line = proc.stdout.readline()
             port = int(line.split("ws://127.0.0.1:")[1].split()[0])
             with Client(port, topics={"plant", "/timing"}) as client:
                 client.wait_subscribed()
                 _, err = proc.communicate(timeout=180)
                 client.wait_closed()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
     assert proc.returncode == 0, err
     plant = json.loads(client.channels["plant"]["schema"])["properties"]
     for side in ("adapter", "rig"):

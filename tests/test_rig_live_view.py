@@ -22,7 +22,8 @@ def start_rig(tmp_path, *options):
     trace = tmp_path / "trace.csv"
     proc = subprocess.Popen(h.smsi_cmd("rig", "--port", 0, "--key", h.KEY, "--trace", trace, "--live", "0",
                                        *options),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=h._realtime_priority)          # as the HIL tests run the rig
     listening, live = proc.stdout.readline(), proc.stdout.readline()
     assert "listening on" in listening and "live view on ws://127.0.0.1:" in live, (listening, live)
     assert f"layout: {RIG_LAYOUT}" in live
@@ -64,7 +65,7 @@ def test_rig_live_view_mirrors_the_trace_and_reports_a_watchdog_fault(fmu_dir, t
             args = ["run", "smsi", "--out", tmp_path / "run", "--stop-time", 5.0,
                     *h.hil_args(fmu_dir, udp_port, timeout=0.02, max_missed=10)]
             run = subprocess.Popen(h.smsi_cmd(*args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                   env=h.env_for(fmu_dir))
+                                   env=h.env_for(fmu_dir), preexec_fn=h._realtime_priority)
             wait_for(lambda: any(m["watchdog_armed"] == 1 for _, m in client.decoded("/rig")[-5:]), 120,
                      "the run's commands to be applied")
             armed_at = len(client.messages)
