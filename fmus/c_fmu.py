@@ -28,43 +28,70 @@ import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from .interface import Interface
-from .model_description import model_description_xml, vr_header, write_c_interface
+from .plant.interface import INTERFACE as _plant_interface
+from .shaper.interface import INTERFACE as _shaper_interface
+from .model_description import model_description_xml, variables_header, vr_header, write_c_interface
 
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99"]
-GENERATED_HEADERS = ("vr.h", "guid.h")
+GENERATED_HEADERS = ("vr.h", "guid.h", "variables.h")
 SHARED_C_DIR = Path(__file__).resolve().parent / "c"      # fmus/c: the layer every C model uses unchanged
-SHARED_UNITS = ("fmi2_layer", "linalg", "pyrepr")           # what fmus/c holds (name.c + name.h each)
+SHARED_UNITS = ("fmi2_layer", "fmu_variables", "linalg", "pyrepr")   # what fmus/c holds (name.c + name.h each)
+REQUIRED_UNITS = ("fmi2_layer", "fmu_variables", "pyrepr")   # the FMI 2 layer and the table-driven get/set
 
 
 @dataclass(frozen=True)
 class NativePart:
     """A C twin: the part whose declaration it implements and its files in fmus/<part>/c (config.h,
-    model.c and the model's own math), plus the shared units of fmus/c it uses."""
+    model.c and the model's own math), plus the shared units of fmus/c it uses.
+
+    ``fields``: the ModelData member of each variable whose member is not named like the variable
+    (``zeta1`` -> ``zeta[0]``, the controller's ``kp`` -> ``p.kp``), for the generated table
+    variables.h; an output not named here is computed by the model (model_get_output)."""
     part: str
     sources: tuple[str, ...]
     headers: tuple[str, ...]
     shared: tuple[str, ...]
     implementation: str            # appended to the part's description
+    fields: Mapping[str, str] = None
+
+    @property
+    def c_fields(self) -> dict[str, str]:
+        return dict(self.fields or {})
 
     @property
     def c_dir(self) -> Path:
         return Path(__file__).resolve().parent / self.part / "c"
 
 
+def elements(base: str, count: int, member: str | None = None) -> dict[str, str]:
+    """Variables base1..base<count> held in the array ``member`` (default ``base``): {"zeta1": "zeta[0]", ...}."""
+    return {f"{base}{i}": f"{member or base}[{i - 1}]" for i in range(1, count + 1)}
+
+
+_PLANT_MODES = dict(_plant_interface.sizes)["MAX_MODES"]
+_SHAPER_MODES = dict(_shaper_interface.sizes)["MAX_MODES"]
+_CONTROLLER_PARAMETERS = ("mode", "law", "sample_time", "lambda1", "eps1", "inertia", "damping", "stiffness",
+                          "coulomb_friction", "eta", "phi", "torque_limit", "kp", "kd")
+
 #: Every native FMU, by model identifier (= FMU name): adding a C twin is one line here.
 NATIVE_PARTS: dict[str, NativePart] = {
-    "plant_c": NativePart("plant", ("model.c",), ("config.h",), ("fmi2_layer", "linalg", "pyrepr"),
-                          "C implementation of the smsi plant"),
+    "plant_c": NativePart("plant", ("model.c",), ("config.h",), ("fmi2_layer", "fmu_variables", "linalg", "pyrepr"),
+                          "C implementation of the smsi plant", elements("zeta", _PLANT_MODES)),
     "controller_c": NativePart("controller", ("model.c", "smc.c"), ("config.h", "smc.h"),
-                               ("fmi2_layer", "linalg", "pyrepr"), "C implementation of the smsi controller"),
+                               ("fmi2_layer", "fmu_variables", "linalg", "pyrepr"),
+                               "C implementation of the smsi controller",
+                               {n: f"p.{n}" for n in _CONTROLLER_PARAMETERS}),
     "command_c": NativePart("command", ("model.c", "profile.c"), ("config.h", "profile.h"),
-                            ("fmi2_layer", "pyrepr"), "C implementation of the smsi command generator"),
+                            ("fmi2_layer", "fmu_variables", "pyrepr"), "C implementation of the smsi command generator",
+                            {"profile": "p.kind", "interpolation": "p.interpolation", "amplitude": "p.amplitude",
+                             "start_time": "p.start_time", "duration": "p.duration", "offset": "p.offset"}),
     "shaper_c": NativePart("shaper", ("model.c", "shaper_math.c", "shaper_online.c"),
-                           ("config.h", "shaper_math.h", "shaper_online.h"), ("fmi2_layer", "pyrepr"),
-                           "C implementation of the smsi shaper"),
+                           ("config.h", "shaper_math.h", "shaper_online.h"), ("fmi2_layer", "fmu_variables", "pyrepr"),
+                           "C implementation of the smsi shaper",
+                           {**elements("wn", _SHAPER_MODES), **elements("zeta", _SHAPER_MODES)}),
 }
 
 
@@ -75,7 +102,7 @@ def build_native(name: str, out_path: Path, with_binary: bool = True) -> Path:
     native = NATIVE_PARTS[name]
     interface = importlib.import_module(f"smsi.fmus.{native.part}.interface").INTERFACE
     return build_c_fmu(interface, out_path, model_identifier=name, c_dir=native.c_dir, c_sources=native.sources,
-                       c_headers=native.headers, shared=native.shared,
+                       c_headers=native.headers, shared=native.shared, fields=native.c_fields,
                        description=f"{interface.description}; {native.implementation}", with_binary=with_binary)
 
 
@@ -110,9 +137,9 @@ def c_files(c_dir: Path, c_sources: Sequence[str], c_headers: Sequence[str],
     """The compiled sources (model's first, then the shared units') and every file to ship, name -> path.
     A name given twice (a model file shadowing a shared one) is an error: sources/ is flat."""
     unknown = [u for u in shared if u not in SHARED_UNITS]
-    if unknown or "fmi2_layer" not in shared:
-        raise ValueError(f"shared C units must include fmi2_layer and be among {', '.join(SHARED_UNITS)}; "
-                         f"got {', '.join(shared)}")
+    if unknown or not set(REQUIRED_UNITS) <= set(shared):
+        raise ValueError(f"shared C units must include {', '.join(REQUIRED_UNITS)} and be among "
+                         f"{', '.join(SHARED_UNITS)}; got {', '.join(shared)}")
     sources = list(c_sources) + [f"{u}.c" for u in shared]
     files: dict[str, Path] = {}
     for name, path in ([(n, Path(c_dir) / n) for n in (*c_sources, *c_headers)]
@@ -125,7 +152,8 @@ def c_files(c_dir: Path, c_sources: Sequence[str], c_headers: Sequence[str],
 
 def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, c_dir: Path,
                 c_sources: Sequence[str], c_headers: Sequence[str], description: str,
-                shared: Sequence[str] = ("fmi2_layer",), with_binary: bool = True, **capabilities: bool) -> Path:
+                shared: Sequence[str] = REQUIRED_UNITS, fields: Mapping[str, str] | None = None,
+                with_binary: bool = True, **capabilities: bool) -> Path:
     """Build <model_identifier>.fmu at ``out_path`` (a .fmu file, or a directory to put it in).
 
     ``c_sources``/``c_headers``: the model's own files in ``c_dir`` (``model.c``, ``config.h``);
@@ -139,9 +167,10 @@ def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, 
     generation_tool = "smsi fmus/c_fmu.py"
 
     header = vr_header(interface)
+    table = variables_header(interface, fields)
     unsigned = model_description_xml(interface, model_identifier=model_identifier, guid="", description=description,
                                      generation_tool=generation_tool, source_files=c_sources, **capabilities)
-    guid = guid_of(model_identifier, [header.encode(), unsigned.encode()]
+    guid = guid_of(model_identifier, [header.encode(), table.encode(), unsigned.encode()]
                    + [n.encode() + b"\0" + path.read_bytes() for n, path in files.items()])
 
     with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_") as tmp:
@@ -150,6 +179,7 @@ def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, 
         src.mkdir(parents=True)
         for name, path in files.items():
             shutil.copy2(path, src / name)
+        (src / "variables.h").write_text(table)
         (src / "guid.h").write_text(
             f"/* guid.h -- GENERATED by fmus/c_fmu.py; do not edit. */\n#define MODEL_GUID \"{guid}\"\n")
         write_c_interface(interface, stage, model_identifier=model_identifier, guid=guid, description=description,

@@ -215,13 +215,17 @@ class Interface:
 
     ``sample_period``: the name of the parameter that is the part's sample period, for a part that
     samples its inputs on its own grid (the controller's ``sample_time``); written to the model
-    description's VendorAnnotations, so a master can check its communication period against it."""
+    description's VendorAnnotations, so a master can check its communication period against it.
+
+    ``sizes``: the part's size constants, (name, value) pairs (the plant's MAX_MODES): a C twin gets
+    them as ``#define``s in its generated vr.h, so its arrays and the declaration cannot disagree."""
     part: str
     model_identifier: str          # of the Python FMU (= the pythonfmu class name); a C twin has its own
     description: str
     variables: tuple[Variable, ...]
     default_experiment: DefaultExperiment = DefaultExperiment()
     sample_period: str | None = None
+    sizes: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "variables", tuple(sorted(self.variables, key=lambda v: v.value_reference)))

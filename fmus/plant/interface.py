@@ -28,6 +28,7 @@ INTERFACE = Interface(
     description="Single flexible link on a motor hub: assumed-modes Euler-Bernoulli beam (or the paper's "
                 "eq. 20 / eq. 24), stepped by exact zero-order hold; no direct feedthrough",
     default_experiment=DefaultExperiment(0.0, 5.0, 0.001),
+    sizes=(("MAX_MODES", MAX_MODES),),
     variables=(
         real_input("torque", 0, "Motor command u (the paper's controller units, dimensionless), held over "
                                 "each step; hub torque = motor_gain * u", "1"),

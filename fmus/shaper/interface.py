@@ -29,6 +29,7 @@ INTERFACE = Interface(
     description="Input shaper (ZV, ZVD, ZVDD, EI, 2-hump EI, multi-mode, explicit, digitised): "
                 "reference = shaper * command, direct feedthrough",
     default_experiment=DefaultExperiment(0.0, 5.0, 0.001),
+    sizes=(("MAX_MODES", MAX_MODES),),
     variables=(
         real_input("command", 0, "Command to shape (the hub angle command), held between communication "
                                  "points", "rad"),

@@ -1,30 +1,15 @@
 /*
- * model.c -- the FMI side of the C command generator `command_c`: start values, building the profile
- * from the parameters in fmi2ExitInitializationMode (the table text parsed in C), the output
+ * model.c -- the FMI side of the C command generator `command_c`: building the profile from the
+ * parameters in fmi2ExitInitializationMode (the table text parsed in C), the output
  * command = offset + profile(t) at the FMU's current time (after a failure: the last value a read gave,
- * 0 before any, nothing computed), get/set by value reference.
+ * 0 before any, nothing computed).  Start values, get and set: the shared fmu_variables.c.
  */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_variables.h"
 #include "pyrepr.h"
-
-void model_set_start_values(ModelInstance *comp)
-{
-    ModelData *m = &comp->data;
-
-    memset(m, 0, sizeof *m);    /* the layer has released every fmu_alloc block before this */
-    m->p.kind = START_profile;
-    m->p.interpolation = START_interpolation;
-    m->p.amplitude = START_amplitude;
-    m->p.start_time = START_start_time;
-    m->p.duration = START_duration;
-    m->p.offset = START_offset;
-    m->table = NULL;            /* START_table is "" */
-    m->built = 0;
-}
 
 static void report_error(void *context, const char *message)
 {
@@ -138,108 +123,8 @@ static fmi2Status command(ModelInstance *comp, fmi2Real *value)
     return fmi2OK;
 }
 
-/* ------------------------------------------------------------------------------------------------ */
-/* get and set                                                                                      */
-/* ------------------------------------------------------------------------------------------------ */
-
-static double *real_parameter(ModelData *m, fmi2ValueReference vr, const char **name)
+fmi2Status model_get_output(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
 {
-    switch (vr) {
-    case vr_amplitude: *name = "amplitude"; return &m->p.amplitude;
-    case vr_start_time: *name = "start_time"; return &m->p.start_time;
-    case vr_duration: *name = "duration"; return &m->p.duration;
-    case vr_offset: *name = "offset"; return &m->p.offset;
-    default: *name = NULL; return NULL;
-    }
-}
-
-fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
-{
-    const char *name;
-    double *slot;
-
-    if (vr == vr_command) {
-        return command(comp, value);
-    }
-    slot = real_parameter(&comp->data, vr, &name);
-    if (slot == NULL) {
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    *value = *slot;
-    return fmi2OK;
-}
-
-fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value)
-{
-    const char *name;
-    double *slot;
-
-    if (vr == vr_command) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output 'command' cannot be set");
-        return fmi2Error;
-    }
-    slot = real_parameter(&comp->data, vr, &name);
-    if (slot == NULL) {
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *slot = value; /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
-}
-
-fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
-{
-    switch (vr) {
-    case vr_profile: *value = comp->data.p.kind; return fmi2OK;
-    case vr_interpolation: *value = comp->data.p.interpolation; return fmi2OK;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-}
-
-fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
-{
-    int *target;
-    const char *name;
-
-    switch (vr) {
-    case vr_profile: target = &comp->data.p.kind; name = "profile"; break;
-    case vr_interpolation: target = &comp->data.p.interpolation; name = "interpolation"; break;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *target = value; /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
-}
-
-fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
-{
-    if (vr != vr_table) {
-        return fmu_unknown_vr(comp, "String", vr);
-    }
-    *value = table_text(&comp->data);
-    return fmi2OK;
-}
-
-fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
-{
-    if (vr != vr_table) {
-        return fmu_unknown_vr(comp, "String", vr);
-    }
-    return fmu_set_string_parameter(comp, "table", &comp->data.table, value);
+    (void)vr; /* the one output, command */
+    return command(comp, value);
 }

@@ -7,7 +7,8 @@
  *
  * vr.h and guid.h are generated at build time (fmus/c_fmu.py) from fmus/controller/interface.py: the
  * ValueReference enum (vr_<name>, the same numbers as the Python twin), the ControllerMode and
- * SlidingModeLaw items and the start values (START_<name>).
+ * SlidingModeLaw items and the start values (START_<name>); variables.h, the table of every variable's
+ * ModelData member (the parameters are p.<name>, fmus/c_fmu.py), read by the shared fmu_variables.c.
  */
 #ifndef CONTROLLER_C_CONFIG_H
 #define CONTROLLER_C_CONFIG_H
@@ -18,6 +19,10 @@
 
 #define MODEL_IDENTIFIER controller_c
 #define MODEL_IDENTIFIER_STRING "controller_c"
+
+/* model.c brings its own start values (last_k = -1) and notes each new input (fmu_variables.h) */
+#define HAS_MODEL_SET_START_VALUES
+#define HAS_MODEL_ON_SET
 
 typedef struct {
     SmcParameters p;            /* parameters (causality parameter, variability fixed) */

@@ -1,6 +1,7 @@
 /*
- * model.c -- the FMI side of the C controller `controller_c`: start values, the sampling semantics of
- * the README ("FMU semantics"), get/set by value reference.  The law itself is smc.c.
+ * model.c -- the FMI side of the C controller `controller_c`: the sampling semantics of the README
+ * ("FMU semantics") and its outputs.  The law itself is smc.c; start values, get and set are the shared
+ * fmu_variables.c (config.h: HAS_MODEL_SET_START_VALUES, HAS_MODEL_ON_SET).
  *
  * Sampling (the same as the Python twin): sample instants t_k = t0 + k T (t0 = setupExperiment's
  * startTime, T = sample_time), the index of a communication point t is k(t) = floor((t - t0) / T + 1e-9);
@@ -17,38 +18,24 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_variables.h"
 #include "pyrepr.h"
 
 #define SAMPLE_TOLERANCE 1e-9
 
 void model_set_start_values(ModelInstance *comp)
 {
-    ModelData *m = &comp->data;
+    fmu_set_start_values(comp);
+    comp->data.last_k = -1.0;   /* no sample latched yet */
+}
 
-    memset(m, 0, sizeof *m);
-    m->p.mode = START_mode;
-    m->p.law = START_law;
-    m->p.sample_time = START_sample_time;
-    m->p.lambda1 = START_lambda1;
-    m->p.eps1 = START_eps1;
-    m->p.inertia = START_inertia;
-    m->p.damping = START_damping;
-    m->p.stiffness = START_stiffness;
-    m->p.coulomb_friction = START_coulomb_friction;
-    m->p.eta = START_eta;
-    m->p.phi = START_phi;
-    m->p.torque_limit = START_torque_limit;
-    m->p.kp = START_kp;
-    m->p.kd = START_kd;
-    m->reference = START_reference;
-    m->hub_angle = START_hub_angle;
-    m->hub_rate = START_hub_rate;
-    m->inputs_set = 0;
-    m->built = 0;
-    m->last_k = -1.0;
-    m->held_torque = 0.0;
-    m->held_sigma = 0.0;
+/* a new input: the next read at a due sample computes the law from the inputs (the Python twin's on_input) */
+void model_on_set(ModelInstance *comp, fmi2ValueReference vr, const FmuVariable *v)
+{
+    (void)vr;
+    if (v->causality == FMU_INPUT) {
+        comp->data.inputs_set = 1;
+    }
 }
 
 static void report_error(void *context, const char *message)
@@ -160,130 +147,7 @@ static fmi2Status output(ModelInstance *comp, int which, fmi2Real *value)
     return fmi2OK;
 }
 
-/* ------------------------------------------------------------------------------------------------ */
-/* get and set                                                                                      */
-/* ------------------------------------------------------------------------------------------------ */
-
-/* the storage of a Real input or parameter; NULL for an output or an unknown value reference */
-static double *real_slot(ModelData *m, fmi2ValueReference vr, const char **name, int *is_input)
+fmi2Status model_get_output(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
 {
-    *is_input = 0;
-    switch (vr) {
-    case vr_reference: *name = "reference"; *is_input = 1; return &m->reference;
-    case vr_hub_angle: *name = "hub_angle"; *is_input = 1; return &m->hub_angle;
-    case vr_hub_rate: *name = "hub_rate"; *is_input = 1; return &m->hub_rate;
-    case vr_sample_time: *name = "sample_time"; return &m->p.sample_time;
-    case vr_lambda1: *name = "lambda1"; return &m->p.lambda1;
-    case vr_eps1: *name = "eps1"; return &m->p.eps1;
-    case vr_inertia: *name = "inertia"; return &m->p.inertia;
-    case vr_damping: *name = "damping"; return &m->p.damping;
-    case vr_stiffness: *name = "stiffness"; return &m->p.stiffness;
-    case vr_coulomb_friction: *name = "coulomb_friction"; return &m->p.coulomb_friction;
-    case vr_eta: *name = "eta"; return &m->p.eta;
-    case vr_phi: *name = "phi"; return &m->p.phi;
-    case vr_torque_limit: *name = "torque_limit"; return &m->p.torque_limit;
-    case vr_kp: *name = "kp"; return &m->p.kp;
-    case vr_kd: *name = "kd"; return &m->p.kd;
-    default: *name = NULL; return NULL;
-    }
-}
-
-fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
-{
-    const char *name;
-    int is_input;
-    double *slot;
-
-    if (vr == vr_torque || vr == vr_sigma) {
-        return output(comp, vr == vr_torque ? 0 : 1, value);
-    }
-    slot = real_slot(&comp->data, vr, &name, &is_input);
-    if (slot == NULL) {
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    *value = *slot;
-    return fmi2OK;
-}
-
-fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value)
-{
-    const char *name;
-    int is_input;
-    double *slot;
-    char v[PY_REPR_SIZE];
-
-    if (vr == vr_torque || vr == vr_sigma) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output '%s' cannot be set", vr == vr_torque ? "torque" : "sigma");
-        return fmi2Error;
-    }
-    slot = real_slot(&comp->data, vr, &name, &is_input);
-    if (slot == NULL) {
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    if (is_input) {
-        if (!isfinite(value)) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "input '%s' must be finite, got %s", name,
-                    py_repr_float(v, value));
-            return fmi2Error;
-        }
-        *slot = value;
-        comp->data.inputs_set = 1;
-        return fmi2OK;
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *slot = value; /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
-}
-
-/* the Integer parameters (the choices, carried as their item codes) */
-fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
-{
-    switch (vr) {
-    case vr_mode: *value = comp->data.p.mode; return fmi2OK;
-    case vr_law: *value = comp->data.p.law; return fmi2OK;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-}
-
-fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
-{
-    int *target;
-    const char *name;
-
-    switch (vr) {
-    case vr_mode: target = &comp->data.p.mode; name = "mode"; break;
-    case vr_law: target = &comp->data.p.law; name = "law"; break;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *target = value; /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
-}
-
-fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "String", vr);
-}
-
-fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "String", vr);
+    return output(comp, vr == vr_torque ? 0 : 1, value);
 }

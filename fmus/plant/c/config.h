@@ -8,7 +8,9 @@
  * vr.h and guid.h are generated at build time (fmus/c_fmu.py) from the plant's interface declaration,
  * fmus/plant/interface.py: the ValueReference enum (vr_<name>, the same numbers as the Python plant
  * FMU), the Formulation enumeration (Formulation_physical, ..., Formulation_name(), Formulation_ITEMS)
- * and the start values (START_<name>, from fmus/plant/params.py DEFAULTS).
+ * the start values (START_<name>, from fmus/plant/params.py DEFAULTS) and the size MAX_MODES (the
+ * declaration's, fmus/plant/params.py); variables.h, the table of every variable's ModelData member, from
+ * which the shared fmus/c/fmu_variables.c sets the start values and implements get and set.
  */
 #ifndef PLANT_C_CONFIG_H
 #define PLANT_C_CONFIG_H
@@ -19,8 +21,7 @@
 #define MODEL_IDENTIFIER plant_c
 #define MODEL_IDENTIFIER_STRING "plant_c"
 
-/* sizes */
-#define MAX_MODES 8                              /* q1..q8 */
+/* sizes (MAX_MODES, q1..q8, from vr.h) */
 #define MAX_COORDS (1 + MAX_MODES)               /* theta, q1..qN */
 #define MAX_STATES (2 * MAX_COORDS)              /* 18 */
 

@@ -1,6 +1,6 @@
 /*
- * model.c -- the single flexible-link plant: start values, model construction from the parameters,
- * exact zero-order-hold stepping, and get/set by value reference.
+ * model.c -- the single flexible-link plant: model construction from the parameters, exact
+ * zero-order-hold stepping and the outputs (start values, get and set: the shared fmu_variables.c).
  *
  * Formulations (parameter `formulation`, an Enumeration; the Formulation_* constants of vr.h):
  *   "physical"     assumed modes with clamped-free beam shapes, generalised coordinates [theta, q1..qN]:
@@ -36,40 +36,11 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_variables.h"
 #include "linalg.h"
 #include "pyrepr.h"
 
 #define PI 3.14159265358979323846
-
-/* ------------------------------------------------------------------------------------------------ */
-/* start values                                                                                     */
-/* ------------------------------------------------------------------------------------------------ */
-
-void model_set_start_values(ModelInstance *comp)
-{
-    ModelData *m = &comp->data;
-    static const double zeta_starts[MAX_MODES] = {START_zeta1, START_zeta2, START_zeta3, START_zeta4,
-                                                  START_zeta5, START_zeta6, START_zeta7, START_zeta8};
-
-    memset(m, 0, sizeof *m);
-    m->length = START_length;
-    m->width = START_width;
-    m->thickness = START_thickness;
-    m->youngs_modulus = START_youngs_modulus;
-    m->density = START_density;
-    m->hub_inertia = START_hub_inertia;
-    m->tip_mass = START_tip_mass;
-    m->motor_gain = START_motor_gain;
-    m->hub_friction = START_hub_friction;
-    m->theta0 = START_theta0;
-    memcpy(m->zeta, zeta_starts, sizeof m->zeta);
-    m->n_modes = START_n_modes;
-    m->formulation = START_formulation;
-    m->torque = START_torque;
-    m->built = 0;
-    m->have_zoh = 0;
-}
 
 /* ------------------------------------------------------------------------------------------------ */
 /* parameter checks (messages and order as fmus.plant.params.PhysicalParams.validated, then the FMU's  */
@@ -334,11 +305,10 @@ fmi2Status model_exit_initialization(ModelInstance *comp)
 /* outputs (fmus.plant.models.LinearPlant.outputs, in the same operations)                          */
 /* ------------------------------------------------------------------------------------------------ */
 
-#define N_OUTPUTS (4 + MAX_MODES)
-static const char *const OUTPUT_NAMES[N_OUTPUTS] = {"hub_angle", "hub_rate", "tip_deflection", "tip_arc",
-                                                    "q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8"};
+#define N_OUTPUTS (4 + MAX_MODES)        /* hub_angle, hub_rate, tip_deflection, tip_arc, q1..q8 */
+#define OUTPUT_NAME(k) (fmu_variable(vr_hub_angle + (fmi2ValueReference)(k))->name)
 
-/* output k (OUTPUT_NAMES order) of the state x.  Before a successful fmi2ExitInitializationMode the
+/* output k (value reference vr_hub_angle + k) of the state x.  Before a successful fmi2ExitInitializationMode the
    outputs are those of the initial state [theta0, 0, ...] (hub_angle = theta0, tip_arc = length theta0);
    read_output first checks the parameters they need. */
 static double output_value(const ModelData *m, const double *x, int k)
@@ -359,20 +329,6 @@ static double output_value(const ModelData *m, const double *x, int k)
         return k == 2 ? tip : m->length * x[0] + tip;
     default: /* q_(k-3) */
         return k - 3 <= m->nq ? x[k - 3] : 0.0;
-    }
-}
-
-/* the output index of a value reference, -1 if it is not an output */
-static int output_index(fmi2ValueReference vr)
-{
-    switch (vr) {
-    case vr_hub_angle: return 0;
-    case vr_hub_rate: return 1;
-    case vr_tip_deflection: return 2;
-    case vr_tip_arc: return 3;
-    case vr_q1: case vr_q2: case vr_q3: case vr_q4: case vr_q5: case vr_q6: case vr_q7: case vr_q8:
-        return 4 + (int)(vr - vr_q1);
-    default: return -1;
     }
 }
 
@@ -399,7 +355,7 @@ static fmi2Status read_output(ModelInstance *comp, int k, fmi2Real *value)
     v = output_value(m, m->x, k);
     if (!isfinite(v)) {
         *value = m->given[k];
-        fmu_fail(comp, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAMES[k], py_repr_float(num, v),
+        fmu_fail(comp, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAME(k), py_repr_float(num, v),
                  py_repr_float(when, comp->time));
         return fmi2Error;
     }
@@ -471,7 +427,7 @@ fmi2Status model_do_step(ModelInstance *comp, double h)
     for (i = 0; i < N_OUTPUTS; i++) {
         double v = output_value(m, xn, i);
         if (!isfinite(v)) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAMES[i],
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAME(i),
                     py_repr_float(a, v), py_repr_float(b, t));
             return fmi2Error;
         }
@@ -487,131 +443,8 @@ fmi2Status model_do_step(ModelInstance *comp, double h)
     return fmi2OK;
 }
 
-/* ------------------------------------------------------------------------------------------------ */
-/* get and set                                                                                      */
-/* ------------------------------------------------------------------------------------------------ */
-
-fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
+/* the outputs (the shared get reads every other variable from its ModelData member) */
+fmi2Status model_get_output(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
 {
-    const ModelData *m = &comp->data;
-    const int k = output_index(vr);
-
-    if (k >= 0) {
-        return read_output(comp, k, value);
-    }
-    switch (vr) {
-    case vr_torque: *value = m->torque; return fmi2OK;
-    case vr_length: *value = m->length; return fmi2OK;
-    case vr_width: *value = m->width; return fmi2OK;
-    case vr_thickness: *value = m->thickness; return fmi2OK;
-    case vr_youngs_modulus: *value = m->youngs_modulus; return fmi2OK;
-    case vr_density: *value = m->density; return fmi2OK;
-    case vr_hub_inertia: *value = m->hub_inertia; return fmi2OK;
-    case vr_tip_mass: *value = m->tip_mass; return fmi2OK;
-    case vr_motor_gain: *value = m->motor_gain; return fmi2OK;
-    case vr_hub_friction: *value = m->hub_friction; return fmi2OK;
-    case vr_theta0: *value = m->theta0; return fmi2OK;
-    case vr_zeta1: case vr_zeta2: case vr_zeta3: case vr_zeta4:
-    case vr_zeta5: case vr_zeta6: case vr_zeta7: case vr_zeta8:
-        *value = m->zeta[vr - vr_zeta1];
-        return fmi2OK;
-    default:
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-}
-
-fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value)
-{
-    ModelData *m = &comp->data;
-    double *target = NULL;
-    const char *name = NULL;
-    char zname[16];
-
-    switch (vr) {
-    case vr_torque:
-        if (!isfinite(value)) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "input 'torque' must be finite, got %.17g", value);
-            return fmi2Error;
-        }
-        m->torque = value;
-        return fmi2OK;
-    case vr_length: target = &m->length; name = "length"; break;
-    case vr_width: target = &m->width; name = "width"; break;
-    case vr_thickness: target = &m->thickness; name = "thickness"; break;
-    case vr_youngs_modulus: target = &m->youngs_modulus; name = "youngs_modulus"; break;
-    case vr_density: target = &m->density; name = "density"; break;
-    case vr_hub_inertia: target = &m->hub_inertia; name = "hub_inertia"; break;
-    case vr_tip_mass: target = &m->tip_mass; name = "tip_mass"; break;
-    case vr_motor_gain: target = &m->motor_gain; name = "motor_gain"; break;
-    case vr_hub_friction: target = &m->hub_friction; name = "hub_friction"; break;
-    case vr_theta0: target = &m->theta0; name = "theta0"; break;
-    case vr_zeta1: case vr_zeta2: case vr_zeta3: case vr_zeta4:
-    case vr_zeta5: case vr_zeta6: case vr_zeta7: case vr_zeta8:
-        target = &m->zeta[vr - vr_zeta1];
-        snprintf(zname, sizeof zname, "zeta%u", (unsigned)(vr - vr_zeta1 + 1));
-        name = zname;
-        break;
-    case vr_hub_angle: case vr_hub_rate: case vr_tip_deflection: case vr_tip_arc:
-    case vr_q1: case vr_q2: case vr_q3: case vr_q4: case vr_q5: case vr_q6: case vr_q7: case vr_q8:
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output value reference %u cannot be set", (unsigned)vr);
-        return fmi2Error;
-    default:
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *target = value; /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
-}
-
-/* Integer and Enumeration variables (FMI 2.0 carries an Enumeration through fmi2Get/SetInteger) */
-fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
-{
-    switch (vr) {
-    case vr_n_modes: *value = comp->data.n_modes; return fmi2OK;
-    case vr_formulation: *value = comp->data.formulation; return fmi2OK;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-}
-
-fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
-{
-    int *target;
-    const char *name;
-
-    switch (vr) {
-    case vr_n_modes: target = &comp->data.n_modes; name = "n_modes"; break;
-    case vr_formulation: target = &comp->data.formulation; name = "formulation"; break;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *target = value; /* checked in fmi2ExitInitializationMode */
-    return fmi2OK;
-}
-
-fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "String", vr);
-}
-
-fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "String", vr);
+    return read_output(comp, (int)(vr - vr_hub_angle), value);
 }

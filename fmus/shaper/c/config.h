@@ -8,7 +8,8 @@
  *
  * vr.h and guid.h are generated at build time (fmus/c_fmu.py) from fmus/shaper/interface.py: the
  * ValueReference enum (vr_<name>, the same numbers as the Python twin), the ShaperType items (the
- * registry's types, 'none' and 'impulses') and the start values (START_<name>).
+ * registry's types, 'none' and 'impulses'), the start values (START_<name>) and MAX_MODES; variables.h,
+ * the table of every variable's ModelData member, read by the shared fmu_variables.c.
  */
 #ifndef SHAPER_C_CONFIG_H
 #define SHAPER_C_CONFIG_H
@@ -19,6 +20,13 @@
 
 #define MODEL_IDENTIFIER shaper_c
 #define MODEL_IDENTIFIER_STRING "shaper_c"
+
+/* model.c drops its preview shaper when a parameter changes (fmu_variables.h) */
+#define HAS_MODEL_ON_SET
+
+#if SHAPER_MAX_MODES != MAX_MODES
+#error "shaper_math.h SHAPER_MAX_MODES differs from the declaration's MAX_MODES (fmus/shaper/interface.py)"
+#endif
 
 typedef struct {
     /* parameters (causality parameter, variability fixed) */

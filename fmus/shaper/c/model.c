@@ -1,7 +1,8 @@
 /*
- * model.c -- the FMI side of the C shaper `shaper_c`: start values, the design from the parameters (as
+ * model.c -- the FMI side of the C shaper `shaper_c`: the design from the parameters (as
  * smsi_shaper_fmu.py's _design, the same checks in the same order and the same messages), stepping and
- * get/set by value reference.  The design math is shaper_math.c, the online shaper shaper_online.c.
+ * the output.  The design math is shaper_math.c, the online shaper shaper_online.c; start values, get
+ * and set are the shared fmu_variables.c (config.h: HAS_MODEL_ON_SET).
  *
  *   - `reference` = sum_i A_i command(t - t_i) at the FMU's current time, direct feedthrough from
  *     `command`; initial_command before the start time (setupExperiment's startTime).
@@ -18,31 +19,10 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_variables.h"
 #include "pyrepr.h"
 
 #define PI 3.14159265358979323846 /* math.pi */
-
-void model_set_start_values(ModelInstance *comp)
-{
-    ModelData *m = &comp->data;
-    static const double wn_starts[SHAPER_MAX_MODES] = {START_wn1, START_wn2, START_wn3, START_wn4};
-    static const double zeta_starts[SHAPER_MAX_MODES] = {START_zeta1, START_zeta2, START_zeta3, START_zeta4};
-
-    /* the layer has released every fmu_alloc block (fmi2Reset) or nothing was allocated yet */
-    memset(m, 0, sizeof *m);
-    m->type = START_type;
-    m->n_modes = START_n_modes;
-    m->impulses = NULL;                  /* START_impulses, "" */
-    m->digitise_period = START_digitise_period;
-    m->vtol = START_vtol;
-    m->initial_command = START_initial_command;
-    memcpy(m->wn, wn_starts, sizeof m->wn);
-    memcpy(m->zeta, zeta_starts, sizeof m->zeta);
-    m->command = START_command;
-    m->built = 0;
-    m->preview_valid = 0;
-}
 
 /* ------------------------------------------------------------------------------------------------ */
 /* the design (smsi_shaper_fmu.py _design)                                                         */
@@ -296,141 +276,17 @@ static fmi2Status reference(ModelInstance *comp, fmi2Real *value)
     return fmi2OK;
 }
 
-/* ------------------------------------------------------------------------------------------------ */
-/* get and set                                                                                      */
-/* ------------------------------------------------------------------------------------------------ */
-
-/* the storage of a Real parameter (with its name); NULL for anything else */
-static double *real_parameter(ModelData *m, fmi2ValueReference vr, const char **name)
+fmi2Status model_get_output(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
 {
-    static const char *const WN[SHAPER_MAX_MODES] = {"wn1", "wn2", "wn3", "wn4"};
-    static const char *const ZETA[SHAPER_MAX_MODES] = {"zeta1", "zeta2", "zeta3", "zeta4"};
-
-    switch (vr) {
-    case vr_digitise_period: *name = "digitise_period"; return &m->digitise_period;
-    case vr_vtol: *name = "vtol"; return &m->vtol;
-    case vr_initial_command: *name = "initial_command"; return &m->initial_command;
-    case vr_wn1: *name = WN[0]; return &m->wn[0];
-    case vr_wn2: *name = WN[1]; return &m->wn[1];
-    case vr_wn3: *name = WN[2]; return &m->wn[2];
-    case vr_wn4: *name = WN[3]; return &m->wn[3];
-    case vr_zeta1: *name = ZETA[0]; return &m->zeta[0];
-    case vr_zeta2: *name = ZETA[1]; return &m->zeta[1];
-    case vr_zeta3: *name = ZETA[2]; return &m->zeta[2];
-    case vr_zeta4: *name = ZETA[3]; return &m->zeta[3];
-    default: *name = NULL; return NULL;
-    }
+    (void)vr; /* the one output, reference */
+    return reference(comp, value);
 }
 
-fmi2Status model_get_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
+/* a parameter changed: the preview shaper of initialization mode no longer holds */
+void model_on_set(ModelInstance *comp, fmi2ValueReference vr, const FmuVariable *v)
 {
-    const char *name;
-    double *slot;
-
-    if (vr == vr_reference) {
-        return reference(comp, value);
-    }
-    if (vr == vr_command) {
-        *value = comp->data.command;
-        return fmi2OK;
-    }
-    slot = real_parameter(&comp->data, vr, &name);
-    if (slot == NULL) {
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    *value = *slot;
-    return fmi2OK;
-}
-
-fmi2Status model_set_real(ModelInstance *comp, fmi2ValueReference vr, fmi2Real value)
-{
-    const char *name;
-    double *slot;
-    char v[PY_REPR_SIZE];
-
-    if (vr == vr_reference) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output 'reference' cannot be set");
-        return fmi2Error;
-    }
-    if (vr == vr_command) {
-        if (!isfinite(value)) {
-            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "input 'command' must be finite, got %s", py_repr_float(v, value));
-            return fmi2Error;
-        }
-        comp->data.command = value;
-        return fmi2OK;
-    }
-    slot = real_parameter(&comp->data, vr, &name);
-    if (slot == NULL) {
-        return fmu_unknown_vr(comp, "Real", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *slot = value; /* checked when the shaper is designed */
-    discard_preview(comp);
-    return fmi2OK;
-}
-
-/* the Integer parameters (the choice `type` as its item code) */
-fmi2Status model_get_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer *value)
-{
-    switch (vr) {
-    case vr_type: *value = comp->data.type; return fmi2OK;
-    case vr_n_modes: *value = comp->data.n_modes; return fmi2OK;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-}
-
-fmi2Status model_set_integer(ModelInstance *comp, fmi2ValueReference vr, fmi2Integer value)
-{
-    int *target;
-    const char *name;
-
-    switch (vr) {
-    case vr_type: target = &comp->data.type; name = "type"; break;
-    case vr_n_modes: target = &comp->data.n_modes; name = "n_modes"; break;
-    default: return fmu_unknown_vr(comp, "Integer", vr);
-    }
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    *target = value; /* checked when the shaper is designed */
-    discard_preview(comp);
-    return fmi2OK;
-}
-
-fmi2Status model_get_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean *value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_set_boolean(ModelInstance *comp, fmi2ValueReference vr, fmi2Boolean value)
-{
-    (void)value;
-    return fmu_unknown_vr(comp, "Boolean", vr);
-}
-
-fmi2Status model_get_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String *value)
-{
-    if (vr != vr_impulses) {
-        return fmu_unknown_vr(comp, "String", vr);
-    }
-    *value = comp->data.impulses != NULL ? comp->data.impulses : START_impulses;
-    return fmi2OK;
-}
-
-fmi2Status model_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String value)
-{
-    fmi2Status status;
-
-    if (vr != vr_impulses) {
-        return fmu_unknown_vr(comp, "String", vr);
-    }
-    status = fmu_set_string_parameter(comp, "impulses", &comp->data.impulses, value);
-    if (status == fmi2OK) {
+    (void)vr;
+    if (v->causality == FMU_PARAMETER) {
         discard_preview(comp);
     }
-    return status;
 }
