@@ -35,7 +35,8 @@ from .plant.interface import INTERFACE as _plant_interface
 from .shaper.interface import INTERFACE as _shaper_interface
 from .model_description import model_description_xml, variables_header, vr_header, write_c_interface
 
-GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99"]
+GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99",
+             "-fvisibility=hidden", "-Wl,-Bsymbolic"]   # only the fmi2* functions exported, bound inside
 GENERATED_HEADERS = ("vr.h", "guid.h", "variables.h")
 SHARED_C_DIR = Path(__file__).resolve().parent / "c"      # fmus/c: the layer every C model uses unchanged
 SHARED_UNITS = ("fmi2_layer", "fmu_variables", "linalg", "pyrepr")   # what fmus/c holds (name.c + name.h each)

@@ -341,3 +341,133 @@ def test_without_the_flag_fmpy_compile_links_no_libm(native, tmp_path, host):
     assert "libm.so" not in subprocess.run(["readelf", "-d", str(so)], capture_output=True, text=True).stdout
     res = run_host(host, Spec(name, out), tmp_path, {}, "run", steps=5)
     assert res.returncode == 2 and "undefined symbol" in res.stderr, res.stderr
+
+
+# --------------------------------------------------------------- several FMUs in one process (issue 18)
+
+#: The co-simulation functions of fmi2Functions.h: all a native binary exports.
+FMI2_CS_FUNCTIONS = {f"fmi2{n}" for n in (
+    "GetTypesPlatform", "GetVersion", "SetDebugLogging", "Instantiate", "FreeInstance", "SetupExperiment",
+    "EnterInitializationMode", "ExitInitializationMode", "Terminate", "Reset", "GetReal", "GetInteger",
+    "GetBoolean", "GetString", "SetReal", "SetInteger", "SetBoolean", "SetString", "GetFMUstate",
+    "SetFMUstate", "FreeFMUstate", "SerializedFMUstateSize", "SerializeFMUstate", "DeSerializeFMUstate",
+    "GetDirectionalDerivative", "SetRealInputDerivatives", "GetRealOutputDerivatives", "DoStep",
+    "CancelStep", "GetStatus", "GetRealStatus", "GetIntegerStatus", "GetBooleanStatus", "GetStringStatus")}
+SOURCE_HOST_C = Path(__file__).resolve().parent / "c" / "source_host.c"
+SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_only_the_fmi2_functions_are_exported(native, name):
+    """Hidden visibility: the binary's dynamic symbol table defines the 34 co-simulation functions and
+    nothing else (before: 30-46 internals such as model_do_step, fmu_log, la_expm as well)."""
+    so = native[name] / "binaries" / "linux64" / f"{name}.so"
+    res = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert {line.split()[-1] for line in res.stdout.splitlines() if line.strip()} == FMI2_CS_FUNCTIONS
+
+
+@pytest.mark.parametrize("first, second", [("plant_c", "controller_c"), ("shaper_c", "command_c"),
+                                           ("controller_c", "plant_c")])
+def test_two_fmus_loaded_with_rtld_global_both_run_as_alone(host, native, tmp_path, first, second):
+    """One process loads one FMU with RTLD_GLOBAL, then another: each runs its life cycle, reset and
+    interleaved instances with the results it gives alone (before hidden visibility and -Bsymbolic the
+    second's fmi2Instantiate called the first's model code and aborted: malloc(): corrupted top size)."""
+    paths, alone = [], []
+    for k, name in enumerate((first, second)):
+        spec = Spec(name, native[name])
+        text = spec.text(CASES[name][-1], "run", steps=300)
+        path = tmp_path / f"{k}-{name}.spec"
+        path.write_text("global\n" + text)
+        paths.append(path)
+        res = run_host(host, spec, tmp_path, CASES[name][-1], "run", steps=300)
+        assert res.returncode == 0, res.stderr
+        alone.append(res.stdout)
+    res = subprocess.run([str(host), *map(str, paths), *map(str, paths)], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    parts = [p for p in res.stdout.split("check spec ") if p]
+    assert len(parts) == 4
+    for k, part in enumerate(parts):
+        assert part.split("\n", 1)[1] == alone[k % 2], f"spec {k + 1} differs from its run alone"
+
+
+def _source_object(native_dir: Path, name: str, out: Path, flags: list[str]) -> Path:
+    """The FMU's shipped sources compiled as a source FMU (FMI2_FUNCTION_PREFIX=<name>_) into one
+    relocatable object whose only global symbols are the prefixed fmi2 functions (ld -r, then
+    objcopy --localize-hidden: what documentation/index.html tells a host to do)."""
+    src = native_dir / "sources"
+    md = read_model_description(str(native_dir / "modelDescription.xml"))
+    objects = []
+    for f in md.buildConfigurations[0].sourceFileSets[0].sourceFiles:
+        obj = out / f"{name}-{Path(f).stem}.o"
+        _gcc(["-std=c99", "-O1" if flags else "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden", *flags,
+              f"-DFMI2_FUNCTION_PREFIX={name}_", "-I", str(src), "-I", str(fmi2_include_dir()), "-c", str(src / f),
+              "-o", str(obj)])
+        objects.append(str(obj))
+    merged = out / f"{name}.o"
+    for cmd in (["ld", "-r", "-o", str(merged), *objects], ["objcopy", "--localize-hidden", str(merged)]):
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        assert res.returncode == 0, " ".join(cmd) + "\n" + res.stderr
+    return merged
+
+
+def _fmpy_closed_loop(native, steps: int, h: float, reference: float) -> list[str]:
+    """source_host's loop through fmpy on the two binaries: the same calls, the same order."""
+    slaves = {}
+    for name in ("plant_c", "controller_c"):
+        md = read_model_description(str(native[name] / "modelDescription.xml"))
+        slaves[name] = FMU2Slave(guid=md.guid, unzipDirectory=str(native[name]), modelIdentifier=name,
+                                 instanceName=name)
+    plant, ctrl = slaves["plant_c"], slaves["controller_c"]
+    for s in (plant, ctrl):
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+    for s in (plant, ctrl):
+        s.enterInitializationMode()
+    for s in (plant, ctrl):
+        s.exitInitializationMode()
+    rows = []
+    for k in range(steps):
+        t = k * h
+        angle, rate = plant.getReal([1, 2])
+        ctrl.setReal([0, 1, 2], [reference, angle, rate])
+        torque, = ctrl.getReal([3])
+        plant.setReal([0], [torque])
+        rows.append(" ".join(x.hex() for x in (t, angle, rate, torque)))
+        plant.doStep(t, h)
+        ctrl.doStep(t, h)
+    for s in (plant, ctrl):
+        s.terminate()
+        s.freeInstance()
+    return rows
+
+
+def _c_hex(line: str) -> str:
+    return " ".join(float.fromhex(x).hex() for x in line.split())
+
+
+@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+def test_two_source_fmus_link_into_one_executable(native, tmp_path, sanitize):
+    """plant_c and controller_c compiled from their sources with their prefixes link into one
+    executable (before: 59 multiple definitions) and run a closed loop that equals the same loop through
+    fmpy on the two binaries bit for bit; also with ASan + UBSan."""
+    flags = SANITIZE if sanitize else []
+    objects = [_source_object(native[n], n, tmp_path, flags) for n in ("plant_c", "controller_c")]
+    for obj in objects:
+        res = subprocess.run(["nm", "--defined-only", "--extern-only", str(obj)], capture_output=True, text=True)
+        name = obj.stem
+        assert {line.split()[-1] for line in res.stdout.splitlines()} == {f"{name}_{f}" for f in FMI2_CS_FUNCTIONS}
+    exe = tmp_path / "source_host"
+    _gcc(["-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", *flags, "-I", str(fmi2_include_dir()),
+          str(SOURCE_HOST_C), *map(str, objects), "-o", str(exe), "-lm"])
+    guids = [read_model_description(str(native[n] / "modelDescription.xml")).guid for n in ("plant_c", "controller_c")]
+    steps, h, reference = 400, 0.005, 1.0
+    res = subprocess.run([str(exe), *guids, str(steps), repr(h), repr(reference)], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    lines = res.stdout.splitlines()
+    assert lines[0] == "check versions 2.0 2.0"
+    rows = [_c_hex(line) for line in lines[1:]]
+    assert rows == _fmpy_closed_loop(native, steps, h, reference)
+    assert abs(float.fromhex(rows[-1].split()[1]) - reference) < 0.05     # the loop did slew to the reference

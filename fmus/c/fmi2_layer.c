@@ -23,6 +23,38 @@
 
 #include "fmi2_layer.h"
 
+/* The names of the fmi2 functions (FMI 2.0.4 section 2.1).  Compiled into a shared library (our
+   binaries/linux64 build, `fmpy compile`) they are the plain fmi2* names.  Compiled into a host as a
+   source FMU or a static library, define FMI2_FUNCTION_PREFIX as the model identifier and an
+   underscore (-DFMI2_FUNCTION_PREFIX=plant_c_; sources/buildDescription.xml says so) and they are
+   plant_c_fmi2*, so several of our FMUs link into one executable.  fmpy's fmi2Functions.h ignores the
+   prefix, so the names are made here, and declared here with default visibility: the build hides every
+   other symbol (-fvisibility=hidden). */
+#define FMU_CAT3(a, b, c) a##b##c
+#define FMU_NAME3(a, b, c) FMU_CAT3(a, b, c)
+#ifdef FMI2_FUNCTION_PREFIX
+#define FMI2_NAME(name) FMU_NAME3(FMI2_FUNCTION_PREFIX, fmi2, name)
+#else
+#define FMI2_NAME(name) FMU_CAT3(, fmi2, name)
+#endif
+#if defined(__GNUC__)
+#define FMU_EXPORT __attribute__((visibility("default")))
+#else
+#define FMU_EXPORT
+#endif
+
+#define FMU_DECLARE(name) FMU_EXPORT FMU_CAT3(fmi2, name, TYPE) FMI2_NAME(name);
+FMU_DECLARE(GetTypesPlatform) FMU_DECLARE(GetVersion) FMU_DECLARE(SetDebugLogging) FMU_DECLARE(Instantiate)
+FMU_DECLARE(FreeInstance) FMU_DECLARE(SetupExperiment) FMU_DECLARE(EnterInitializationMode)
+FMU_DECLARE(ExitInitializationMode) FMU_DECLARE(Terminate) FMU_DECLARE(Reset) FMU_DECLARE(GetReal)
+FMU_DECLARE(GetInteger) FMU_DECLARE(GetBoolean) FMU_DECLARE(GetString) FMU_DECLARE(SetReal)
+FMU_DECLARE(SetInteger) FMU_DECLARE(SetBoolean) FMU_DECLARE(SetString) FMU_DECLARE(GetFMUstate)
+FMU_DECLARE(SetFMUstate) FMU_DECLARE(FreeFMUstate) FMU_DECLARE(SerializedFMUstateSize)
+FMU_DECLARE(SerializeFMUstate) FMU_DECLARE(DeSerializeFMUstate) FMU_DECLARE(GetDirectionalDerivative)
+FMU_DECLARE(SetRealInputDerivatives) FMU_DECLARE(GetRealOutputDerivatives) FMU_DECLARE(DoStep)
+FMU_DECLARE(CancelStep) FMU_DECLARE(GetStatus) FMU_DECLARE(GetRealStatus) FMU_DECLARE(GetIntegerStatus)
+FMU_DECLARE(GetBooleanStatus) FMU_DECLARE(GetStringStatus)
+
 static const char *const CATEGORY_NAMES[LOG_N_CATEGORIES] = {"logEvents", "logStatusWarning", "logStatusError"};
 
 #define MASK_ANY (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR | FMU_FATAL)
@@ -273,17 +305,17 @@ static fmi2Status not_supported(ModelInstance *comp, const char *function)
 /* inquire platform and version, logging                                                           */
 /* ------------------------------------------------------------------------------------------------ */
 
-const char *fmi2GetTypesPlatform(void)
+const char *FMI2_NAME(GetTypesPlatform)(void)
 {
     return fmi2TypesPlatform;
 }
 
-const char *fmi2GetVersion(void)
+const char *FMI2_NAME(GetVersion)(void)
 {
     return fmi2Version;
 }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+fmi2Status FMI2_NAME(SetDebugLogging)(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
     ModelInstance *comp = (ModelInstance *)c;
@@ -349,7 +381,7 @@ static void default_free(void *p)
     free(p);
 }
 
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+fmi2Component FMI2_NAME(Instantiate)(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
@@ -415,7 +447,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     return (fmi2Component)comp;
 }
 
-void fmi2FreeInstance(fmi2Component c)
+void FMI2_NAME(FreeInstance)(fmi2Component c)
 {
     ModelInstance *comp = (ModelInstance *)c;
     fmi2CallbackFreeMemory free_memory;
@@ -434,7 +466,7 @@ void fmi2FreeInstance(fmi2Component c)
 /* initialization, termination, reset                                                              */
 /* ------------------------------------------------------------------------------------------------ */
 
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+fmi2Status FMI2_NAME(SetupExperiment)(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     ModelInstance *comp = (ModelInstance *)c;
@@ -455,7 +487,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     return fmi2OK;
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+fmi2Status FMI2_NAME(EnterInitializationMode)(fmi2Component c)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
@@ -467,7 +499,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     return fmi2OK;
 }
 
-fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+fmi2Status FMI2_NAME(ExitInitializationMode)(fmi2Component c)
 {
     ModelInstance *comp = (ModelInstance *)c;
     fmi2Status status;
@@ -486,7 +518,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     return status;
 }
 
-fmi2Status fmi2Terminate(fmi2Component c)
+fmi2Status FMI2_NAME(Terminate)(fmi2Component c)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
@@ -498,7 +530,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     return fmi2OK;
 }
 
-fmi2Status fmi2Reset(fmi2Component c)
+fmi2Status FMI2_NAME(Reset)(fmi2Component c)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
@@ -520,16 +552,16 @@ fmi2Status fmi2Reset(fmi2Component c)
 /* getting and setting variable values                                                             */
 /* ------------------------------------------------------------------------------------------------ */
 
-#define GETTER(fname, ctype, model_fn)                                                                  \
-    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[])         \
+#define GETTER(name, ctype, model_fn)                                                                   \
+    fmi2Status FMI2_NAME(name)(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, ctype value[]) \
     {                                                                                                   \
         ModelInstance *comp = (ModelInstance *)c;                                                       \
         fmi2Status status = fmi2OK;                                                                     \
         size_t i;                                                                                       \
-        if (!check_state(comp, #fname, MASK_GET)) {                                                     \
+        if (!check_state(comp, "fmi2" #name, MASK_GET)) {                                                     \
             return fmi2Error;                                                                           \
         }                                                                                               \
-        CHECK_ARRAYS(comp, #fname, vr, nvr, value);                                                     \
+        CHECK_ARRAYS(comp, "fmi2" #name, vr, nvr, value);                                                     \
         for (i = 0; i < nvr; i++) {                                                                     \
             fmi2Status s = model_fn(comp, vr[i], &value[i]);                                            \
             if (s > status) {                                                                           \
@@ -542,16 +574,17 @@ fmi2Status fmi2Reset(fmi2Component c)
         return status;                                                                                  \
     }
 
-#define SETTER(fname, ctype, model_fn)                                                                  \
-    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const ctype value[])   \
+#define SETTER(name, ctype, model_fn)                                                                   \
+    fmi2Status FMI2_NAME(name)(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,            \
+                               const ctype value[])                                                    \
     {                                                                                                   \
         ModelInstance *comp = (ModelInstance *)c;                                                       \
         fmi2Status status = fmi2OK;                                                                     \
         size_t i;                                                                                       \
-        if (!check_state(comp, #fname, MASK_SET)) {                                                     \
+        if (!check_state(comp, "fmi2" #name, MASK_SET)) {                                                     \
             return fmi2Error;                                                                           \
         }                                                                                               \
-        CHECK_ARRAYS(comp, #fname, vr, nvr, value);                                                     \
+        CHECK_ARRAYS(comp, "fmi2" #name, vr, nvr, value);                                                     \
         for (i = 0; i < nvr; i++) {                                                                     \
             fmi2Status s = model_fn(comp, vr[i], value[i]);                                             \
             if (s > status) {                                                                           \
@@ -564,45 +597,45 @@ fmi2Status fmi2Reset(fmi2Component c)
         return status;                                                                                  \
     }
 
-GETTER(fmi2GetReal, fmi2Real, model_get_real)
-GETTER(fmi2GetInteger, fmi2Integer, model_get_integer)
-GETTER(fmi2GetBoolean, fmi2Boolean, model_get_boolean)
-GETTER(fmi2GetString, fmi2String, model_get_string)
-SETTER(fmi2SetReal, fmi2Real, model_set_real)
-SETTER(fmi2SetInteger, fmi2Integer, model_set_integer)
-SETTER(fmi2SetBoolean, fmi2Boolean, model_set_boolean)
-SETTER(fmi2SetString, fmi2String, model_set_string)
+GETTER(GetReal, fmi2Real, model_get_real)
+GETTER(GetInteger, fmi2Integer, model_get_integer)
+GETTER(GetBoolean, fmi2Boolean, model_get_boolean)
+GETTER(GetString, fmi2String, model_get_string)
+SETTER(SetReal, fmi2Real, model_set_real)
+SETTER(SetInteger, fmi2Integer, model_set_integer)
+SETTER(SetBoolean, fmi2Boolean, model_set_boolean)
+SETTER(SetString, fmi2String, model_set_string)
 
 /* ------------------------------------------------------------------------------------------------ */
 /* FMU state and directional derivatives: not supported (canGetAndSetFMUstate="false")             */
 /* ------------------------------------------------------------------------------------------------ */
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+fmi2Status FMI2_NAME(GetFMUstate)(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     (void)FMUstate;
     return not_supported((ModelInstance *)c, "fmi2GetFMUstate");
 }
 
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+fmi2Status FMI2_NAME(SetFMUstate)(fmi2Component c, fmi2FMUstate FMUstate)
 {
     (void)FMUstate;
     return not_supported((ModelInstance *)c, "fmi2SetFMUstate");
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+fmi2Status FMI2_NAME(FreeFMUstate)(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     (void)FMUstate;
     return not_supported((ModelInstance *)c, "fmi2FreeFMUstate");
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+fmi2Status FMI2_NAME(SerializedFMUstateSize)(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     (void)FMUstate;
     (void)size;
     return not_supported((ModelInstance *)c, "fmi2SerializedFMUstateSize");
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+fmi2Status FMI2_NAME(SerializeFMUstate)(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
     (void)FMUstate;
@@ -611,7 +644,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     return not_supported((ModelInstance *)c, "fmi2SerializeFMUstate");
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+fmi2Status FMI2_NAME(DeSerializeFMUstate)(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
     (void)serializedState;
@@ -620,7 +653,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     return not_supported((ModelInstance *)c, "fmi2DeSerializeFMUstate");
 }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+fmi2Status FMI2_NAME(GetDirectionalDerivative)(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
@@ -637,7 +670,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 /* co-simulation                                                                                    */
 /* ------------------------------------------------------------------------------------------------ */
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status FMI2_NAME(SetRealInputDerivatives)(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     (void)vr;
@@ -647,7 +680,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     return not_supported((ModelInstance *)c, "fmi2SetRealInputDerivatives (canInterpolateInputs=\"false\")");
 }
 
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status FMI2_NAME(GetRealOutputDerivatives)(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
 {
     (void)vr;
@@ -657,7 +690,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return not_supported((ModelInstance *)c, "fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder=\"0\")");
 }
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+fmi2Status FMI2_NAME(DoStep)(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     ModelInstance *comp = (ModelInstance *)c;
@@ -698,19 +731,19 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     return status;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c)
+fmi2Status FMI2_NAME(CancelStep)(fmi2Component c)
 {
     return not_supported((ModelInstance *)c, "fmi2CancelStep (fmi2DoStep never returns fmi2Pending)");
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+fmi2Status FMI2_NAME(GetStatus)(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
     (void)s;
     (void)value;
     return not_supported((ModelInstance *)c, "fmi2GetStatus (fmi2DoStep never returns fmi2Pending)");
 }
 
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+fmi2Status FMI2_NAME(GetRealStatus)(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
@@ -724,14 +757,14 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return not_supported(comp, "fmi2GetRealStatus (only fmi2LastSuccessfulTime)");
 }
 
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+fmi2Status FMI2_NAME(GetIntegerStatus)(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
     (void)s;
     (void)value;
     return not_supported((ModelInstance *)c, "fmi2GetIntegerStatus");
 }
 
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+fmi2Status FMI2_NAME(GetBooleanStatus)(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
@@ -745,7 +778,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     return not_supported(comp, "fmi2GetBooleanStatus (only fmi2Terminated)");
 }
 
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+fmi2Status FMI2_NAME(GetStringStatus)(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
     (void)s;
     (void)value;

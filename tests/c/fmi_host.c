@@ -4,8 +4,13 @@
  * instantiate/free cycles, bad parameters.  Used by tests/test_native_host.py (also built with
  * -fsanitize=address,undefined).  It links no libm, so an FMU binary that needs libm must carry it.
  *
- *   fmi_host SPEC      SPEC: one directive per line (blank lines and '#' comments ignored)
+ *   fmi_host SPEC...   SPEC: one directive per line (blank lines and '#' comments ignored); several SPECs
+ *                      run one after the other in this process, every library staying loaded until the
+ *                      end (each SPEC's output starts with a line "check spec K: PATH")
  *     so PATH                 the FMU's shared library (binaries/linux64/<id>.so of an extracted FMU)
+ *     global                  dlopen it with RTLD_GLOBAL (default RTLD_LOCAL): its symbols then come first
+ *                             for every library loaded after it, so one FMU's internals must not
+ *                             replace the next one's
  *     guid GUID               its modelDescription guid
  *     resources URI           fmuResourceLocation (default: none)
  *     real VR VALUE | integer VR VALUE | string VR [TEXT]
@@ -86,6 +91,7 @@ typedef struct {
     long steps, count;
     uint64_t seed;
     long rss_limit_kib;
+    int global;
 } Spec;
 
 static Spec spec;
@@ -255,6 +261,8 @@ static int read_spec(const char *path)
                 fclose(f);
                 return fail("bad line: %s", line);
             }
+        } else if (strcmp(word, "global") == 0) {
+            spec.global = 1;
         } else if (strcmp(word, "rss_limit") == 0) {
             spec.rss_limit_kib = strtol(rest, NULL, 10);
         } else if (strcmp(word, "seed") == 0) {
@@ -286,7 +294,7 @@ static int read_spec(const char *path)
 
 static int load_fmu(void)
 {
-    fmu.lib = dlopen(spec.so, RTLD_NOW | RTLD_LOCAL);
+    fmu.lib = dlopen(spec.so, RTLD_NOW | (spec.global ? RTLD_GLOBAL : RTLD_LOCAL));
     if (fmu.lib == NULL) {
         return fail("dlopen: %s", dlerror());
     }
@@ -657,18 +665,16 @@ static int mode_bad(void)
     return bad;
 }
 
-int main(int argc, char **argv)
+/* one SPEC: load its FMU (kept loaded: *lib) and run its mode; 0 passed, 1 a check failed, 2 unusable */
+static int run_spec(const char *path, void **lib)
 {
     int bad;
     double *rows;
 
-    if (argc != 2) {
-        fprintf(stderr, "usage: fmi_host SPEC\n");
+    if (read_spec(path) || load_fmu()) {
         return 2;
     }
-    if (read_spec(argv[1]) || load_fmu()) {
-        return 2;
-    }
+    *lib = fmu.lib;
     if (strcmp(spec.mode, "run") == 0) {
         rows = new_rows();
         bad = run_alone(spec.seed, rows, spec.steps);
@@ -686,18 +692,40 @@ int main(int argc, char **argv)
         bad = mode_bad();
     } else {
         fprintf(stderr, "fmi_host: unknown mode %s\n", spec.mode);
-        return 2;
+        bad = 2;
     }
-    for (bad = bad ? 1 : 0; spec.n_params > 0; spec.n_params--) {
+    for (; spec.n_params > 0; spec.n_params--) {
         free(spec.params[spec.n_params - 1].text);
     }
-    if (dlclose(fmu.lib) != 0) {
-        fprintf(stderr, "fmi_host: dlclose: %s\n", dlerror());
-        bad = 1;
+    return bad == 2 ? 2 : bad ? 1 : 0;
+}
+
+int main(int argc, char **argv)
+{
+    void *libs[MAX_INSTANCES] = {0};
+    int bad = 0, k;
+
+    if (argc < 2 || argc - 1 > MAX_INSTANCES) {
+        fprintf(stderr, "usage: fmi_host SPEC [SPEC...] (at most %d)\n", MAX_INSTANCES);
+        return 2;
+    }
+    for (k = 1; k < argc && bad != 2; k++) {
+        int status;
+        if (argc > 2) {
+            printf("check spec %d: %s\n", k, argv[k]);
+        }
+        status = run_spec(argv[k], &libs[k - 1]);
+        bad = status > bad ? status : bad;
+    }
+    for (k = argc - 2; k >= 0; k--) {
+        if (libs[k] != NULL && dlclose(libs[k]) != 0) {
+            fprintf(stderr, "fmi_host: dlclose: %s\n", dlerror());
+            bad = bad ? bad : 1;
+        }
     }
     if (live_blocks != 0) {
         fprintf(stderr, "fmi_host: %ld blocks from allocateMemory never freed\n", live_blocks);
-        bad = 1;
+        bad = bad ? bad : 1;
     }
     return bad;
 }
