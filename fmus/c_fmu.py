@@ -2,18 +2,20 @@
 
 ``build_c_fmu(interface, out, model_identifier=..., c_dir=..., c_sources=..., c_headers=..., shared=...)``:
 
-* generates ``sources/vr.h`` (value references, Enumeration items, start values) and
-  ``modelDescription.xml`` from the declaration (fmus/model_description.py), and ``sources/guid.h``
-  (``MODEL_GUID``, derived from everything the FMU is made of, so equal inputs give an equal FMU);
+* generates ``sources/vr.h`` (value references, Enumeration items, start values, sizes),
+  ``sources/variables.h`` (the table fmus/c/fmu_variables.c gets, sets and starts every variable
+  from) and ``modelDescription.xml`` from the declaration (fmus/model_description.py), and
+  ``sources/guid.h`` (``MODEL_GUID``, derived from everything the FMU is made of, so equal inputs give
+  an equal FMU); ``documentation/index.html`` and ``sources/buildDescription.xml`` (fmus/fmu_metadata.py);
 * ships the C files under ``sources/`` (listed in <SourceFiles>, so ``fmpy compile`` rebuilds it): the
   model's own files (``c_sources``/``c_headers`` in ``c_dir``, i.e. ``config.h`` + ``model.c``, the
   Modelica Reference-FMUs layout) and the shared units of ``fmus/c/`` named in ``shared`` (each a
   ``.c`` + ``.h`` pair: ``fmi2_layer``, the FMI 2 functions written once for every C model, always;
   ``linalg``, LU and the Pade matrix exponential, for the models that need it), all flat in
   ``sources/`` so every ``#include "..."`` resolves there;
-* optionally compiles ``binaries/linux64/<model_identifier>.so`` with gcc (strict warnings) against
-  fmpy's FMI 2 headers, linking libm;
-* zips it all, deterministically ordered.
+* optionally compiles ``binaries/linux64/<model_identifier>.so`` with gcc (strict warnings, hidden
+  visibility: only the fmi2* functions exported) against fmpy's FMI 2 headers, linking libm;
+* zips it all, deterministically ordered and dated (bit-reproducible).
 
 The model's config.h includes vr.h and guid.h. Build-time only.
 """
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from . import fmu_metadata
 from .interface import Interface
 from .plant.interface import INTERFACE as _plant_interface
 from .shaper.interface import INTERFACE as _shaper_interface
@@ -104,7 +107,8 @@ def build_native(name: str, out_path: Path, with_binary: bool = True) -> Path:
     interface = importlib.import_module(f"smsi.fmus.{native.part}.interface").INTERFACE
     return build_c_fmu(interface, out_path, model_identifier=name, c_dir=native.c_dir, c_sources=native.sources,
                        c_headers=native.headers, shared=native.shared, fields=native.c_fields,
-                       description=f"{interface.description}; {native.implementation}", with_binary=with_binary)
+                       description=f"{interface.description}; {native.implementation}",
+                       implementation=native.implementation, with_binary=with_binary)
 
 
 def fmi2_include_dir() -> Path:
@@ -151,10 +155,25 @@ def c_files(c_dir: Path, c_sources: Sequence[str], c_headers: Sequence[str],
     return sources, files
 
 
+def write_zip(archive: Path, stage: Path) -> None:
+    """Zip every file of stage, sorted, each dated SOURCE_DATE_EPOCH's way (fmus/fmu_metadata.py), so
+    equal inputs give the same bytes."""
+    import time
+    stamp = max(time.gmtime(fmu_metadata.source_epoch())[:6], (1980, 1, 1, 0, 0, 0))
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+        for f in sorted(stage.rglob("*")):
+            if f.is_file():
+                info = zipfile.ZipInfo(f.relative_to(stage).as_posix(), date_time=stamp)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = (0o755 if os.access(f, os.X_OK) else 0o644) << 16
+                zf.writestr(info, f.read_bytes())
+
+
 def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, c_dir: Path,
                 c_sources: Sequence[str], c_headers: Sequence[str], description: str,
                 shared: Sequence[str] = REQUIRED_UNITS, fields: Mapping[str, str] | None = None,
-                with_binary: bool = True, **capabilities: bool) -> Path:
+                implementation: str = "C implementation", with_binary: bool = True,
+                **capabilities: bool) -> Path:
     """Build <model_identifier>.fmu at ``out_path`` (a .fmu file, or a directory to put it in).
 
     ``c_sources``/``c_headers``: the model's own files in ``c_dir`` (``model.c``, ``config.h``);
@@ -166,12 +185,19 @@ def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, 
     out_path.parent.mkdir(parents=True, exist_ok=True)
     c_sources, files = c_files(Path(c_dir), c_sources, c_headers, shared)
     generation_tool = "smsi fmus/c_fmu.py"
+    metadata = fmu_metadata.metadata_attributes()
 
     header = vr_header(interface)
     table = variables_header(interface, fields)
     unsigned = model_description_xml(interface, model_identifier=model_identifier, guid="", description=description,
-                                     generation_tool=generation_tool, source_files=c_sources, **capabilities)
-    guid = guid_of(model_identifier, [header.encode(), table.encode(), unsigned.encode()]
+                                     generation_tool=generation_tool, source_files=c_sources, metadata=metadata,
+                                     **capabilities)
+    docs = {"sources/buildDescription.xml": fmu_metadata.build_description_xml(model_identifier, c_sources),
+            "documentation/index.html": fmu_metadata.index_html(
+                interface, model_identifier=model_identifier, description=interface.description,
+                implementation=implementation, sources=c_sources)}
+    guid = guid_of(model_identifier, [header.encode(), table.encode(), unsigned.encode(),
+                                      *(text.encode() for text in docs.values())]
                    + [n.encode() + b"\0" + path.read_bytes() for n, path in files.items()])
 
     with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_") as tmp:
@@ -183,16 +209,17 @@ def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, 
         (src / "variables.h").write_text(table)
         (src / "guid.h").write_text(
             f"/* guid.h -- GENERATED by fmus/c_fmu.py; do not edit. */\n#define MODEL_GUID \"{guid}\"\n")
+        for name, text in docs.items():
+            (stage / name).parent.mkdir(parents=True, exist_ok=True)
+            (stage / name).write_text(text, encoding="utf-8")
         write_c_interface(interface, stage, model_identifier=model_identifier, guid=guid, description=description,
-                          generation_tool=generation_tool, source_files=c_sources, **capabilities)
+                          generation_tool=generation_tool, source_files=c_sources, metadata=metadata,
+                          **capabilities)
         if with_binary:
             bindir = stage / "binaries" / "linux64"
             bindir.mkdir(parents=True)
             compile_binary(src, c_sources, bindir / f"{model_identifier}.so", model_identifier)
         tmp_fmu = Path(tmp) / out_path.name
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-            for f in sorted(stage.rglob("*")):
-                if f.is_file():
-                    zf.write(f, f.relative_to(stage).as_posix())
+        write_zip(tmp_fmu, stage)
         shutil.move(str(tmp_fmu), str(out_path))
     return out_path

@@ -244,13 +244,16 @@ def to_xml_text(root: ET.Element) -> str:
 
 def model_description_xml(interface: Interface, *, model_identifier: str, guid: str, description: str,
                           generation_tool: str, source_files: Iterable[str] = (),
-                          log_categories=DEFAULT_LOG_CATEGORIES, **capabilities: bool) -> str:
+                          log_categories=DEFAULT_LOG_CATEGORIES, metadata: Mapping[str, str] | None = None,
+                          **capabilities: bool) -> str:
     """A complete FMI 2.0 co-simulation modelDescription.xml for a C FMU of the part.
 
-    ``capabilities`` override CoSimulation flags (canHandleVariableCommunicationStepSize=True, ...)."""
+    ``metadata``: further fmiModelDescription attributes (version, author, license,
+    generationDateAndTime: fmus/fmu_metadata.py). ``capabilities`` override CoSimulation flags
+    (canHandleVariableCommunicationStepSize=True, ...)."""
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": model_identifier, "guid": guid, "description": description,
-        "generationTool": generation_tool, "variableNamingConvention": "flat",
+        "generationTool": generation_tool, **dict(metadata or {}), "variableNamingConvention": "flat",
         "numberOfEventIndicators": "0"})
     flags = {"needsExecutionTool": False, "canHandleVariableCommunicationStepSize": True,
              "canInterpolateInputs": False, "canRunAsynchronuously": False,
@@ -335,7 +338,8 @@ def vr_header(interface: Interface, *, guard: str | None = None, prefix: str = "
 
 def write_c_interface(interface: Interface, stage: Path, *, model_identifier: str, guid: str,
                       description: str, generation_tool: str, source_files: Iterable[str] = (),
-                      sources_dir: str = "sources", **capabilities: bool) -> tuple[Path, Path]:
+                      sources_dir: str = "sources", metadata: Mapping[str, str] | None = None,
+                      **capabilities: bool) -> tuple[Path, Path]:
     """Write <stage>/modelDescription.xml and <stage>/<sources_dir>/vr.h for a C FMU of the part."""
     stage = Path(stage)
     header = stage / sources_dir / "vr.h"
@@ -344,7 +348,8 @@ def write_c_interface(interface: Interface, stage: Path, *, model_identifier: st
     md = stage / "modelDescription.xml"
     md.write_text(model_description_xml(interface, model_identifier=model_identifier, guid=guid,
                                         description=description, generation_tool=generation_tool,
-                                        source_files=source_files, **capabilities), encoding="utf-8")
+                                        source_files=source_files, metadata=metadata, **capabilities),
+                  encoding="utf-8")
     return md, header
 
 
@@ -396,7 +401,8 @@ def variables_header(interface: Interface, fields: Mapping[str, str] | None = No
              "/* offsetof(ModelData, member), and a compile error if the member is not of type ctype */",
              "#define FMU_FIELD(member, ctype) \\",
              "    (offsetof(ModelData, member) + 0 * sizeof(&((ModelData *)0)->member == (ctype *)0))",
-             "#define FMU_ARRAY_LENGTH(member) (sizeof(((ModelData *)0)->member) / sizeof(((ModelData *)0)->member[0]))",
+             "#define FMU_ARRAY_LENGTH(member) \\",
+             "    (sizeof(((ModelData *)0)->member) / sizeof(((ModelData *)0)->member[0]))",
              ""]
     computed = [v.name for v in interface.variables if mapped[v.name] is None]
     lines.append(f"#define FMU_COMPUTED_OUTPUTS {len(computed)} /* {', '.join(computed) or 'none'}: "

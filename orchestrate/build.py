@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import shutil
+import sys
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -128,8 +129,40 @@ def build_python_fmu(part: str, out: Path) -> Path:
         with _exact_real_start_values():
             built = FmuBuilder.build_FMU(staged, dest=Path(tmp) / "out", project_files=[lib])
         shutil.move(str(built), out)
-    declare_interface(out, interface_of(part))
+        imports = [staged, *sorted(lib.rglob("*.py"))]
+        declare_interface(out, interface_of(part))
+        document_python_fmu(out, part, imports)
     return out
+
+
+def document_python_fmu(fmu: Path, part: str, imports) -> None:
+    """Our metadata (version, author, license, a deterministic generationDateAndTime) in the model
+    description, and documentation/index.html and documentation/externalDependencies.txt (libpython's
+    version and the packages the bundled code imports) in the archive: fmus/fmu_metadata.py."""
+    from smsi.fmus import fmu_metadata
+
+    interface = interface_of(part)
+    distributions = fmu_metadata.imported_distributions(imports)
+
+    def edit(root):
+        for key, value in fmu_metadata.metadata_attributes().items():
+            root.set(key, value)
+    _rewrite_model_description(fmu, edit)
+    needs = (f"<h2>What it needs</h2><p>A Python FMU (pythonfmu): the host needs libpython"
+             f"{sys.version_info.major}.{sys.version_info.minor} and the packages listed in "
+             f"<code>externalDependencies.txt</code> beside this page. A host without Python takes the native "
+             f"twin, <code>{part}_c.fmu</code>, where there is one.</p>")
+    files = {fmu_metadata.DOCUMENTATION: fmu_metadata.index_html(
+                 interface, model_identifier=interface.model_identifier, description=interface.description,
+                 implementation="Python implementation (pythonfmu), the reference of its native twin",
+                 extra=[needs]),
+             fmu_metadata.EXTERNAL_DEPENDENCIES: fmu_metadata.external_dependencies_txt(part, distributions)}
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as zf:
+        present = set(zf.namelist())
+        for name, text in files.items():
+            if name in present:
+                raise SmsiError(f"{fmu.name}: pythonfmu already wrote {name}")
+            zf.writestr(name, text)
 
 
 def build_all(out_dir, parts=ALL_PARTS, validate: bool = True) -> dict[str, Path]:
@@ -154,9 +187,48 @@ def build_all(out_dir, parts=ALL_PARTS, validate: bool = True) -> dict[str, Path
 
 
 def validate_fmu(path: Path) -> list[str]:
-    """fmpy's problems with an FMU, as strings; an unreadable archive is a problem, not an exception."""
+    """fmpy's problems with an FMU, then, for an FMI 2.0 FMU of ours, what our_fmu_problems finds, as
+    strings; an unreadable archive is a problem, not an exception."""
     from fmpy.validation import validate_fmu as _validate
     try:
-        return list(_validate(str(path)))
+        problems = list(_validate(str(path)))
+        return problems or our_fmu_problems(Path(path))
     except (zipfile.BadZipFile, OSError, KeyError) as error:
         return [f"not a readable FMU archive: {error}"]
+
+
+def our_fmu_problems(path: Path) -> list[str]:
+    """What third-party checkers ask of an FMU and ours promise (fmus/fmu_metadata.py), for an FMI 2.0
+    FMU whose model is one of ours (ALL_PARTS): the model description's version, author, license and
+    generationDateAndTime; documentation/index.html; a C FMU's sources/buildDescription.xml, valid
+    against fmpy's fmi3BuildDescription.xsd and listing the model description's source files; a Python
+    FMU's documentation/externalDependencies.txt. Another FMU: nothing to say."""
+    from lxml import etree
+    from smsi.fmus import fmu_metadata
+
+    with zipfile.ZipFile(path) as zf:
+        names = set(zf.namelist())
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+        if root.get("fmiVersion") != "2.0" or root.get("modelName") not in ALL_PARTS:
+            return []
+        problems = [f"modelDescription.xml: no {a!r} attribute" for a in fmu_metadata.METADATA_ATTRIBUTES
+                    if not (root.get(a) or "").strip()]
+        required = [fmu_metadata.DOCUMENTATION]
+        cs = root.find("CoSimulation")
+        listed = [f.get("name") for f in cs.findall("SourceFiles/File")] if cs is not None else []
+        if listed:
+            required.append(fmu_metadata.BUILD_DESCRIPTION)
+        if "resources/slavemodule.txt" in names:           # a pythonfmu FMU
+            required.append(fmu_metadata.EXTERNAL_DEPENDENCIES)
+        problems += [f"no {name}" for name in required if name not in names]
+        if listed and fmu_metadata.BUILD_DESCRIPTION in names:
+            import fmpy
+            xsd = Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3BuildDescription.xsd"
+            schema = etree.XMLSchema(etree.parse(str(xsd)))
+            doc = etree.fromstring(zf.read(fmu_metadata.BUILD_DESCRIPTION))
+            if not schema.validate(doc):
+                problems += [f"{fmu_metadata.BUILD_DESCRIPTION}: line {e.line}: {e.message}" for e in schema.error_log]
+            elif sorted(f.get("name") for f in doc.iter("SourceFile")) != sorted(listed):
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: its source files differ from "
+                                f"modelDescription.xml's <SourceFiles>")
+    return problems

@@ -304,7 +304,8 @@ def test_archive_layout(c_fmu, source_fmu):
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     from smsi.fmus.c_fmu import c_files
     compiled, shipped = c_files(build_c.C_DIR, build_c.C_SOURCES, build_c.C_HEADERS, build_c.SHARED)
-    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "fmu_variables.c", "linalg.c", "pyrepr.c"])
+    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "fmu_variables.c", "linalg.c",
+                                                         "pyrepr.c"])
     with zipfile.ZipFile(c_fmu) as zf:
         names = set(zf.namelist())
     expected_sources = {f"sources/{n}" for n in (*shipped, "vr.h", "guid.h", "variables.h")}
@@ -436,9 +437,22 @@ def _la_expm(lib_path):
     return expm_c
 
 
-def test_c_expm_against_scipy(c_unzipped):
+@pytest.fixture(scope="module")
+def linalg_so(c_unzipped, tmp_path_factory) -> Path:
+    """The FMU's linalg.c as a library of its own, with the FMU build's flags but default visibility (the
+    FMU exports only its fmi2* functions; ctypes needs la_expm and la_solve)."""
+    from smsi.fmus.c_fmu import GCC_FLAGS
+    so = tmp_path_factory.mktemp("linalg") / "liblinalg.so"
+    src = c_unzipped / "sources"
+    res = subprocess.run(["gcc", *[f for f in GCC_FLAGS if f != "-fvisibility=hidden"], "-I", str(src),
+                          str(src / "linalg.c"), "-o", str(so), "-lm"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    return so
+
+
+def test_c_expm_against_scipy(linalg_so):
     """linalg.c's la_expm directly, on the printed-eq24 augmented matrix and its stiff closed loop."""
-    expm_c = _la_expm(c_unzipped / "binaries" / "linux64" / "plant_c.so")
+    expm_c = _la_expm(linalg_so)
     A, B, _ = numpy_model("printed-eq24", params_of())
     aug = np.zeros((7, 7))
     aug[:6, :6] = A
@@ -479,11 +493,11 @@ def _la_solve(lib_path):
     return solve_c
 
 
-def test_python_linalg_is_linalg_c_bit_for_bit(c_unzipped):
+def test_python_linalg_is_linalg_c_bit_for_bit(linalg_so):
     """fmus/plant/linalg.py against fmus/c/linalg.c itself: the same bits from expm and solve, and the
     same refusals (la_* returns -1 exactly where linalg raises)."""
     from smsi.fmus.plant import linalg
-    so = c_unzipped / "binaries" / "linux64" / "plant_c.so"
+    so = linalg_so
     expm_c, solve_c = _la_expm(so), _la_solve(so)
     rng = np.random.default_rng(5)
     matrices = []

@@ -205,10 +205,12 @@ class COnlineShaper:
 
 @pytest.fixture(scope="session")
 def cmath(tmp_path_factory) -> ShaperMath:
-    """shaper_math.c + shaper_online.c + fmus/c/pyrepr.c, with the FMU build's strict flags."""
+    """shaper_math.c + shaper_online.c + fmus/c/pyrepr.c, with the FMU build's strict flags but default
+    visibility (the FMU exports only its fmi2* functions; ctypes needs the math's)."""
     so = tmp_path_factory.mktemp("shaper_math") / "libshaper_math.so"
     sources = [C_DIR / "shaper_math.c", C_DIR / "shaper_online.c", c_fmu.SHARED_C_DIR / "pyrepr.c"]
-    cmd = (["gcc"] + c_fmu.GCC_FLAGS + ["-I", str(C_DIR), "-I", str(c_fmu.SHARED_C_DIR)]
+    flags = [f for f in c_fmu.GCC_FLAGS if f != "-fvisibility=hidden"]
+    cmd = (["gcc"] + flags + ["-I", str(C_DIR), "-I", str(c_fmu.SHARED_C_DIR)]
            + [str(s) for s in sources] + ["-o", str(so), "-lm"])
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr

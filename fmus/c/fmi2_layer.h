@@ -3,8 +3,10 @@
  *
  * fmi2_layer.c implements every fmi2* function of the FMI 2.0 co-simulation interface once: instance
  * life cycle, the state machine, argument checks and logging.  A model provides config.h (the
- * MODEL_GUID string and a ModelData struct) and implements the model_* functions declared below in
- * its model.c.  The layer never looks inside ModelData.  It lives once in fmus/c/ and is shipped unchanged
+ * MODEL_GUID string and a ModelData struct); the model_* functions declared below are the contract
+ * between any FMI layer and the model: model.c writes model_exit_initialization and model_do_step,
+ * fmu_variables.c provides the others from the generated variable table unless config.h says the model
+ * brings its own (fmu_variables.h, docs/c-layer.md).  The layer never looks inside ModelData.  It lives once in fmus/c/ and is shipped unchanged
  * into every C FMU's sources/ by fmus/c_fmu.py (the Modelica Reference-FMUs layout).
  */
 #ifndef FMI2_LAYER_H
@@ -111,7 +113,8 @@ fmi2Status fmu_check_settable(ModelInstance *comp, const char *name);
    memory; *slot is then unchanged. */
 fmi2Status fmu_set_string_parameter(ModelInstance *comp, const char *name, char **slot, fmi2String value);
 
-/* ---- provided by the model (model.c) ---- */
+/* ---- the model: model.c (model_exit_initialization, model_do_step) and fmu_variables.c (the rest,
+        unless config.h defines HAS_MODEL_<NAME>) ---- */
 
 /* set every variable to its start value (called by fmi2Instantiate and fmi2Reset) */
 void model_set_start_values(ModelInstance *comp);
