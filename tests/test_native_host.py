@@ -392,6 +392,34 @@ def test_two_fmus_loaded_with_rtld_global_both_run_as_alone(host, native, tmp_pa
         assert part.split("\n", 1)[1] == alone[k % 2], f"spec {k + 1} differs from its run alone"
 
 
+def test_two_fmus_loaded_with_rtld_global_under_sanitizers(native, tmp_path):
+    """The same with host and FMUs built with ASan + UBSan (the FMUs from their shipped sources with the
+    shipped binary's visibility flags): no report, each FMU's results as alone."""
+    from smsi.fmus.c_fmu import GCC_FLAGS
+    host = _compile_host(tmp_path / "fmi_host_asan", sanitize=True)
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:exitcode=99",
+               UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:exitcode=98")
+    paths, alone = [], []
+    for name in ("plant_c", "controller_c"):
+        src = native[name] / "sources"
+        md = read_model_description(str(native[name] / "modelDescription.xml"))
+        so = tmp_path / f"{name}_asan.so"
+        flags = [f for f in GCC_FLAGS if f != "-O2"] + ["-O1", "-g", *SANITIZE]
+        _gcc([*flags, "-I", str(src), "-I", str(fmi2_include_dir()),
+              *[str(src / f) for f in md.buildConfigurations[0].sourceFileSets[0].sourceFiles], "-o", str(so), "-lm"])
+        spec = Spec(name, native[name], so=so)
+        path = tmp_path / f"{name}.spec"
+        path.write_text("global\n" + spec.text(CASES[name][-1], "run", steps=200))
+        paths.append(path)
+        res = subprocess.run([str(host), str(path)], capture_output=True, text=True, env=env, timeout=600)
+        assert res.returncode == 0, res.stderr[-3000:]
+        alone.append(res.stdout)
+    res = subprocess.run([str(host), *map(str, paths)], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0 and "runtime error" not in res.stderr, res.stderr[-3000:]
+    parts = [p.split("\n", 1)[1] for p in res.stdout.split("check spec ") if p]
+    assert parts == alone
+
+
 def _source_object(native_dir: Path, name: str, out: Path, flags: list[str]) -> Path:
     """The FMU's shipped sources compiled as a source FMU (FMI2_FUNCTION_PREFIX=<name>_) into one
     relocatable object whose only global symbols are the prefixed fmi2 functions (ld -r, then
