@@ -247,3 +247,99 @@ def test_a_c_build_is_bit_reproducible_and_dated_by_source_date_epoch(tmp_path, 
     assert read_model_description(str(a)).generationDateAndTime == "2023-11-14T22:13:20Z"
     with zipfile.ZipFile(a) as zf:
         assert {i.date_time for i in zf.infolist()} == {(2023, 11, 14, 22, 13, 20)}
+
+
+# ---------------------------------------------------------------------------- a new model, from scratch
+
+TOY_CONFIG = """
+#ifndef TOY_CONFIG_H
+#define TOY_CONFIG_H
+#include "guid.h"
+#include "vr.h"
+#define MODEL_IDENTIFIER toy_c
+#define MODEL_IDENTIFIER_STRING "toy_c"
+typedef struct {
+    double gain, u, state;
+    int repeat, negate;
+    char *label;
+} ModelData;
+#endif
+"""
+
+TOY_MODEL = """
+#include <math.h>
+#include "fmu_variables.h"
+
+fmi2Status model_exit_initialization(ModelInstance *comp)
+{
+    if (!(comp->data.repeat >= 1)) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter 'repeat' must be >= 1, got %d", comp->data.repeat);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status model_do_step(ModelInstance *comp, double h)
+{
+    int k;
+    for (k = 0; k < comp->data.repeat; k++) {
+        comp->data.state += h * comp->data.gain * (comp->data.negate ? -comp->data.u : comp->data.u);
+    }
+    return fmi2OK;
+}
+
+fmi2Status model_get_output(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
+{
+    (void)vr;
+    *value = comp->data.state;
+    return fmi2OK;
+}
+"""
+
+
+def test_a_new_model_is_a_declaration_a_config_and_three_functions(tmp_path):
+    """What docs/c-layer.md says a model is: a declaration (here with every type, Boolean and String
+    included, which no part of ours has yet), a config.h with its ModelData, and a model.c with
+    model_exit_initialization, model_do_step and model_get_output. It builds with strict warnings,
+    passes fmpy validate, starts at the declared values and integrates y' = +-repeat gain u."""
+    from fmpy import simulate_fmu
+    from smsi.fmus.c_fmu import build_c_fmu
+    from smsi.fmus.interface import DefaultExperiment, Interface, parameter, real_input, real_output
+    toy = Interface(part="toy", model_identifier="toy", description="A toy integrator",
+                    default_experiment=DefaultExperiment(0.0, 1.0, 0.01), variables=(
+                        real_input("u", 0, "Input", "1", start=1.0),
+                        real_output("y", 1, "Integral of gain u", "1"),
+                        parameter("gain", 2, 2.0, "Gain", "1/s"),
+                        parameter("repeat", 3, 1, "Steps per step", min=1),
+                        parameter("negate", 4, False, "Integrate -u"),
+                        parameter("label", 5, "toy", "A label")))
+    c_dir = tmp_path / "c"
+    c_dir.mkdir()
+    (c_dir / "config.h").write_text(TOY_CONFIG)
+    (c_dir / "model.c").write_text(TOY_MODEL)
+    fmu = build_c_fmu(toy, tmp_path / "toy_c.fmu", model_identifier="toy_c", c_dir=c_dir, c_sources=("model.c",),
+                      c_headers=("config.h",), description="A toy integrator")
+    from fmpy.validation import validate_fmu as fmpy_validate
+    assert fmpy_validate(str(fmu)) == []
+    f = Instance(fmu, tmp_path / "x")
+    s = f.fmu
+    try:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        assert (s.getReal([0, 2]), s.getInteger([3]), s.getBoolean([4]), s.getString([5])) == \
+            ([1.0, 2.0], [1], [False], [b"toy"])
+        s.setBoolean([4], [True])
+        s.setString([5], ["renamed"])
+        assert (s.getBoolean([4]), s.getString([5])) == ([True], [b"renamed"])
+        assert f.refused(s.setBoolean, [2], [True]) == "unknown Boolean value reference 2"
+        s.exitInitializationMode()
+        assert f.refused(s.setBoolean, [4], [False]) == \
+            "parameter 'negate' is fixed: it can only be set before fmi2ExitInitializationMode"
+        for k in range(10):
+            s.doStep(k * 0.01, 0.01)
+        assert s.getReal([1]) == [pytest.approx(-0.2, abs=1e-15)]
+        s.terminate()
+    finally:
+        s.freeInstance()
+    result = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.01, start_values={"repeat": 2})
+    assert result["y"][-1] == pytest.approx(4.0, rel=1e-12)
