@@ -59,7 +59,7 @@ class NativePart:
     headers: tuple[str, ...]
     shared: tuple[str, ...]
     implementation: str            # appended to the part's description
-    fields: Mapping[str, str] = None
+    fields: Mapping[str, str] | None = None
 
     @property
     def c_fields(self) -> dict[str, str]:
