@@ -1,17 +1,21 @@
 """`smsi rig`: run the rig emulator (orchestrate/rig/) until SIGINT or SIGTERM.
 
-    smsi rig --host 127.0.0.1 --port P --key K [--rate 1000] [--watchdog 50] [--ideal]
+    smsi rig --host 127.0.0.1 --port P (--key K | --insecure-no-key) [--rate 1000] [--watchdog 50]
+             [--max-age 5] [--latch-file F] [--ideal]
              [--counts-per-rev N] [--tach-noise S] [--tip-latency S] [--torque-limit U]
              [--limit-angle RAD] [--seed N] [--set NAME=VALUE ...] [--events F] [--trace F] [--duration S]
 
-Prints one line when it listens ("smsi rig: listening on HOST:PORT ..."; with --port 0 that is where
+Prints one line when it listens (and, with --insecure-no-key, a warning line on stderr first) ("smsi rig: listening on HOST:PORT ..."; with --port 0 that is where
 the chosen port is read). The plant parameters are the plant FMU's (--set length=0.6, same names and
 types, e.g. formulation=rigid-eq20).
 """
 from __future__ import annotations
 
 import math
+import os
 import signal
+import sys
+from pathlib import Path
 
 from .errors import SmsiError
 from .cli_types import udp_port
@@ -28,11 +32,20 @@ def add_rig_parser(sub) -> None:
                    help="address to bind (default 127.0.0.1; any other needs a key)")
     p.add_argument("--port", type=udp_port, default=50111, help="UDP port (default 50111; 0: any free port)")
     p.add_argument("--key", default="",
-                   help="shared secret: env:NAME (an environment variable), file:PATH, or the text itself "
-                        "(visible in ps); none: loopback only")
+                   help="shared secret, at least 16 bytes: env:NAME (an environment variable), file:PATH "
+                        "(mode 0600), or the text itself (visible in ps)")
+    p.add_argument("--insecure-no-key", action="store_true",
+                   help="no key: the link is unauthenticated (anyone on this machine can command the motor); "
+                        "loopback only, and the adapter must set insecure_no_key=true too")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="tick rate (default 1000 Hz)")
     p.add_argument("--watchdog", type=float, default=50.0, metavar="MS",
                    help="zero torque and latch a fault after this long without a valid command (default 50 ms)")
+    p.add_argument("--max-age", type=float, default=5.0, metavar="MS",
+                   help="drop a command older than this when it arrives, as late (default 5 ms, five periods "
+                        "of a 1 ms step; shorter than the watchdog)")
+    p.add_argument("--latch-file", type=Path, default=None, metavar="F",
+                   help="where a latched fault persists across restarts of the rig (default "
+                        "$XDG_STATE_HOME/smsi/rig-HOST-PORT.latch, ~/.local/state when unset)")
     p.add_argument("--ideal", action="store_true",
                    help="ideal sensors and actuator: no quantisation, noise, latency, saturation or limit switch")
     p.add_argument("--counts-per-rev", type=int, default=None, metavar="N",
@@ -64,10 +77,11 @@ def plant_values(sets) -> dict:
         name, eq, text = item.partition("=")
         name, text = name.strip(), text.strip()
         if not eq or not name:
-            raise SmsiError(f"--set {item}: expected NAME=VALUE")
+            raise SmsiError("--set: expected NAME=VALUE, got an item without a name or '='")
         v = params.get(name)
         if v is None:
-            raise SmsiError(f"--set {item}: the plant has no parameter '{name}'; known: {', '.join(params)}")
+            # the value is not shown: a mistyped name may be a secret's
+            raise SmsiError(f"--set {name}=...: the plant has no parameter '{name}'; known: {', '.join(params)}")
         try:
             if v.type == "Real":
                 value = float(text)
@@ -88,6 +102,13 @@ def plant_values(sets) -> dict:
     return out
 
 
+def default_latch_file(host: str, port: int) -> Path:
+    """Where a rig at HOST:PORT keeps its latched fault unless --latch-file says otherwise."""
+    state = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+    safe = "".join(c if c.isalnum() or c in ".-" else "_" for c in host)
+    return Path(state) / "smsi" / f"rig-{safe}-{port}.latch"
+
+
 def rig_config(args):
     from smsi.fmus.hil.keys import KeyReferenceError, resolve_key
     from .rig.emulator import RigConfig
@@ -103,9 +124,16 @@ def rig_config(args):
         raise SmsiError(f"--key: {e}") from None
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise SmsiError(f"--duration must be positive, got {args.duration!r}")
-    return RigConfig(host=args.host, port=args.port, key=key, rate=args.rate, watchdog=args.watchdog / 1000.0,
+    latch = args.latch_file or default_latch_file(args.host, args.port)
+    return RigConfig(host=args.host, port=args.port, key=key, insecure_no_key=args.insecure_no_key,
+                     max_age=args.max_age / 1000.0, latch_file=latch, rate=args.rate, watchdog=args.watchdog / 1000.0,
                      sensors=sensors, plant=plant_values(args.sets), events=args.events, trace=args.trace,
                      duration=args.duration)
+
+
+def p_fault(code: int) -> str:
+    from smsi.fmus.hil.protocol import FAULT_NAMES
+    return FAULT_NAMES.get(code, str(code))
 
 
 def cmd_rig(args) -> int:
@@ -121,6 +149,13 @@ def cmd_rig(args) -> int:
         signal.signal(sig, lambda *_: rig.stop())
     reduce_timer_slack()
     host, port = rig.address
+    if config.insecure_no_key:
+        print(f"smsi rig: warning: --insecure-no-key: the link on {host}:{port} is UNAUTHENTICATED: anyone on "
+              f"this machine can command the motor", file=sys.stderr, flush=True)
+    if rig.restored:
+        print(f"smsi rig: a fault latched in an earlier run is still latched ({p_fault(rig.restored)}, from "
+              f"{rig.latch_file}): torque is zero until an adapter connects with reset_fault=true",
+              file=sys.stderr, flush=True)
     s = config.sensors
     what = "ideal sensors" if args.ideal and not any(
         getattr(args, k) is not None for k in ("counts_per_rev", "tach_noise", "tip_latency", "torque_limit",
@@ -128,7 +163,8 @@ def cmd_rig(args) -> int:
         f"encoder {s.counts_per_rev or 'ideal'} counts/rev, tachometer noise {s.tach_noise:g} rad/s, "
         f"tip latency {s.tip_latency:g} s, torque limit {s.torque_limit:g}, limit angle {s.limit_angle:g} rad")
     print(f"smsi rig: listening on {host}:{port} ({config.rate:g} Hz, watchdog {config.watchdog * 1000:g} ms, "
-          f"{'key' if config.key else 'no key (loopback only)'}; {what})", flush=True)
+          f"max age {config.max_age * 1000:g} ms, {'key' if config.key else 'NO KEY (unauthenticated)'}; {what})",
+          flush=True)
     rig.run()
     c = rig.link.counters
     print(f"smsi rig: stopped; datagrams sent {c.sent}, received {c.received}, dropped {c.dropped}, "

@@ -18,6 +18,7 @@ from typing import Any, Iterable, Mapping
 from .errors import SmsiError, SystemDescriptionError
 from .fmu_instance import (SETTABLE_CAUSALITIES, check_value, connector_mismatch, parse_value,
                            read_model_description)
+from .secrets import is_secret, shown
 from .system import System
 from .units import connector_unit_problem, convert_connections, parameter_in_fmu_unit
 
@@ -27,8 +28,8 @@ UNIT_HINT = ("; declare the conversion in the SSD: give the connector the FMU's 
 
 
 def _split_assignment(text: str, what: str) -> tuple[str, str]:
-    if "=" not in text:
-        raise SmsiError(f"{what} {text}: expected NAME=VALUE")
+    if "=" not in text:                 # not echoed: it may be a secret typed without its name
+        raise SmsiError(f"{what}: expected NAME=VALUE, got an item without '='")
     left, right = text.split("=", 1)
     return left.strip(), right.strip()
 
@@ -252,9 +253,10 @@ def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), para
                 comp.parameters[var] = _in_fmu_unit(system, mds, name, var, comp.parameters[var], unit,
                                                     {unit: definition} if definition else {}, where)
 
-    def override(full: str, origin: str, convert) -> None:
-        comp, var = _split_name(full, system, origin)
-        v = _settable(mds, comp, var, origin)
+    def override(full: str, origin: str, convert, named: str | None = None) -> None:
+        """`named`: the origin for an error in the name (default `origin`)."""
+        comp, var = _split_name(full, system, named or origin)
+        v = _settable(mds, comp, var, named or origin)
         try:
             system.components[comp].parameters[var] = convert(v)
         except SmsiError as e:
@@ -274,7 +276,9 @@ def apply_overrides(system: System, mds: dict, *, sets: Iterable[str] = (), para
         override(full, f"parameter {full}", lambda v: check_value(v, value, full))
     for item in sets:                                # in order: a later --set of a variable wins
         left, text = _split_assignment(item, "--set")
-        override(left, f"--set {item}", lambda v: parse_value(v, text, left))
+        # a value is shown only once its name is known and not a secret's (a mistyped name may be one)
+        shown_value = shown(text) if is_secret(left) else text
+        override(left, f"--set {left}={shown_value}", lambda v: parse_value(v, text, left), f"--set {left}=...")
 
 
 def configure(system: System, *, replace=None, sets: Iterable[str] = (), parameters=None,

@@ -154,7 +154,7 @@ class RealtimePacer(SignalStop):
 
 def timing_summary(pacer, data) -> dict:
     """summary.json `timing`: the pacer's figures, and under `datagrams` each hil component's counters
-    on both sides ({component: {"adapter": {...}, "rig": {...}}}), as its outputs held at the last
+    on both sides ({component: {"adapter": {...}, "rig": {...}, "authenticated": bool}}), as its outputs held at the last
     logged point (the rig's as of its last REPORT); empty without logged data (--no-log)."""
     from smsi.fmus.hil.protocol import COUNTER_NAMES
     from smsi.fmus.hil.window import SIDES, counter_dict_of, counter_output
@@ -170,5 +170,8 @@ def timing_summary(pacer, data) -> dict:
             datagrams[component] = {
                 side: counter_dict_of([data[f"{component}.{counter_output(side, n)}"][-1] for n in COUNTER_NAMES])
                 for side in SIDES}
+            flag = data.get(f"{component}.link_authenticated")
+            if flag is not None:            # False: insecure_no_key, the link had no key
+                datagrams[component]["authenticated"] = bool(flag[-1])
     out["datagrams"] = datagrams
     return out

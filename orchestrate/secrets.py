@@ -10,6 +10,8 @@ from typing import Iterable, Mapping
 
 from smsi.fmus.hil.keys import shown
 
+__all__ = ["is_secret", "shown", "shown_parameters", "shown_sets"]
+
 _SUFFIXES = ("_key", "secret", "password")
 
 

@@ -22,7 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-KEY = "hil test key"
+KEY = "hil test key, 16+ bytes"
+# The rig's max_age in the tests unless one sets its own: on this shared machine (2 cores, ~8 busy
+# workers) a rig process waits tens of ms for a core, so a command that is 5 ms old (the default, for a
+# bench) when the rig reads it is common; 40 ms stays below the default watchdog (50 ms).
+TEST_MAX_AGE_MS = 40
 # Real-time priority for the runs whose physics needs real time (SCHED_FIFO, as a HIL bench would run):
 # on a shared, loaded machine an ordinary process waits whole timeslices for a core and the closed loop
 # is then paced late. Granted where the tests may (root or CAP_SYS_NICE); otherwise ordinary scheduling.
@@ -42,6 +46,14 @@ def realtime_priority_available() -> bool:
     return probe.stdout.strip() == str(getattr(os, "SCHED_FIFO", -1))
 
 
+def key_file(tmp: Path, key: str = KEY, mode: int = 0o600) -> Path:
+    """KEY in a file of `mode` under tmp (what the C test rig reads; never its command line)."""
+    path = Path(tmp) / f"key_{mode:o}"
+    path.write_text(key + "\n")
+    path.chmod(mode)
+    return path
+
+
 def env_for(fmu_dir) -> dict:
     env = dict(os.environ)
     env["SMSI_FMU_DIR"] = str(fmu_dir)
@@ -54,20 +66,24 @@ def smsi_cmd(*args) -> list[str]:
 
 
 class Rig:
-    """`smsi rig --port 0 ...` in a subprocess; .port, .events(), .trace(); stopped on exit."""
+    """`smsi rig --port 0 ...` in a subprocess; .port, .events(), .trace(); stopped on exit.
+    key=None: --insecure-no-key. The latch file is tmp/NAME.latch: a Rig of the same name in the
+    same directory is the same rig restarted."""
 
     def __init__(self, tmp: Path, *options, key: str | None = KEY, env=None, name="rig", realtime=False):
         self.events_path = tmp / f"{name}_events.jsonl"
         self.trace_path = tmp / f"{name}_trace.csv"
-        args = ["rig", "--port", 0, "--events", self.events_path, "--trace", self.trace_path, *options]
-        if key is not None:
-            args += ["--key", key]
+        self.latch_path = tmp / f"{name}.latch"
+        args = ["rig", "--port", 0, "--events", self.events_path, "--trace", self.trace_path,
+                "--latch-file", self.latch_path, *options]
+        if "--max-age" not in map(str, options):
+            args += ["--max-age", TEST_MAX_AGE_MS]
+        args += ["--key", key] if key is not None else ["--insecure-no-key"]
         self.proc = subprocess.Popen(smsi_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=env, preexec_fn=_realtime_priority if realtime else None)
         line = self.proc.stdout.readline()
         if "listening on" not in line:
-            self.stop()
-            raise RuntimeError(f"rig did not start: {line!r} {self.proc.stderr.read()!r}")
+            raise RuntimeError(f"rig did not start: {line!r} {self.stop()!r}")
         self.banner = line
         self.port = int(line.split("listening on ")[1].split()[0].rsplit(":", 1)[1])
 
@@ -114,11 +130,11 @@ def read_csv(path) -> dict[str, np.ndarray]:
 
 
 def hil_args(fmu_dir, port, *, key=KEY, timeout=0.02, max_missed=10, extra=()) -> list[str]:
+    """The options of a HIL run (key=None: insecure_no_key=true)."""
     args = ["--realtime", "--replace", f"plant={Path(fmu_dir) / 'hil.fmu'}",
             "--set", "plant.host=127.0.0.1", "--set", f"plant.port={port}",
             "--set", f"plant.timeout={timeout}", "--set", f"plant.max_missed_replies={max_missed}"]
-    if key is not None:
-        args += ["--set", f"plant.key={key}"]
+    args += ["--set", f"plant.key={key}"] if key is not None else ["--set", "plant.insecure_no_key=true"]
     return args + list(extra)
 
 

@@ -24,7 +24,8 @@ def unhex(token: str) -> bytes:
 
 
 def blocks(path=VECTORS):
-    """('sha256' | 'sha256_repeat' | 'hmac', tokens) lines and ('case' | 'script', name, [tokens...])."""
+    """('sha256' | 'sha256_repeat' | 'hmac' | 'hkdf' | 'keys', tokens) lines and ('case' | 'script', name,
+    [tokens...])."""
     current = None
     for t in statements(path):
         if t[0] in ("case", "script"):
@@ -38,15 +39,10 @@ def blocks(path=VECTORS):
             yield (t[0], t[1:])
 
 
-_BODY_FIELDS = {"flags", "echo_time_ns", "torque", "sim_time", "step", "hello_nonce", "tick_ns", "watchdog_us"}
-
-
 def _value(datagram, name):
-    body = datagram.body
-    if name in _BODY_FIELDS:
-        return getattr(body, name)
-    report = body.report if isinstance(body, p.Welcome) else body
-    return getattr(report, name)
+    if name == "counters":
+        return datagram.body.counters
+    return getattr(datagram.body, name)
 
 
 def run_case(name, lines) -> list[str]:
@@ -92,18 +88,19 @@ def run_script(name, lines) -> list[str]:
     clock = _Clock()
     link = None
     key = b""
-    ids: list[int] = []
+    nonces: list[int] = []
+    hello_of: dict[int, int] = {}        # rig nonce -> the adapter nonce its WELCOME answered
     problems = []
     for n, t in enumerate(lines, 1):
         where = f"{name} step {n} ({t[0]})"
         op = t[0]
         if op == "key":
             key = unhex(t[1])
-        elif op == "session_ids":
-            ids = [int(x) for x in t[1:]]
+        elif op == "nonces":
+            nonces = [int(x) for x in t[1:]]
         elif op == "rig":
-            link = RigLink(key, tick_ns=int(t[1]), watchdog_ns=int(t[2]), clock=clock,
-                           new_session_id=lambda: ids.pop(0))
+            link = RigLink(key, tick_ns=int(t[1]), watchdog_ns=int(t[2]), max_age_ns=int(t[3]), clock=clock,
+                           new_nonce=lambda: nonces.pop(0), fault=int(t[4]))
         elif op == "sample":
             link.set_sample(int(t[1]), int(t[2]), *(float(x) for x in t[3:8]), int(t[8]))
         elif op == "recv":
@@ -116,13 +113,21 @@ def run_script(name, lines) -> list[str]:
         elif op in ("reply", "report"):
             clock.now = int(t[1])
             data = link.reply() if op == "reply" else link.report()
-            d = p.decode(key, data)
-            r = d.body.report if d.type == p.WELCOME else d.body
-            got = (d.type, d.header.session, r.ack_seq, r.status, r.fault)
             want = tuple(int(x) for x in t[2:7])
+            h = p.peek(data)
+            if h.type == p.WELCOME:
+                hello_of[h.session] = want[2]
+            keys = p.session_keys(key, hello_of.get(h.session, 0), h.session)
+            try:
+                d = p.decode(keys.rig, data)
+            except p.Dropped as e:
+                problems.append(f"{where}: the reply does not decode with the session's rig key ({e})")
+                continue
+            x = d.body.hello_nonce if d.type == p.WELCOME else d.body.ack_seq
+            got = (d.type, d.header.session, x, d.body.status, d.body.fault)
             if got != want:
-                problems.append(f"{where}: (type, session, ack_seq, status, fault) {got}, expected {want}")
-            if d.header.time_ns != clock.now or r.counters != link.counters.as_tuple():
+                problems.append(f"{where}: (type, session, x, status, fault) {got}, expected {want}")
+            if d.header.time_ns != clock.now or (d.type == p.REPORT and d.body.counters != link.counters.as_tuple()):
                 problems.append(f"{where}: header time or counters wrong")
         elif op == "poll":
             got = int(link.poll(int(t[1])))

@@ -49,7 +49,7 @@ def test_pair_passes_the_shared_vectors(build, flavour):
     exe = gcc(build / f"vectors_{flavour}", [TESTS_C / "hil_vectors.c"], flags)
     done = subprocess.run([str(exe), str(hil_vectors.VECTORS)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "31 cases, 5 scripts" in done.stdout and " 0 failures" in done.stdout, done.stdout
+    assert "38 cases, 7 scripts" in done.stdout and " 0 failures" in done.stdout, done.stdout
 
 
 def test_pair_reports_a_vector_it_fails(build, tmp_path):
@@ -70,7 +70,8 @@ def test_c_rig_runs_the_sliding_mode_loop_with_the_python_adapter(build, fmu_dir
     exe = gcc(build / "c_rig", [TESTS_C / "hil_test_rig.c"], ["-std=c99", "-Wall", "-Wextra", "-Werror"] + SANITIZE,
               ["-lm"])
     env = h.env_for(fmu_dir)
-    rig = subprocess.Popen([str(exe), "0", h.KEY, "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rig = subprocess.Popen([str(exe), "--key-file", h.key_file(tmp_path), "--latch-file", tmp_path / "c.latch",
+                            "--max-age-ms", str(h.TEST_MAX_AGE_MS), "0", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         port = int(rig.stdout.readline().rsplit(":", 1)[1])
         out = tmp_path / "hil"

@@ -19,7 +19,9 @@ def test_hil_has_the_plants_connectors_in_the_plants_units():
         hil, plant = HIL.variable(name), PLANT.variable(name)
         assert (hil.causality, hil.type, hil.unit) == (plant.causality, plant.type, plant.unit), name
     assert not set(HIL.names()) & {"q1", "formulation", "n_modes", "length"}
-    assert HIL.names("parameter") == ("host", "port", "timeout", "key", "max_missed_replies", "reset_fault")
+    assert HIL.names("parameter") == ("host", "port", "timeout", "key", "max_missed_replies", "reset_fault",
+                                      "insecure_no_key")
+    assert HIL.variable("link_authenticated").type == "Boolean"
     for side in ("adapter", "rig"):
         for counter in ("sent", "received", "lost", "bad_tag", "replayed", "late"):
             assert HIL.variable(f"{side}_{counter}").type == "Integer"
@@ -64,5 +66,5 @@ def test_no_rig_listening_fails_initialisation_in_one_line(fmu_dir, tmp_path):
                        *h.hil_args(fmu_dir, unused_port())], h.env_for(fmu_dir))
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and "no WELCOME to" in lines[0] and "port is unreachable: is it running?" in lines[0]
+    assert len(lines) == 1 and "no session after" in lines[0] and "port is unreachable: is it running?" in lines[0]
     assert "<secret>" in (tmp_path / "summary.json").read_text() and h.KEY not in (tmp_path / "summary.json").read_text()

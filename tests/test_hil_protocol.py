@@ -41,10 +41,18 @@ def test_digest_vectors_fips_180_4_and_rfc_4231():
             key, msg, digest, size = rest[0]
             tag = hmac.new(hil_vectors.unhex(key), hil_vectors.unhex(msg), hashlib.sha256).hexdigest()
             assert tag[:2 * int(size)] == digest
+        elif kind == "hkdf":
+            ikm, salt, info, size, okm = rest[0]
+            assert p.hkdf(*map(hil_vectors.unhex, (ikm, salt, info)), int(size)).hex() == okm
+        elif kind == "keys":
+            key, na, nr, hello, adapter, rig = rest[0]
+            key = hil_vectors.unhex(key)
+            assert p.hello_key(key).hex() == hello
+            assert p.session_keys(key, int(na), int(nr)) == p.SessionKeys(bytes.fromhex(adapter), bytes.fromhex(rig))
         else:
             continue
         n += 1
-    assert n == 15        # 4 NIST messages, 4 repeats, RFC 4231 cases 1-7
+    assert n == 21        # 4 NIST messages, 4 repeats, RFC 4231 cases 1-7, RFC 5869 cases 1-3, 3 key schedules
 
 
 def test_codec_vectors_decode_to_their_fields_and_encode_back():
@@ -59,7 +67,7 @@ def test_codec_vectors_decode_to_their_fields_and_encode_back():
 def test_rig_link_scripts():
     scripts = [(name, lines) for kind, name, lines in (b for b in hil_vectors.blocks() if len(b) == 3)
                if kind == "script"]
-    assert len(scripts) == 5
+    assert len(scripts) == 7
     problems = [msg for name, lines in scripts for msg in hil_vectors.run_script(name, lines)]
     assert problems == []
 
@@ -94,18 +102,50 @@ def test_sequence_window_against_a_set_of_everything_seen():
 
 
 def test_keys_from_environment_file_or_text(tmp_path, monkeypatch):
-    monkeypatch.setenv("SMSI_TEST_KEY", "from env")
-    assert resolve_key("env:SMSI_TEST_KEY") == b"from env"
+    monkeypatch.setenv("SMSI_TEST_KEY", "from env, 16 bytes")
+    assert resolve_key("env:SMSI_TEST_KEY") == b"from env, 16 bytes"
     f = tmp_path / "key"
-    f.write_bytes(b"from file\n")
-    assert resolve_key(f"file:{f}") == b"from file"
-    assert resolve_key("plain") == b"plain" and resolve_key("") == b""
+    f.write_bytes(b"from file, 16 bytes\n")
+    f.chmod(0o600)
+    assert resolve_key(f"file:{f}") == b"from file, 16 bytes"
+    assert resolve_key("plain text key, long") == b"plain text key, long" and resolve_key("") == b""
     monkeypatch.delenv("SMSI_TEST_KEY")
     with pytest.raises(KeyReferenceError, match="environment variable 'SMSI_TEST_KEY' is not set"):
         resolve_key("env:SMSI_TEST_KEY")
     with pytest.raises(KeyReferenceError, match="cannot read it"):
         resolve_key(f"file:{tmp_path / 'missing'}")
     assert shown("plain") == "<secret>" and shown("env:X") == "env:X" and shown("") == ""
+
+
+def test_a_key_shorter_than_16_bytes_is_refused_without_showing_it(tmp_path, monkeypatch):
+    monkeypatch.setenv("SMSI_TEST_KEY", "short-env-key")
+    f = tmp_path / "key"
+    f.write_bytes(b"short-file-key\n")
+    f.chmod(0o600)
+    for text, named in (("env:SMSI_TEST_KEY", "env:SMSI_TEST_KEY"), (f"file:{f}", f"file:{f}"),
+                        ("short-text-key", "(the key given as text)")):
+        with pytest.raises(KeyReferenceError) as e:
+            resolve_key(text)
+        message = str(e.value)
+        assert f"key {named}:" in message and "at least 16" in message
+        assert "short-" not in message.replace(str(f), "")          # never the key itself
+    assert len(resolve_key("exactly sixteen!")) == 16
+
+
+@pytest.mark.parametrize("mode, refused", [(0o600, False), (0o400, False), (0o640, True), (0o604, True),
+                                           (0o644, True), (0o620, True), (0o660, True)])
+def test_a_key_file_group_or_others_may_access_is_refused(tmp_path, mode, refused):
+    """As ssh refuses a private key file others may read: any group or other permission bit."""
+    f = tmp_path / "key"
+    f.write_bytes(b"a key of more than 16 bytes\n")
+    f.chmod(mode)
+    if not refused:
+        assert resolve_key(f"file:{f}") == b"a key of more than 16 bytes"
+        return
+    with pytest.raises(KeyReferenceError) as e:
+        resolve_key(f"file:{f}")
+    assert f"mode {mode:04o}" in str(e.value) and f"chmod 600 {f}" in str(e.value)
+    assert "more than 16" not in str(e.value)
 
 
 def test_a_literal_key_is_never_recorded():
@@ -120,13 +160,14 @@ def test_a_literal_key_is_never_recorded():
 class LoopRig(threading.Thread):
     """A RigLink behind a socket, answering at once (no plant): enough for the adapter's side."""
 
-    def __init__(self, key: bytes, watchdog_ns: int = 50_000_000, answer=True):
+    def __init__(self, key: bytes, watchdog_ns: int = 50_000_000, answer=True, max_age_ns: int | None = None):
         super().__init__(daemon=True)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.01)
         self.port = self.sock.getsockname()[1]
-        self.link = RigLink(key, tick_ns=1_000_000, watchdog_ns=watchdog_ns)
+        self.link = RigLink(key, tick_ns=1_000_000, watchdog_ns=watchdog_ns,
+                            max_age_ns=max_age_ns or watchdog_ns // 2)     # generous: threads on a loaded machine
         self.answer = answer
         self.peer = None
         self.stopped = threading.Event()
@@ -171,7 +212,7 @@ def test_adapter_exchanges_with_a_rig_link():
         c.close()
         time.sleep(0.05)
         assert rig.link.state == "closed" and rig.link.torque == 0.0
-        assert c.counters.sent == 3 and c.counters.received == 3 and c.counters.dropped == 0
+        assert c.counters.sent == 4 and c.counters.received == 4 and c.counters.dropped == 0   # HELLO START CMD BYE
 
 
 def test_adapter_bridges_missed_replies_then_fails_in_one_line():
@@ -190,7 +231,7 @@ def test_adapter_bridges_missed_replies_then_fails_in_one_line():
 
 def test_adapter_refuses_a_wrong_key_and_a_busy_rig():
     with LoopRig(b"right") as rig:
-        with pytest.raises(LinkError, match="no WELCOME to .* HELLOs .*same key"):
+        with pytest.raises(LinkError, match="no session after .* HELLOs .*same key"):
             RigClient("127.0.0.1", rig.port, b"wrong", timeout=0.01, max_missed=1).connect()
         assert rig.link.counters.bad_tag >= 1
         first = RigClient("127.0.0.1", rig.port, b"right", timeout=0.2, max_missed=1)
@@ -223,8 +264,8 @@ def test_adapter_refuses_to_run_ahead_of_the_wall_clock():
         c.connect()
         with pytest.raises(LinkError, match="runs .* ahead of the wall clock.*--realtime"):
             for k in range(1000):
-                c.exchange(0.0, k * 0.001, 0.001)
-        assert k < 200
+                c.exchange(0.0, k * 0.01, 0.01)        # 10 ms steps, sent as fast as they are answered
+        assert k < 100          # 0.1 s ahead after about 11 exchanges, or more on a loaded machine
 
 
 def test_adapter_refuses_a_step_longer_than_the_watchdog():

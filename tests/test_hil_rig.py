@@ -16,6 +16,7 @@ delays each run measured (hil_harness.latency_bound).
 """
 from __future__ import annotations
 
+import json
 import re
 import signal
 import time
@@ -215,8 +216,9 @@ def test_forged_and_replayed_datagrams_are_dropped_and_never_applied(fmu_dir, tm
         d = bytearray(proxy.captured["up"][-1])
         d[p.HEADER_SIZE + 8:p.HEADER_SIZE + 16] = np.float64(9999.0).tobytes()      # the torque
         proxy.send("up", bytes(d))
+        session = p.peek(proxy.captured["up"][-1]).session                           # the live session
         proxy.send("up", p.encode(b"not the key", p.Command(0, 9999.0, 0.2, 0.001),
-                                  session=0, sequence=10 ** 6, time_ns=time.monotonic_ns()))
+                                  session=session, sequence=10 ** 6, time_ns=time.monotonic_ns()))
         r = bytearray(proxy.captured["down"][-1])
         r[p.HEADER_SIZE + 48:p.HEADER_SIZE + 56] = np.float64(3.0).tobytes()         # a forged hub angle
         proxy.send("down", bytes(r))
@@ -243,9 +245,9 @@ def test_forged_and_replayed_datagrams_are_dropped_and_never_applied(fmu_dir, tm
 
 
 def test_a_wrong_key_is_refused_at_initialisation(fmu_dir, tmp_path):
-    with h.Rig(tmp_path, key="the rig's key") as rig:
-        done = run_hil(fmu_dir, tmp_path / "hil", rig.port, key="another key")
-    one_error_line(done, "no WELCOME to", "with the same key?")
+    with h.Rig(tmp_path, key="the rig's own key, 16+") as rig:
+        done = run_hil(fmu_dir, tmp_path / "hil", rig.port, key="another key of 16+ bytes")
+    one_error_line(done, "no session after", "with the same key?")
     s, rows = results_hold_everything_up_to_the_failure(tmp_path / "hil")
     assert len(rows["time"]) == 0
     stop = [e for e in rig.events() if e["event"] == "stop"][0]
@@ -253,17 +255,31 @@ def test_a_wrong_key_is_refused_at_initialisation(fmu_dir, tmp_path):
 
 
 def test_unsigned_traffic_is_refused_and_only_loopback_goes_without_a_key(fmu_dir, tmp_path):
-    done = h.run_smsi(["rig", "--host", "0.0.0.0", "--port", 0], h.env_for(fmu_dir))
-    assert done.returncode == 2 and "binding to an address other than loopback requires a key" in done.stderr
-    with h.Rig(tmp_path, key=None) as rig:                  # no key: loopback only, still signed
+    done = h.run_smsi(["rig", "--host", "0.0.0.0", "--port", 0, "--insecure-no-key"], h.env_for(fmu_dir))
+    assert done.returncode == 2 and "--insecure-no-key is allowed on loopback only" in done.stderr
+    with h.Rig(tmp_path, "--watchdog", 200, key=None) as rig:   # --insecure-no-key: loopback only, still signed
         import socket
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.sendto(p.encode_unsigned(p.Hello(0), session=1, sequence=1, time_ns=1), ("127.0.0.1", rig.port))
+        s.sendto(p.encode_unsigned(p.Hello(), session=1, sequence=1, time_ns=1), ("127.0.0.1", rig.port))
         s.close()
-        done = run_hil(fmu_dir, tmp_path / "hil", rig.port, key=None, stop=0.2)
+        done = run_hil(fmu_dir, tmp_path / "hil", rig.port, key=None, stop=0.2)   # insecure_no_key=true
         assert done.returncode == 0, done.stderr
+        rig_err = rig.stop()
     stop = [e for e in rig.events() if e["event"] == "stop"][0]
     assert stop["counters"]["dropped"]["unsigned"] == 1
+    # said on both ends, one warning line each, and recorded
+    assert [ln for ln in rig_err.splitlines() if "warning" in ln] == [
+        ln for ln in rig_err.splitlines() if "--insecure-no-key: the link on 127.0.0.1" in ln and "UNAUTHENTICATED" in ln]
+    assert len([ln for ln in rig_err.splitlines() if "warning" in ln]) == 1
+    assert "NO KEY (unauthenticated)" in rig.banner
+    warnings = [ln for ln in done.stderr.splitlines() if "warning" in ln]
+    assert len(warnings) == 1 and "UNAUTHENTICATED (insecure_no_key)" in warnings[0], done.stderr
+    assert h.summary(tmp_path / "hil")["timing"]["datagrams"]["plant"]["authenticated"] is False
+    assert [e for e in rig.events() if e["event"] == "listening"][0]["authenticated"] is False
+    with open(tmp_path / "hil" / "results.mcap", "rb") as f:
+        flags = [json.loads(m.data)["link_authenticated"]
+                 for _, _, m in make_reader(f).iter_messages(topics=["plant"])]
+    assert flags and not any(flags)
 
 
 # ---- either side going away -----------------------------------------------------------------------

@@ -1,13 +1,21 @@
 """The adapter's end of the link: one UDP socket, the handshake, one exchange per doStep, the BYE.
 
     client = RigClient("127.0.0.1", 50001, b"secret", timeout=0.005, max_missed=3)
-    client.connect()                                # HELLO -> WELCOME; LinkError if refused
+    client.connect()                                # HELLO -> WELCOME -> START -> REPORT; LinkError if refused
     fresh = client.exchange(torque, t, h)           # COMMAND -> REPORT; False: missed, holding
     client.measurement, client.age_s(), client.rtt_s
     client.close()                                  # BYE -> final REPORT (the rig's counters)
 
+The handshake (fmus/hil/rig_link.py): a HELLO with a fresh nonce Na; the rig's WELCOME answers with
+its own fresh nonce Nr, which keys the session (protocol.session_keys); the START, tagged with the
+adapter key of (Na, Nr), echoes the WELCOME and carries the fault reset if asked for; the REPORT that
+answers it is the session's first measurement. A WELCOME saying BUSY, or a latched fault that is not
+to be reset, ends the connect before the START.
+
 An exchange sends the torque and waits up to `timeout` for the REPORT that acknowledges that very
-command (its ack_seq). Anything else that arrives meanwhile is screened and counted (window.py): a
+command (its ack_seq); a REPORT with STATUS_LATE says the rig dropped it as late (a miss, but its
+measurement and time stamp are fresh, and echoing that time stamp lets the rig tighten its clock
+offset, so a session whose handshake was slow recovers). Anything else that arrives meanwhile is screened and counted (window.py): a
 REPORT answering an earlier command arrived after that exchange had given up, so it is `late` and
 never applied. A missed exchange holds the last measurement; more than `max_missed` in a row is a
 LinkError, as is a fault the rig reports (from any authentic REPORT of the session: a latched fault
@@ -21,6 +29,7 @@ Standard library only: the hil FMU runs this in the host's interpreter.
 """
 from __future__ import annotations
 
+import ipaddress
 import secrets
 import socket
 import time
@@ -29,6 +38,15 @@ from . import protocol as p
 from .window import Counters, SequenceWindow
 
 AHEAD_LIMIT_S = 0.1          # the simulation may run this far ahead of the wall clock before it is an error
+
+
+def is_loopback(host: str) -> bool:
+    """True if every address `host` resolves to is a loopback address (False if it does not resolve)."""
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError):
+        return False
+    return all(ipaddress.ip_address(info[4][0].split("%")[0]).is_loopback for info in infos)
 
 
 class LinkError(Exception):
@@ -43,6 +61,8 @@ class RigClient:
         self.host, self.port = str(host), int(port)
         self.where = f"rig at {self.host}:{self.port}"
         self.key = key
+        self.hello_key = p.hello_key(key)
+        self.keys: p.SessionKeys | None = None
         self.timeout = float(timeout)
         self.max_missed = int(max_missed)
         self.reset_fault = bool(reset_fault)
@@ -55,6 +75,7 @@ class RigClient:
         self.sequence = 0
         self.rig_tick_ns = 0
         self.rig_watchdog_ns = 0
+        self.rig_max_age_ns = 0
         self.measurement: p.Report | None = None
         self.received_ns = 0             # adapter clock when `measurement` arrived
         self.echo_ns = 0                 # header time of the newest rig datagram accepted
@@ -63,6 +84,7 @@ class RigClient:
         self.exchanges = 0
         self.last_drop = ""
         self.unreachable = False
+        self.rig_late = False            # the last exchange's REPORT said its command came too late
         self._welcome_ns = 0
         self._first = None               # (clock, sim time) of the first exchange
 
@@ -76,10 +98,10 @@ class RigClient:
         self.sock = socket.socket(family, kind, proto)
         self.sock.connect(address)     # only the rig's datagrams reach us; ICMP errors surface
 
-    def _send(self, body, session: int) -> int:
+    def _send(self, body, session: int, key: bytes) -> int:
         self.sequence += 1
         now = self.clock()
-        data = p.encode(self.key, body, session=session, sequence=self.sequence, time_ns=now)
+        data = p.encode(key, body, session=session, sequence=self.sequence, time_ns=now)
         try:
             self.sock.send(data)
         except ConnectionRefusedError:
@@ -112,12 +134,15 @@ class RigClient:
     def _screen(self, data: bytes):
         """The decoded datagram if it is an authentic rig datagram of this session, new in the window."""
         try:
-            d = p.decode(self.key, data)
+            h = p.peek(data)
+            if h.type not in p.FROM_RIG:
+                return self._drop("malformed")
+            if self.window is None or h.session != self.session:
+                return self._drop("wrong_session")
+            d = p.decode(self.keys.rig, data)
         except p.Dropped as e:
             return self._drop(e.reason)
-        if d.type not in p.FROM_RIG:
-            return self._drop("malformed")
-        if self.window is None or d.header.session != self.session:
+        if d.type != p.REPORT:                          # a WELCOME is for connect() only
             return self._drop("wrong_session")
         verdict = self.window.verdict(d.header.sequence)
         if verdict:
@@ -131,49 +156,90 @@ class RigClient:
 
     # -- handshake -------------------------------------------------------------------------------------
     def connect(self) -> None:
-        """HELLO until a WELCOME (every `timeout`, for up to max(1 s, 20 timeouts)); LinkError if refused."""
+        """HELLO until a WELCOME, then START until its REPORT (each every `timeout`, for up to max(1 s,
+        20 timeouts) in all; three unanswered STARTs start over with a new HELLO); LinkError if refused."""
         if self.sock is None:
             self._open()
-        nonce = secrets.randbits(64) or 1
-        flags = p.HELLO_RESET_FAULT if self.reset_fault else 0
-        give_up = self.clock() + int(max(1.0, 20 * self.timeout) * 1e9)
-        self.window, self.session = None, 0
+        budget = max(1.0, 20 * self.timeout)
+        give_up = self.clock() + int(budget * 1e9)
+        self.window, self.session, self.keys = None, 0, None
+        hellos = 0
         while self.clock() < give_up:
-            self._send(p.Hello(flags), nonce)
-            retry = min(give_up, self.clock() + int(self.timeout * 1e9))
-            while True:
-                data = self._recv(retry)
-                if data is None:
-                    break
-                welcome = self._welcome(data, nonce)
-                if welcome is not None:
-                    return self._established(*welcome)
+            nonce = secrets.randbits(64) or 1
+            self._send(p.Hello(), nonce, self.hello_key)
+            hellos += 1
+            welcome = self._await(give_up, lambda data: self._welcome(data, nonce))
+            if welcome is None:
+                continue
+            header, body, keys = welcome
+            self._refuse(body.status, body.fault, "latched in an earlier run of the rig" if body.fault_time_ns == 0
+                         else "latched before this session", self.reset_fault)
+            flags = p.START_RESET_FAULT if self.reset_fault else 0
+            for _ in range(3):
+                seq = self._send(p.Start(header.time_ns, flags), header.session, keys.adapter)
+                report = self._await(give_up, lambda data: self._start_report(data, header.session, keys, seq))
+                if report is not None:
+                    return self._established(header, body, keys, *report)
         why = "its port is unreachable: is it running?" if self.unreachable else \
             "is it running, with the same key?"
-        raise LinkError(f"{self.where}: no WELCOME to {self.counters.sent} HELLOs in "
-                        f"{max(1.0, 20 * self.timeout):g} s ({why})")
+        raise LinkError(f"{self.where}: no session after {hellos} HELLOs in {budget:g} s ({why})")
+
+    def _await(self, give_up: int, accept):
+        """The first datagram `accept` makes something of, within one timeout; None otherwise."""
+        retry = min(give_up, self.clock() + int(self.timeout * 1e9))
+        while True:
+            data = self._recv(retry)
+            if data is None:
+                return None
+            got = accept(data)
+            if got is not None:
+                return got
 
     def _welcome(self, data: bytes, nonce: int):
+        """(header, Welcome, keys) if `data` is the rig's authentic answer to the HELLO with `nonce`."""
         try:
-            d = p.decode(self.key, data)
+            h = p.peek(data)
+            if h.type != p.WELCOME:
+                return self._drop("wrong_session")
+            keys = p.session_keys(self.key, nonce, h.session)
+            d = p.decode(keys.rig, data)
         except p.Dropped as e:
             return self._drop(e.reason)
-        if d.type != p.WELCOME or d.body.hello_nonce != nonce:
+        if d.body.hello_nonce != nonce:
             return self._drop("wrong_session")
+        return d.header, d.body, keys
+
+    def _start_report(self, data: bytes, session: int, keys: p.SessionKeys, seq: int):
+        """(header, Report) if `data` is the rig's REPORT answering the START `seq`."""
+        try:
+            h = p.peek(data)
+            if h.type != p.REPORT or h.session != session:
+                return self._drop("wrong_session")
+            d = p.decode(keys.rig, data)
+        except p.Dropped as e:
+            return self._drop(e.reason)
+        if d.body.ack_seq != seq:
+            return self._drop("late")
         return d.header, d.body
 
-    def _established(self, header: p.Header, welcome: p.Welcome) -> None:
-        r = welcome.report
-        self.rig_counters = r.counters
-        if r.status & p.STATUS_BUSY:
+    def _refuse(self, status: int, fault: int, when: str, may_reset: bool) -> None:
+        """LinkError for a busy rig, or a latched fault that is not to be (or cannot be) reset."""
+        if status & p.STATUS_BUSY:
             raise LinkError(f"{self.where} is busy with another session (an orchestrator is driving it)")
-        if r.status & p.STATUS_FAULT:
+        if status & p.STATUS_FAULT and (not may_reset or status & p.STATUS_LIMIT):
             hint = ("a limit switch is still pressed: move the arm back (restart the emulator)"
-                    if r.status & p.STATUS_LIMIT else "clear it deliberately with the parameter reset_fault=true")
-            raise LinkError(f"{self.where} has a latched fault: {fault_text(r, header)}; {hint}")
-        self.session = header.session
-        self.window = SequenceWindow(header.sequence)
+                    if status & p.STATUS_LIMIT else "clear it deliberately with the parameter reset_fault=true")
+            raise LinkError(f"{self.where} has a latched fault: {fault_name(fault)}, {when}; {hint}")
+
+    def _established(self, wh: p.Header, welcome: p.Welcome, keys: p.SessionKeys, header: p.Header,
+                     r: p.Report) -> None:
+        self.rig_counters = r.counters
+        self._refuse(r.status, r.fault, "latched before this session", False)
+        self.session, self.keys = header.session, keys
+        self.window = SequenceWindow(wh.sequence)
+        self.window.accept(header.sequence)
         self.rig_tick_ns, self.rig_watchdog_ns = welcome.tick_ns, welcome.watchdog_us * 1000
+        self.rig_max_age_ns = welcome.max_age_us * 1000
         self.echo_ns = header.time_ns
         self._welcome_ns = self.received_ns = self.clock()
         self.measurement = r
@@ -199,7 +265,8 @@ class RigClient:
                                 f"at t={sim_time:g} s; the rig runs in real time: use smsi run --realtime "
                                 f"(factor 1)")
         self.exchanges += 1
-        seq = self._send(p.Command(self.echo_ns, float(torque), float(sim_time), float(step)), self.session)
+        seq = self._send(p.Command(self.echo_ns, float(torque), float(sim_time), float(step)), self.session,
+                         self.keys.adapter)
         deadline = self.clock() + int(self.timeout * 1e9)
         while True:
             data = self._recv(deadline)
@@ -208,11 +275,11 @@ class RigClient:
             d = self._screen(data)
             if d is None:
                 continue
-            r = d.body if d.type == p.REPORT else d.body.report
+            r = d.body
             if r.status & p.STATUS_FAULT:
                 self.rig_counters = r.counters
                 raise LinkError(f"{self.where} reported a fault: {fault_text(r, d.header)}")
-            if d.type != p.REPORT or r.ack_seq != seq:
+            if r.ack_seq != seq:
                 self._drop("late")
                 continue
             self.window.accept(d.header.sequence)
@@ -221,13 +288,24 @@ class RigClient:
             self.measurement = r
             self.rig_counters = r.counters
             self.rtt_s = max(0.0, (self.received_ns - r.ack_time_ns) / 1e9)
-            self.missed_in_row = 0
             self.unreachable = False
+            if r.status & p.STATUS_LATE:                  # answered, but not applied: a miss
+                self.rig_late = True
+                return self._missed()
+            self.missed_in_row = 0
+            self.rig_late = False
             return True
+        self.rig_late = False
+        return self._missed()
+
+    def _missed(self) -> bool:
+        """Count a missed exchange (held measurement); LinkError after more than max_missed in a row."""
         self.counters.lost += 1
         self.missed_in_row += 1
         if self.missed_in_row > self.max_missed:
             why = ("its port is unreachable" if self.unreachable else
+                   f"the rig dropped the command as late (older than its max_age "
+                   f"{self.rig_max_age_ns / 1e6:g} ms on arrival)" if self.rig_late else
                    f"last drop: {self.last_drop}" if self.last_drop else "nothing came back")
             raise LinkError(f"{self.where}: no valid reply to {self.missed_in_row} commands in a row "
                             f"(timeout {self.timeout:g} s, at most {self.max_missed} bridged; {why}); "
@@ -254,7 +332,7 @@ class RigClient:
             return
         try:
             if self.window is not None:
-                seq = self._send(p.Bye(), self.session)
+                seq = self._send(p.Bye(), self.session, self.keys.adapter)
                 deadline = self.clock() + int(max(self.timeout, 0.05) * 1e9)
                 while True:
                     data = self._recv(deadline)
@@ -273,12 +351,17 @@ class RigClient:
             self.window = None
 
 
-def fault_text(r: p.Report, header: p.Header) -> str:
-    """'watchdog, latched at rig time 1.234 s' from a REPORT and its header."""
-    name = p.FAULT_NAMES.get(r.fault, f"code {r.fault}")
-    what = {"watchdog": "watchdog (no valid command for the rig's watchdog time)",
+def fault_name(code: int) -> str:
+    """What a fault code means, in words."""
+    name = p.FAULT_NAMES.get(code, f"code {code}")
+    return {"watchdog": "watchdog (no valid command for the rig's watchdog time)",
             "limit_switch": "limit switch (the hub went beyond the rig's limit angle; motor cut)",
             "shutdown": "shutdown (the rig was stopped)"}.get(name, name)
+
+
+def fault_text(r: p.Report, header: p.Header) -> str:
+    """'watchdog, latched at rig time 1.234 s' from a REPORT and its header."""
+    what = fault_name(r.fault)
     session_start = header.time_ns - r.sample_age_ns - r.sample_time_ns   # rig clock at rig time 0
     if r.fault_time_ns >= session_start:
         return f"{what}, latched at rig time {(r.fault_time_ns - session_start) / 1e9:.6g} s"

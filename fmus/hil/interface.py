@@ -70,11 +70,17 @@ INTERFACE = Interface(
         parameter("host", _P0, "127.0.0.1", "Address of the rig"),
         parameter("port", _P0 + 1, 50111, "UDP port of the rig", min=1, max=65535),
         parameter("timeout", _P0 + 2, 0.005, "How long an exchange waits for the rig's reply", "s", min=0.0),
-        parameter("key", _P0 + 3, "", "Shared secret of the link: env:NAME, file:PATH or the text itself "
-                                      "(recorded as <secret>); empty: no key, loopback rigs only"),
+        parameter("key", _P0 + 3, "", "Shared secret of the link, at least 16 bytes: env:NAME, file:PATH "
+                                      "(mode 0600) or the text itself (recorded as <secret>)"),
         parameter("max_missed_replies", _P0 + 4, 3, "Missed replies in a row bridged by holding the last "
                                                    "measurement; one more ends the run", min=0),
         parameter("reset_fault", _P0 + 5, False, "Clear a fault latched on the rig when connecting (the "
                                                 "explicit reset; a pressed limit switch is never cleared)"),
+        parameter("insecure_no_key", _P0 + 6, False, "Run the link without a key, unauthenticated (anyone on "
+                                                    "the machine can command the rig): loopback rigs only, and "
+                                                    "the rig must be started with --insecure-no-key too"),
+        Variable("link_authenticated", _P0 + 7, "output", "Boolean", "True if the link is authenticated by a "
+                                                                    "shared key, false with insecure_no_key",
+                 "discrete"),
     ),
 )

@@ -1,18 +1,21 @@
 """FMI 2.0 co-simulation wrapper of the hil adapter: the plant's connectors, served by a rig.
 
-exitInitializationMode connects (HELLO/WELCOME: a wrong key, a busy rig or a latched fault fails
-there, before the first step). Each doStep(t, h) sends the torque for [t, t+h) and returns the newest
+exitInitializationMode connects (HELLO, WELCOME, START, REPORT: a missing, short or wrong key, a busy
+rig or a latched fault fails there, before the first step; insecure_no_key, loopback only, logs a
+warning and prints it on stderr). Each doStep(t, h) sends the torque for [t, t+h) and returns the newest
 valid measurement (fmus/hil/adapter.py); a LinkError (a fault the rig reports, too many missed
 replies, the simulation running ahead of the wall clock) is logged with status fmi2Error and the step
 refused, which ends the run with that one line. fmi2Terminate says BYE: the rig zeroes the torque.
 Standard library only (no numpy): it runs in the host's interpreter.
 """
 import math
+import sys
 
 from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
 from smsi_hil_lib.fmu_support import fail, guarded, refuse_if_failed, register_interface
-from smsi_hil_lib.hil.adapter import LinkError, RigClient
+from smsi_hil_lib.hil.adapter import LinkError, RigClient, is_loopback
 from smsi_hil_lib.hil.interface import INTERFACE
 from smsi_hil_lib.hil.keys import KeyReferenceError, resolve_key
 from smsi_hil_lib.hil.protocol import COUNTER_NAMES
@@ -37,6 +40,7 @@ class hil(Fmi2Slave):
             "round_trip_time": lambda: self._client.rtt_s if self._client else 0.0,
             "rig_torque": lambda: self._client.measurement.applied_torque if self._measured() else 0.0,
             "missed_replies": lambda: self._client.missed_in_row if self._client else 0,
+            "link_authenticated": lambda: not self.insecure_no_key,
         })
         for i, n in enumerate(COUNTER_NAMES):
             getters[counter_output("adapter", n)] = lambda n=n: getattr(self._client.counters, n) if self._client else 0
@@ -58,6 +62,18 @@ class hil(Fmi2Slave):
             key = resolve_key(self.key)
         except KeyReferenceError as error:
             fail(f"parameter {error}")
+        if self.insecure_no_key:
+            if key:
+                fail("parameter 'insecure_no_key' is true but a key is given: use one or the other")
+            if not is_loopback(self.host):
+                fail(f"parameter 'insecure_no_key' is allowed for a loopback rig only, not host {self.host!r}")
+            warning = (f"warning: the link to the rig at {self.host}:{self.port} is UNAUTHENTICATED "
+                       f"(insecure_no_key): anyone on this machine can command the rig")
+            self.log(warning, Fmi2Status.warning)
+            print(f"smsi hil: {warning}", file=sys.stderr, flush=True)
+        elif not key:
+            fail("parameter 'key' is empty: give the rig's shared key (env:NAME or file:PATH, at least 16 "
+                 "bytes), or insecure_no_key=true for an unauthenticated link to a loopback rig")
         self._close()
         self._client = RigClient(self.host, self.port, key, timeout=self.timeout,
                                  max_missed=self.max_missed_replies, reset_fault=bool(self.reset_fault))

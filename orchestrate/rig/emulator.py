@@ -12,15 +12,18 @@ parameters), the limit switches, the sensors (sensors.py). A granted session hom
 restarts at rest at theta0, rig time 0 and the sensors' noise from its seed.
 
 What it writes, besides answering: `events` (JSON Lines: listening, session, active (its first command),
-fault, bye, stop, with
-the monotonic clock in ns, comparable across processes on one machine) and `trace` (CSV, one row per
-tick: the session number, what was commanded, what was applied, the true and the measured state).
+fault, bye, stop, with the monotonic clock in ns, comparable across processes on one machine), `trace`
+(CSV, one row per tick: the session number, what was commanded, what was applied, the true and the
+measured state) and the latch file: a latched fault is written there when it latches (JSON, atomically)
+and read back when the rig starts, so a restarted rig keeps it; only an authentic START with the reset
+(a fresh session) clears it, and the file with it.
 """
 from __future__ import annotations
 
 import ipaddress
 import json
 import math
+import os
 import select
 import socket
 import sys
@@ -48,8 +51,11 @@ class RigConfig:
     host: str = "127.0.0.1"
     port: int = 0                        # 0: any free port (see RigEmulator.address)
     key: bytes = b""
+    insecure_no_key: bool = False        # no key, explicitly: unauthenticated, loopback only
     rate: float = 1000.0                 # Hz
     watchdog: float = 0.050              # s
+    max_age: float = 0.005               # s: older commands are dropped as late (5 periods of a 1 ms step)
+    latch_file: Path | None = None       # where a latched fault persists across restarts (None: nowhere)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     plant: dict = field(default_factory=dict)    # plant FMU parameter name -> value
     events: Path | None = None
@@ -64,6 +70,33 @@ def is_loopback(host: str) -> bool:
     except socket.gaierror as e:
         raise RigError(f"--host {host}: cannot resolve it ({e})") from None
     return all(ipaddress.ip_address(info[4][0].split("%")[0]).is_loopback for info in infos)
+
+
+def read_latch(path: Path | None) -> int:
+    """The fault code a latch file holds (FAULT_NONE if there is none or no file); RigError if unreadable."""
+    if path is None or not path.exists():
+        return p.FAULT_NONE
+    try:
+        data = json.loads(path.read_text())
+        code = int(data["code"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise RigError(f"--latch-file {path}: cannot read it ({e}); it holds the rig's latched fault: "
+                       f"delete it only if you know the rig is safe") from None
+    if code not in p.FAULT_NAMES:
+        raise RigError(f"--latch-file {path}: unknown fault code {code}")
+    return code
+
+
+def write_latch(path: Path, code: int) -> None:
+    """Persist the latched fault (atomically: a crash leaves the old file or the new one, never half)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump({"code": code, "fault": p.FAULT_NAMES[code], "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}, f)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
 
 
 def plant_model(values: dict):
@@ -88,9 +121,18 @@ class RigEmulator:
         if not (math.isfinite(config.watchdog) and 0 < config.watchdog <= p.U32_MAX / 1e6):
             raise RigError(f"--watchdog must be a positive time of at most {p.U32_MAX // 1000} ms (the "
                            f"protocol carries it in u32 microseconds), got {config.watchdog * 1000!r} ms")
-        if not config.key and not is_loopback(config.host):
-            raise RigError(f"--host {config.host}: binding to an address other than loopback requires a key "
-                           f"(--key env:NAME or --key file:PATH)")
+        if not (math.isfinite(config.max_age) and 0 < config.max_age < config.watchdog):
+            raise RigError(f"--max-age must be positive and shorter than the watchdog ({config.watchdog * 1000:g} "
+                           f"ms), got {config.max_age * 1000!r} ms")
+        if config.insecure_no_key:
+            if config.key:
+                raise RigError("--insecure-no-key and --key: use one or the other")
+            if not is_loopback(config.host):
+                raise RigError(f"--host {config.host}: --insecure-no-key is allowed on loopback only; "
+                               f"give a key (--key env:NAME or --key file:PATH)")
+        elif not config.key:
+            raise RigError("no key: give --key env:NAME or --key file:PATH (at least 16 bytes), or "
+                           "--insecure-no-key for an unauthenticated link on loopback")
         self.config = config
         self.clock = clock
         self.tick_ns = int(round(1e9 / config.rate))
@@ -106,8 +148,11 @@ class RigEmulator:
             self.sensors = Sensors(config.sensors, self.dt, self.model.length)
         except ValueError as e:
             raise RigError(str(e)) from None
+        self.latch_file = Path(config.latch_file) if config.latch_file else None
+        self.restored = read_latch(self.latch_file)
         self.link = RigLink(config.key, tick_ns=self.tick_ns, watchdog_ns=int(round(config.watchdog * 1e9)),
-                            clock=clock)
+                            max_age_ns=int(round(config.max_age * 1e9)), clock=clock, fault=self.restored)
+        self._persisted = self.restored
         self.sock = self._bind(config.host, config.port)
         self.address = self.sock.getsockname()[:2]
         self.peer = None                 # where the session's datagrams come from
@@ -121,7 +166,7 @@ class RigEmulator:
         if self._trace:
             self._trace.write("session,rig_time,command_seq,command_time,command_age,torque_command,torque_applied,"
                               "hub_angle,hub_rate,tip_deflection,measured_hub_angle,measured_hub_rate,"
-                              "measured_tip_deflection,status,fault\n")
+                              "measured_tip_deflection,status,fault,applied_ns,applied_age\n")
         self.home(self.clock())
 
     @staticmethod
@@ -164,9 +209,8 @@ class RigEmulator:
         self.applied, self.saturated = self.sensors.amplifier(commanded)
         self.x = self.Phi @ self.x + self.Gamma * self.applied
         self.ticks += 1
-        if self.sensors.limit_pressed(float(self.C3[0] @ self.x)) and link.fault == p.FAULT_NONE \
-                and link.state == ACTIVE:
-            link.latch(p.FAULT_LIMIT, now)
+        if self.sensors.limit_pressed(float(self.C3[0] @ self.x)) and link.state == ACTIVE \
+                and link.latch(p.FAULT_LIMIT, now):
             self._fault_event(now)
         self._sample(now)
         if self._trace:
@@ -177,7 +221,8 @@ class RigEmulator:
             self._trace.write(f"{self.sessions},{self.ticks * self.dt!r},{seq},{sim_time!r},{age!r},{commanded!r},"
                               f"{self.applied!r},{self.true[0]!r},{self.true[1]!r},{self.true[2]!r},"
                               f"{m[0]!r},{m[1]!r},{m[2]!r},{self.status | (p.STATUS_FAULT if link.fault else 0)},"
-                              f"{link.fault}\n")
+                              f"{link.fault},{link.last_applied_ns if seq else 0},"
+                              f"{link.command_age_ns / 1e9 if seq else 0.0!r}\n")
 
     # -- the link --------------------------------------------------------------------------------------
     def _send(self, data: bytes, address) -> None:
@@ -210,9 +255,10 @@ class RigEmulator:
                 if action == "session":
                     self.home(now)
                     self.sessions += 1
+                    self._persist()                        # a reset clears the latch file too
                     self._event("session", session=f"{link.session:016x}", number=self.sessions,
                                 peer=f"{address[0]}:{address[1]}", fault=p.FAULT_NAMES[link.fault])
-                if action in ("session", "command", "bye"):
+                if action in ("session", "retry", "command", "bye"):
                     self.peer = address
                 if action == "command" and self._armed != self.sessions:
                     self._armed = self.sessions
@@ -221,7 +267,14 @@ class RigEmulator:
                 if action == "bye":
                     self._event("bye", counters=link.counters.as_dict())
 
+    def _persist(self) -> None:
+        """Write the latch file when the latched fault changed (latched, or cleared by a reset)."""
+        if self.latch_file is not None and self.link.fault != self._persisted:
+            write_latch(self.latch_file, self.link.fault)
+            self._persisted = self.link.fault
+
     def _fault_event(self, now: int) -> None:
+        self._persist()
         link = self.link
         # rig time of the latch as the adapter reads it off the REPORT sent below (fmus/hil/adapter.py
         # fault_text: the clock at rig time 0 is the latest sample's clock minus its rig time)
@@ -232,8 +285,9 @@ class RigEmulator:
         print(f"smsi rig: fault latched: {p.FAULT_NAMES[link.fault]} at rig time {latched:.6g} s, "
               f"{(now - link.last_applied_ns) / 1e6:.1f} ms after the last applied command; torque is zero "
               f"until a reset", file=sys.stderr, flush=True)
-        if self.peer is not None:
-            self._send(link.report(), self.peer)
+        report = link.report()
+        if self.peer is not None and report:
+            self._send(report, self.peer)
 
     def _event(self, event: str, **fields) -> None:
         if self._events:
@@ -244,7 +298,9 @@ class RigEmulator:
     def run(self) -> None:
         """Tick and answer until stop() or the configured duration; then shut down (zero torque)."""
         host, port = self.address
-        self._event("listening", host=host, port=port, rate=self.config.rate, watchdog=self.config.watchdog)
+        self._event("listening", host=host, port=port, rate=self.config.rate, watchdog=self.config.watchdog,
+                    max_age=self.config.max_age, authenticated=not self.config.insecure_no_key,
+                    fault=p.FAULT_NAMES[self.link.fault])
         end = None if self.config.duration is None else self.clock() + int(self.config.duration * 1e9)
         try:
             while not self.stopping:
@@ -269,9 +325,8 @@ class RigEmulator:
             return
         now = self.clock()
         link = self.link
-        if link.state == ACTIVE:
-            link.latch(p.FAULT_SHUTDOWN, now)
-            self._fault_event(now)
+        if link.state == ACTIVE and link.latch(p.FAULT_SHUTDOWN, now):    # not a second event for a
+            self._fault_event(now)                                         # fault latched already
         self._event("stop", counters=link.counters.as_dict(), overruns=self.overruns)
         self.sock.close()
         self.sock = None

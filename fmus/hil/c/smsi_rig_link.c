@@ -1,4 +1,4 @@
-/* smsi rig link, protocol version 1: the rig's end in portable C99. See smsi_rig_link.h. */
+/* smsi rig link, protocol version 2: the codec, the keys and the rig's end in portable C99. See smsi_rig_link.h. */
 #include "smsi_rig_link.h"
 
 #include <string.h>
@@ -114,6 +114,62 @@ void smsi_hmac_sha256(const uint8_t *key, size_t key_len, const uint8_t *data, s
     smsi_sha256_final(&c, out);
 }
 
+/* ---- HKDF-SHA256 (RFC 5869) and the key schedule ------------------------------------------------ */
+int smsi_hkdf_sha256(const uint8_t *ikm, size_t ikm_len, const uint8_t *salt, size_t salt_len,
+                     const uint8_t *info, size_t info_len, uint8_t *okm, size_t okm_len) {
+    uint8_t prk[32], t[32];
+    size_t done = 0, t_len = 0;
+    uint8_t counter = 1;
+    if (okm_len > 255u * 32u) return -1;
+    smsi_hmac_sha256(salt, salt_len, ikm, ikm_len, prk);             /* extract */
+    while (done < okm_len) {                                         /* expand: T(i) = HMAC(PRK, T(i-1) | info | i) */
+        smsi_sha256_ctx c;
+        uint8_t k[64] = {0}, pad[64], inner[32];
+        size_t take;
+        memcpy(k, prk, 32);
+        for (int i = 0; i < 64; i++) pad[i] = (uint8_t)(k[i] ^ 0x36);
+        smsi_sha256_init(&c);
+        smsi_sha256_update(&c, pad, 64);
+        smsi_sha256_update(&c, t, t_len);
+        smsi_sha256_update(&c, info, info_len);
+        smsi_sha256_update(&c, &counter, 1);
+        smsi_sha256_final(&c, inner);
+        for (int i = 0; i < 64; i++) pad[i] = (uint8_t)(k[i] ^ 0x5c);
+        smsi_sha256_init(&c);
+        smsi_sha256_update(&c, pad, 64);
+        smsi_sha256_update(&c, inner, 32);
+        smsi_sha256_final(&c, t);
+        t_len = 32;
+        take = okm_len - done < 32 ? okm_len - done : 32;
+        memcpy(okm + done, t, take);
+        done += take;
+        counter++;
+    }
+    return 0;
+}
+
+static const char HELLO_INFO[] = "smsi rig link v2 hello";
+static const char ADAPTER_INFO[] = "smsi rig link v2 adapter to rig";
+static const char RIG_INFO[] = "smsi rig link v2 rig to adapter";
+
+void smsi_hello_key(const uint8_t *key, size_t key_len, uint8_t out[SMSI_KEY_SIZE]) {
+    (void)smsi_hkdf_sha256(key, key_len, NULL, 0, (const uint8_t *)HELLO_INFO, sizeof HELLO_INFO - 1, out,
+                           SMSI_KEY_SIZE);
+}
+
+void smsi_session_keys(const uint8_t *key, size_t key_len, uint64_t adapter_nonce, uint64_t rig_nonce,
+                       uint8_t adapter_key[SMSI_KEY_SIZE], uint8_t rig_key[SMSI_KEY_SIZE]) {
+    uint8_t salt[16];
+    for (int i = 0; i < 8; i++) {
+        salt[i] = (uint8_t)(adapter_nonce >> (8 * i));
+        salt[8 + i] = (uint8_t)(rig_nonce >> (8 * i));
+    }
+    (void)smsi_hkdf_sha256(key, key_len, salt, 16, (const uint8_t *)ADAPTER_INFO, sizeof ADAPTER_INFO - 1,
+                           adapter_key, SMSI_KEY_SIZE);
+    (void)smsi_hkdf_sha256(key, key_len, salt, 16, (const uint8_t *)RIG_INFO, sizeof RIG_INFO - 1, rig_key,
+                           SMSI_KEY_SIZE);
+}
+
 static int tags_equal(const uint8_t *a, const uint8_t *b) {     /* constant time */
     uint8_t d = 0;
     for (int i = 0; i < SMSI_TAG_SIZE; i++) d |= (uint8_t)(a[i] ^ b[i]);
@@ -125,6 +181,7 @@ static size_t payload_size(uint8_t type) {
     switch (type) {
     case SMSI_HELLO: return SMSI_HELLO_SIZE;
     case SMSI_WELCOME: return SMSI_WELCOME_SIZE;
+    case SMSI_START: return SMSI_START_SIZE;
     case SMSI_COMMAND: return SMSI_COMMAND_SIZE;
     case SMSI_REPORT: return SMSI_REPORT_SIZE;
     case SMSI_BYE: return SMSI_BYE_SIZE;
@@ -152,10 +209,9 @@ static int get_report(const uint8_t *p, smsi_report *r) {
            && is_finite(r->applied_torque);
 }
 
-smsi_result smsi_decode(const uint8_t *key, size_t key_len, const uint8_t *b, size_t n, smsi_datagram *d) {
-    uint8_t tag[32];
+smsi_result smsi_peek(const uint8_t *b, size_t n, smsi_header *h) {
     size_t length, end;
-    memset(d, 0, sizeof *d);
+    memset(h, 0, sizeof *h);
     if (n < SMSI_HEADER_SIZE) return SMSI_DROP_TRUNCATED;
     if (memcmp(b, "SMSI", 4) != 0 || b[4] != SMSI_LINK_VERSION) return SMSI_DROP_MALFORMED;
     if (!(b[6] & SMSI_FLAG_SIGNED)) return SMSI_DROP_UNSIGNED;
@@ -164,28 +220,47 @@ smsi_result smsi_decode(const uint8_t *key, size_t key_len, const uint8_t *b, si
     end = SMSI_HEADER_SIZE + length;
     if (n < end + SMSI_TAG_SIZE) return SMSI_DROP_TRUNCATED;
     if (n > end + SMSI_TAG_SIZE) return SMSI_DROP_MALFORMED;
+    h->version = b[4]; h->type = b[5]; h->flags = b[6];
+    h->session = get64(b + 8); h->sequence = get64(b + 16); h->time_ns = get64(b + 24);
+    h->payload_length = (uint16_t)length;
+    return SMSI_OK;
+}
+
+smsi_result smsi_decode(const uint8_t *key, size_t key_len, const uint8_t *b, size_t n, smsi_datagram *d) {
+    uint8_t tag[32];
+    size_t end;
+    smsi_result r;
+    memset(d, 0, sizeof *d);
+    r = smsi_peek(b, n, &d->header);
+    if (r != SMSI_OK) return r;
+    end = SMSI_HEADER_SIZE + d->header.payload_length;
     smsi_hmac_sha256(key, key_len, b, end, tag);
     if (!tags_equal(tag, b + end)) return SMSI_DROP_BAD_TAG;
-    if (payload_size(b[5]) != length) return SMSI_DROP_MALFORMED;
-    d->header.version = b[4]; d->header.type = b[5]; d->header.flags = b[6];
-    d->header.session = get64(b + 8); d->header.sequence = get64(b + 16); d->header.time_ns = get64(b + 24);
-    d->header.payload_length = (uint16_t)length;
+    if (payload_size(d->header.type) != d->header.payload_length) return SMSI_DROP_MALFORMED;
     b += SMSI_HEADER_SIZE;
     switch (d->header.type) {
     case SMSI_HELLO:
-        d->hello_flags = get32(b);
-        if (get32(b + 4)) return SMSI_DROP_MALFORMED;
+        for (int i = 0; i < SMSI_HELLO_SIZE; i++)
+            if (b[i]) return SMSI_DROP_MALFORMED;
+        break;
+    case SMSI_WELCOME:
+        d->welcome.hello_nonce = get64(b); d->welcome.tick_ns = get32(b + 8); d->welcome.watchdog_us = get32(b + 12);
+        d->welcome.max_age_us = get32(b + 16); d->welcome.status = get32(b + 20); d->welcome.fault = get32(b + 24);
+        d->welcome.fault_time_ns = get64(b + 32);
+        if (get32(b + 28)) return SMSI_DROP_MALFORMED;
+        break;
+    case SMSI_START:
+        d->start.echo_time_ns = get64(b); d->start.flags = get32(b + 8);
+        if ((d->start.flags & ~SMSI_START_RESET_FAULT) || get32(b + 12)) return SMSI_DROP_MALFORMED;
         break;
     case SMSI_COMMAND:
-        d->echo_time_ns = get64(b); d->torque = getf64(b + 8); d->sim_time = getf64(b + 16); d->step = getf64(b + 24);
-        if (!is_finite(d->torque) || !is_finite(d->sim_time) || !is_finite(d->step)) return SMSI_DROP_MALFORMED;
+        d->command.echo_time_ns = get64(b); d->command.torque = getf64(b + 8); d->command.sim_time = getf64(b + 16);
+        d->command.step = getf64(b + 24);
+        if (!is_finite(d->command.torque) || !is_finite(d->command.sim_time) || !is_finite(d->command.step))
+            return SMSI_DROP_MALFORMED;
         break;
     case SMSI_REPORT:
         if (!get_report(b, &d->report)) return SMSI_DROP_MALFORMED;
-        break;
-    case SMSI_WELCOME:
-        d->hello_nonce = get64(b); d->tick_ns = get32(b + 8); d->watchdog_us = get32(b + 12);
-        if (!get_report(b + 16, &d->report)) return SMSI_DROP_MALFORMED;
         break;
     default:   /* BYE */
         break;
@@ -203,17 +278,20 @@ size_t smsi_encode(const uint8_t *key, size_t key_len, const smsi_datagram *d, u
     b[4] = SMSI_LINK_VERSION; b[5] = d->header.type; b[6] = SMSI_FLAG_SIGNED; b[7] = 0;
     put64(b + 8, d->header.session); put64(b + 16, d->header.sequence); put64(b + 24, d->header.time_ns);
     put16(b + 32, (uint16_t)length); put16(b + 34, 0);
+    memset(p, 0, length);
     switch (d->header.type) {
-    case SMSI_HELLO: put32(p, d->hello_flags); put32(p + 4, 0); break;
+    case SMSI_WELCOME:
+        put64(p, d->welcome.hello_nonce); put32(p + 8, d->welcome.tick_ns); put32(p + 12, d->welcome.watchdog_us);
+        put32(p + 16, d->welcome.max_age_us); put32(p + 20, d->welcome.status); put32(p + 24, d->welcome.fault);
+        put64(p + 32, d->welcome.fault_time_ns);
+        break;
+    case SMSI_START: put64(p, d->start.echo_time_ns); put32(p + 8, d->start.flags); break;
     case SMSI_COMMAND:
-        put64(p, d->echo_time_ns); putf64(p + 8, d->torque); putf64(p + 16, d->sim_time); putf64(p + 24, d->step);
+        put64(p, d->command.echo_time_ns); putf64(p + 8, d->command.torque); putf64(p + 16, d->command.sim_time);
+        putf64(p + 24, d->command.step);
         break;
     case SMSI_REPORT: put_report(p, &d->report); break;
-    case SMSI_WELCOME:
-        put64(p, d->hello_nonce); put32(p + 8, d->tick_ns); put32(p + 12, d->watchdog_us);
-        put_report(p + 16, &d->report);
-        break;
-    default: break;
+    default: break;   /* HELLO: zero padding; BYE: nothing */
     }
     smsi_hmac_sha256(key, key_len, b, SMSI_HEADER_SIZE + length, b + SMSI_HEADER_SIZE + length);
     return total;
@@ -241,22 +319,23 @@ uint64_t smsi_window_accept(smsi_window *w, uint64_t seq) {
     return 0;
 }
 
-/* ---- the rig's link ------------------------------------------------------------------------------- */
-void smsi_rig_link_init(smsi_rig_link *l, const uint8_t *key, size_t key_len, uint32_t tick_ns,
-                        uint64_t watchdog_ns, uint64_t (*random_u64)(void *), void *rng_ctx) {
+/* ---- the rig's link (the rules of fmus/hil/rig_link.py) ------------------------------------------- */
+int smsi_rig_link_init(smsi_rig_link *l, const uint8_t *key, size_t key_len, uint32_t tick_ns,
+                       uint64_t watchdog_ns, uint64_t max_age_ns, smsi_random_fn random_bytes, void *rng_ctx,
+                       uint32_t fault) {
+    if (key_len > SMSI_MAX_KEY_BYTES || max_age_ns == 0 || max_age_ns >= watchdog_ns || !random_bytes) return -1;
     memset(l, 0, sizeof *l);
-    if (key_len > 64) {
-        smsi_sha256(key, key_len, l->key);
-        l->key_len = 32;
-    } else {
-        if (key_len) memcpy(l->key, key, key_len);
-        l->key_len = key_len;
-    }
+    if (key_len) memcpy(l->key, key, key_len);
+    l->key_len = key_len;
+    smsi_hello_key(key, key_len, l->hello_key);
     l->tick_ns = tick_ns;
     l->watchdog_ns = watchdog_ns;
-    l->random_u64 = random_u64;
+    l->max_age_ns = max_age_ns;
+    l->random_bytes = random_bytes;
     l->rng_ctx = rng_ctx;
     l->state = SMSI_IDLE;
+    l->fault = fault;
+    return 0;
 }
 
 static int drop(smsi_rig_link *l, smsi_result reason) {
@@ -265,96 +344,168 @@ static int drop(smsi_rig_link *l, smsi_result reason) {
     return SMSI_ACT_DROPPED;
 }
 
-static void answer(smsi_rig_link *l, const smsi_header *h, uint64_t now, int kind) {
-    l->ack_seq = h->sequence; l->ack_time_ns = h->time_ns; l->ack_received_ns = now; l->reply_kind = kind;
+static void answer(smsi_rig_link *l, const smsi_header *h, uint64_t now) {
+    l->ack_seq = h->sequence; l->ack_time_ns = h->time_ns; l->ack_received_ns = now;
 }
 
-static int seen_hello(const smsi_rig_link *l, uint64_t nonce) {
-    for (unsigned i = 0; i < l->n_hellos; i++)
-        if (l->hellos[i] == nonce) return 1;
-    return 0;
+static int is_busy(const smsi_rig_link *l, uint64_t now) {
+    return l->state == SMSI_ACTIVE && l->armed && l->fault == SMSI_FAULT_NONE && now - l->last_applied_ns <= l->watchdog_ns;
 }
 
-static int hello(smsi_rig_link *l, const smsi_datagram *d, uint64_t now) {
-    const smsi_header *h = &d->header;
-    uint64_t nonce = h->session, id;
-    if (l->state == SMSI_PENDING && nonce == l->hello_nonce) {      /* a retransmission of the pending one */
-        smsi_result v = smsi_window_verdict(&l->window, h->sequence);
-        if (v != SMSI_OK) return drop(l, v);
-        smsi_window_accept(&l->window, h->sequence);
-        answer(l, h, now, 1);
-        return SMSI_ACT_RETRY;
+static int hello(smsi_rig_link *l, const uint8_t *buf, size_t n, uint64_t now) {
+    smsi_datagram d;
+    smsi_challenge *c = &l->reply_challenge;
+    smsi_result r = smsi_decode(l->hello_key, SMSI_KEY_SIZE, buf, n, &d);
+    uint64_t nonce = 0;
+    int slot = -1;
+    if (r != SMSI_OK) return drop(l, r);
+    while (nonce == 0) {                                  /* never a session id of 0 */
+        uint8_t b[8];
+        if (l->random_bytes(l->rng_ctx, b, 8) != 0) {
+            l->random_failures++;
+            return SMSI_ACT_NO_RANDOM;
+        }
+        nonce = get64(b);
     }
-    if (seen_hello(l, nonce)) return drop(l, SMSI_DROP_REPLAYED);
-    l->hellos[l->next_hello] = nonce;
-    l->next_hello = (l->next_hello + 1) % SMSI_HELLO_MEMORY;
-    if (l->n_hellos < SMSI_HELLO_MEMORY) l->n_hellos++;
-    if (l->state == SMSI_ACTIVE && l->fault == SMSI_FAULT_NONE && now - l->last_applied_ns <= l->watchdog_ns) {
-        l->busy_nonce = nonce; l->busy_seq = h->sequence; l->busy_time_ns = h->time_ns; l->busy_received_ns = now;
+    memset(c, 0, sizeof *c);
+    c->adapter_nonce = d.header.session;
+    c->rig_nonce = nonce;
+    c->welcome_ns = now;
+    smsi_session_keys(l->key, l->key_len, c->adapter_nonce, nonce, c->adapter_key, c->rig_key);
+    if (is_busy(l, now)) {
         l->reply_kind = 2;
+        l->reply_slot = -1;
         return SMSI_ACT_BUSY;
     }
-    answer(l, h, now, 1);
-    if ((d->hello_flags & SMSI_HELLO_RESET_FAULT) && !(l->sample.status & SMSI_STATUS_LIMIT)) {
+    /* a free or expired slot, else the oldest: the last SMSI_PENDING_MAX challenges stay answerable */
+    for (int i = 0; i < SMSI_PENDING_MAX && slot < 0; i++)
+        if (!l->pending[i].used || now - l->pending[i].welcome_ns > SMSI_PENDING_NS) slot = i;
+    if (slot < 0) {
+        slot = 0;
+        for (int i = 1; i < SMSI_PENDING_MAX; i++)
+            if (l->pending[i].order < l->pending[slot].order) slot = i;
+    }
+    c->used = 1;
+    c->order = ++l->pending_order;
+    l->pending[slot] = *c;
+    l->reply_kind = 1;
+    l->reply_slot = slot;
+    return SMSI_ACT_WELCOME;
+}
+
+static int start(smsi_rig_link *l, const uint8_t *buf, size_t n, const smsi_header *h, uint64_t now) {
+    smsi_datagram d;
+    smsi_result r;
+    smsi_challenge *c = NULL;
+    for (int i = 0; i < SMSI_PENDING_MAX; i++)
+        if (l->pending[i].used && l->pending[i].rig_nonce == h->session) c = &l->pending[i];
+    if (!c || now - c->welcome_ns > SMSI_PENDING_NS) return drop(l, SMSI_DROP_WRONG_SESSION);
+    r = smsi_decode(c->adapter_key, SMSI_KEY_SIZE, buf, n, &d);
+    if (r != SMSI_OK) return drop(l, r);
+    if (d.start.echo_time_ns != c->welcome_ns) return drop(l, SMSI_DROP_MALFORMED);
+    c->used = 0;
+    if (is_busy(l, now)) {                            /* the live session's own ack stays as it is */
+        l->reply_challenge = *c;
+        l->busy_seq = h->sequence; l->busy_time_ns = h->time_ns; l->busy_received_ns = now;
+        l->reply_kind = 3;
+        return SMSI_ACT_BUSY;
+    }
+    answer(l, h, now);
+    if ((d.start.flags & SMSI_START_RESET_FAULT) && !(l->sample.status & SMSI_STATUS_LIMIT)) {
         l->fault = SMSI_FAULT_NONE;
         l->fault_time_ns = 0;
     }
-    do id = l->random_u64(l->rng_ctx); while (id == 0);
-    l->state = SMSI_PENDING;
-    l->session = id;
+    l->state = SMSI_ACTIVE;
+    l->session = c->rig_nonce;
+    memcpy(l->adapter_key, c->adapter_key, SMSI_KEY_SIZE);
+    memcpy(l->rig_key, c->rig_key, SMSI_KEY_SIZE);
+    l->has_keys = 1;
     l->session_start_ns = now;
-    l->hello_nonce = nonce;
     smsi_window_init(&l->window, h->sequence);
+    l->offset_bound = (int64_t)(c->welcome_ns - h->time_ns);
+    l->offset_at = now;
     l->command_torque = 0.0;
     l->command_seq = 0;
+    l->armed = 0;
+    for (int i = 0; i < SMSI_PENDING_MAX; i++) l->pending[i].used = 0;
+    l->reply_kind = 0;
     return SMSI_ACT_SESSION;
+}
+
+/* SMSI_OK if the command is fresh enough to apply; else SMSI_DROP_LATE or SMSI_DROP_MALFORMED */
+static smsi_result stale(smsi_rig_link *l, const smsi_datagram *d, uint64_t now) {
+    uint64_t echo = d->command.echo_time_ns, sent = d->header.time_ns;
+    int64_t bound, candidate, age;
+    if (echo > now || echo < l->session_start_ns) return SMSI_DROP_MALFORMED;
+    bound = l->offset_bound - (int64_t)((now - l->offset_at) * SMSI_DRIFT_PPM / 1000000u);
+    candidate = (int64_t)(echo - sent);
+    if (candidate > bound) {                          /* this command proves a tighter bound */
+        bound = candidate;
+        l->offset_bound = bound;
+        l->offset_at = now;
+    }
+    age = (int64_t)(now - sent) - bound;
+    l->age_ns = age;
+    if (age < 0) return SMSI_DROP_MALFORMED;          /* sent after it arrived: impossible */
+    if ((uint64_t)age > l->max_age_ns || now - echo > l->watchdog_ns) return SMSI_DROP_LATE;
+    return SMSI_OK;
 }
 
 int smsi_rig_link_receive(smsi_rig_link *l, const uint8_t *buf, size_t n, uint64_t now) {
     smsi_datagram d;
+    smsi_header h;
     smsi_result r;
     l->counters[SMSI_C_RECEIVED]++;
-    r = smsi_decode(l->key, l->key_len, buf, n, &d);
+    r = smsi_peek(buf, n, &h);
     if (r != SMSI_OK) return drop(l, r);
-    if (d.header.type != SMSI_HELLO && d.header.type != SMSI_COMMAND && d.header.type != SMSI_BYE)
+    if (h.type != SMSI_HELLO && h.type != SMSI_START && h.type != SMSI_COMMAND && h.type != SMSI_BYE)
         return drop(l, SMSI_DROP_MALFORMED);
-    if (d.header.type == SMSI_HELLO) return hello(l, &d, now);
-    if ((l->state != SMSI_PENDING && l->state != SMSI_ACTIVE) || d.header.session != l->session)
-        return drop(l, SMSI_DROP_WRONG_SESSION);
+    if (h.type == SMSI_HELLO) return hello(l, buf, n, now);
+    if (h.type == SMSI_START && !(l->state == SMSI_ACTIVE && h.session == l->session)) return start(l, buf, n, &h, now);
+    if (l->state != SMSI_ACTIVE || h.session != l->session) return drop(l, SMSI_DROP_WRONG_SESSION);
+    r = smsi_decode(l->adapter_key, SMSI_KEY_SIZE, buf, n, &d);
+    if (r != SMSI_OK) return drop(l, r);
+    if (d.header.type == SMSI_START && l->armed) return drop(l, SMSI_DROP_REPLAYED);
     r = smsi_window_verdict(&l->window, d.header.sequence);
     if (r != SMSI_OK) return drop(l, r);
     if (d.header.type == SMSI_COMMAND) {
-        if (d.echo_time_ns > now || d.echo_time_ns < l->session_start_ns) return drop(l, SMSI_DROP_MALFORMED);
-        if (now - d.echo_time_ns > l->watchdog_ns) return drop(l, SMSI_DROP_LATE);
+        r = stale(l, &d, now);
+        if (r != SMSI_OK && r != SMSI_DROP_LATE) return drop(l, r);
     }
     l->counters[SMSI_C_LOST] += (uint32_t)smsi_window_accept(&l->window, d.header.sequence);
-    answer(l, &d.header, now, 0);
+    answer(l, &d.header, now);
+    l->reply_kind = 0;
+    if (r == SMSI_DROP_LATE) {                        /* counted, answered with SMSI_STATUS_LATE, not applied */
+        (void)drop(l, r);
+        l->reply_kind = 4;
+        return SMSI_ACT_LATE;
+    }
+    if (d.header.type == SMSI_START) return SMSI_ACT_RETRY;
     if (d.header.type == SMSI_BYE) {
         l->state = SMSI_CLOSED;
         l->command_torque = 0.0;
         l->command_seq = 0;
         return SMSI_ACT_BYE;
     }
-    l->state = SMSI_ACTIVE;
-    l->command_torque = d.torque;
+    l->command_torque = d.command.torque;
     l->command_seq = d.header.sequence;
+    l->command_age_ns = l->age_ns;
     l->last_applied_ns = now;
+    l->armed = 1;
     return SMSI_ACT_COMMAND;
 }
 
 int smsi_rig_link_poll(smsi_rig_link *l, uint64_t now) {
-    if (l->state == SMSI_ACTIVE && l->fault == SMSI_FAULT_NONE && now - l->last_applied_ns > l->watchdog_ns) {
-        smsi_rig_link_latch(l, SMSI_FAULT_WATCHDOG, now);
-        return 1;
-    }
+    if (l->state == SMSI_ACTIVE && l->armed && l->fault == SMSI_FAULT_NONE && now - l->last_applied_ns > l->watchdog_ns)
+        return smsi_rig_link_latch(l, SMSI_FAULT_WATCHDOG, now);
     return 0;
 }
 
-void smsi_rig_link_latch(smsi_rig_link *l, uint32_t code, uint64_t now) {
-    if (l->fault == SMSI_FAULT_NONE) {
-        l->fault = code;
-        l->fault_time_ns = now;
-    }
+int smsi_rig_link_latch(smsi_rig_link *l, uint32_t code, uint64_t now) {
+    if (l->fault != SMSI_FAULT_NONE) return 0;
+    l->fault = code;
+    l->fault_time_ns = now;
+    return 1;
 }
 
 double smsi_rig_link_torque(const smsi_rig_link *l) {
@@ -366,17 +517,18 @@ void smsi_rig_link_set_sample(smsi_rig_link *l, const smsi_sample *s) {
     l->sample.status &= SMSI_STATUS_LIMIT | SMSI_STATUS_SATURATED;
 }
 
-static void fill_report(const smsi_rig_link *l, uint64_t now, uint64_t seq, uint64_t ack_time, uint64_t received,
-                        smsi_report *r) {
+static uint32_t clip32(uint64_t v) { return v > 0xFFFFFFFFu ? 0xFFFFFFFFu : (uint32_t)v; }
+
+static void fill_report(const smsi_rig_link *l, uint64_t now, uint64_t ack_seq, uint64_t ack_time,
+                        uint64_t received, smsi_report *r) {
     uint32_t status = l->sample.status;
     if (l->state == SMSI_ACTIVE) status |= SMSI_STATUS_ACTIVE;
     if (l->state == SMSI_CLOSED) status |= SMSI_STATUS_CLOSED;
     if (l->fault) status |= SMSI_STATUS_FAULT;
-    r->ack_seq = seq;
+    r->ack_seq = ack_seq;
     r->ack_time_ns = ack_time;
-    r->dwell_ns = seq && now > received ? (now - received > 0xFFFFFFFFu ? 0xFFFFFFFFu : (uint32_t)(now - received)) : 0;
-    r->sample_age_ns = now > l->sample.taken_ns ?
-        (now - l->sample.taken_ns > 0xFFFFFFFFu ? 0xFFFFFFFFu : (uint32_t)(now - l->sample.taken_ns)) : 0;
+    r->dwell_ns = ack_seq && now > received ? clip32(now - received) : 0;
+    r->sample_age_ns = now > l->sample.taken_ns ? clip32(now - l->sample.taken_ns) : 0;
     r->sample_time_ns = l->sample.time_ns;
     r->status = status;
     r->fault = l->fault;
@@ -386,7 +538,7 @@ static void fill_report(const smsi_rig_link *l, uint64_t now, uint64_t seq, uint
     r->applied_torque = l->sample.applied_torque;
 }
 
-static size_t emit(smsi_rig_link *l, smsi_datagram *d, uint64_t now, uint8_t *buf, size_t cap) {
+static size_t emit(smsi_rig_link *l, smsi_datagram *d, const uint8_t *key, uint64_t now, uint8_t *buf, size_t cap) {
     size_t n;
     l->sequence++;
     l->counters[SMSI_C_SENT]++;
@@ -394,7 +546,7 @@ static size_t emit(smsi_rig_link *l, smsi_datagram *d, uint64_t now, uint8_t *bu
     d->header.time_ns = now;
     /* the counters as they will be once this datagram is sent */
     memcpy(d->report.counters, l->counters, sizeof l->counters);
-    n = smsi_encode(l->key, l->key_len, d, buf, cap);
+    n = smsi_encode(key, SMSI_KEY_SIZE, d, buf, cap);
     if (!n) {
         l->sequence--;
         l->counters[SMSI_C_SENT]--;
@@ -402,30 +554,43 @@ static size_t emit(smsi_rig_link *l, smsi_datagram *d, uint64_t now, uint8_t *bu
     return n;
 }
 
-size_t smsi_rig_link_report(smsi_rig_link *l, uint64_t now, uint8_t *buf, size_t cap) {
+static size_t session_report(smsi_rig_link *l, uint64_t now, uint8_t *buf, size_t cap, uint32_t extra) {
     smsi_datagram d;
+    if (!l->has_keys) return 0;
     memset(&d, 0, sizeof d);
     d.header.type = SMSI_REPORT;
     d.header.session = l->session;
     fill_report(l, now, l->ack_seq, l->ack_time_ns, l->ack_received_ns, &d.report);
-    return emit(l, &d, now, buf, cap);
+    d.report.status |= extra;
+    return emit(l, &d, l->rig_key, now, buf, cap);
+}
+
+size_t smsi_rig_link_report(smsi_rig_link *l, uint64_t now, uint8_t *buf, size_t cap) {
+    return session_report(l, now, buf, cap, 0);
 }
 
 size_t smsi_rig_link_reply(smsi_rig_link *l, uint64_t now, uint8_t *buf, size_t cap) {
     smsi_datagram d;
-    int busy = l->reply_kind == 2;
+    const smsi_challenge *c = &l->reply_challenge;
     if (l->reply_kind == 0) return smsi_rig_link_report(l, now, buf, cap);
+    if (l->reply_kind == 4) return session_report(l, now, buf, cap, SMSI_STATUS_LATE);
     memset(&d, 0, sizeof d);
-    d.header.type = SMSI_WELCOME;
-    d.header.session = busy ? 0 : l->session;
-    d.hello_nonce = busy ? l->busy_nonce : l->hello_nonce;
-    d.tick_ns = l->tick_ns;
-    d.watchdog_us = (uint32_t)(l->watchdog_ns / 1000u);
-    if (busy) {
+    d.header.session = c->rig_nonce;
+    if (l->reply_kind == 3) {                          /* the REPORT to a START while another session is live */
+        d.header.type = SMSI_REPORT;
         fill_report(l, now, l->busy_seq, l->busy_time_ns, l->busy_received_ns, &d.report);
         d.report.status = (d.report.status & ~SMSI_STATUS_ACTIVE) | SMSI_STATUS_BUSY;
-    } else {
-        fill_report(l, now, l->ack_seq, l->ack_time_ns, l->ack_received_ns, &d.report);
+        return emit(l, &d, c->rig_key, now, buf, cap);
     }
-    return emit(l, &d, now, buf, cap);
+    d.header.type = SMSI_WELCOME;
+    d.welcome.hello_nonce = c->adapter_nonce;
+    d.welcome.tick_ns = l->tick_ns;
+    d.welcome.watchdog_us = clip32(l->watchdog_ns / 1000u);
+    d.welcome.max_age_us = clip32(l->max_age_ns / 1000u);
+    d.welcome.status = (l->sample.status & SMSI_STATUS_LIMIT) | (l->fault ? SMSI_STATUS_FAULT : 0u) |
+                       (l->reply_kind == 2 ? SMSI_STATUS_BUSY : 0u);
+    d.welcome.fault = l->fault;
+    d.welcome.fault_time_ns = l->fault_time_ns;
+    if (l->reply_kind == 1 && l->reply_slot >= 0) l->pending[l->reply_slot].welcome_ns = now;   /* START echoes it */
+    return emit(l, &d, c->rig_key, now, buf, cap);
 }
