@@ -386,6 +386,8 @@ def test_a_mistyped_key_parameter_never_shows_the_key(fmu_dir, tmp_path, setting
     done = h.run_smsi(["run", "smsi", "--out", tmp_path / "run", "--stop-time", 0.1, "--set", setting], env)
     assert done.returncode == 2 and done.stderr.startswith("smsi: error: "), done.stderr
     assert "THE-SECRET" not in done.stderr, done.stderr
+    summary = tmp_path / "run" / "summary.json"
+    assert not summary.exists() or "THE-SECRET" not in summary.read_text()
     rig = h.run_smsi(["rig", "--port", 0, "--insecure-no-key", "--set", setting.split(".", 1)[-1]], env)
     assert rig.returncode == 2 and "THE-SECRET" not in rig.stderr, rig.stderr
 

@@ -190,20 +190,22 @@ def test_sets_are_parsed_per_declared_type():
     assert not d["src.y"].any()
 
 
-@pytest.mark.parametrize("item, message", [
-    ("src.nope=1", "component 'src' has no variable 'nope'"),
-    ("src.count=1.5", "'src.count' is Integer, cannot parse '1.5'"),
-    ("src.gain=fast", "'src.gain' is Real, cannot parse 'fast'"),
-    ("src.enabled=maybe", "'src.enabled' is Boolean"),
-    ("src.y=1", "only parameters and inputs can be set"),
-    ("nobody.k=1", "no component 'nobody'"),
-    ("gain.k", "expected NAME=VALUE"),
+@pytest.mark.parametrize("item, message, shown", [
+    ("src.nope=1", "component 'src' has no variable 'nope'", "src.nope=..."),
+    ("src.count=1.5", "'src.count' is Integer, cannot parse '1.5'", "src.count=1.5"),
+    ("src.gain=fast", "'src.gain' is Real, cannot parse 'fast'", "src.gain=fast"),
+    ("src.enabled=maybe", "'src.enabled' is Boolean", "src.enabled=maybe"),
+    ("src.y=1", "only parameters and inputs can be set", "src.y=..."),
+    ("nobody.k=1", "no component 'nobody'", "nobody.k=..."),
+    ("gain.k", "expected NAME=VALUE", ""),
 ])
-def test_set_errors_name_the_variable(item, message):
+def test_set_errors_name_the_variable(item, message, shown):
+    """The value is shown only once the name is a known, settable, non-secret variable: a mistyped
+    name may be a secret's (issue 19: `--set plant.kye=KEY`)."""
     with pytest.raises(SmsiError) as e:
         run_master(toy_system("delay"), sets=[item])
     assert message in str(e.value) and "\n" not in str(e.value)
-    assert str(e.value).startswith(f"--set {item}")
+    assert str(e.value).startswith(f"--set {shown}".rstrip())
 
 
 def test_binding_of_wrong_type_is_refused():
