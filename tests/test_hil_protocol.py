@@ -274,3 +274,43 @@ def test_adapter_refuses_a_step_longer_than_the_watchdog():
         c.connect()
         with pytest.raises(LinkError, match="step 0.1 s is longer than the rig's watchdog 0.05 s"):
             c.exchange(0.0, 0.0, 0.1)
+
+
+def test_a_slow_handshake_costs_one_late_command_then_the_session_recovers():
+    """A loaded adapter sent its START 100 ms after the WELCOME (the handshake's offset bound is 100 ms
+    loose) and its first command 10 ms after the START's REPORT (the tightest bound that command's echo
+    gives): it looks 10 ms old, late (not applied, answered with STATUS_LATE). That REPORT's time
+    stamp, echoed by the next command sent 1 ms later, tightens the bound: applied."""
+    ms = 1_000_000
+    clock = _FakeClock(10_000 * ms)
+    key = b"a key of at least 16 bytes"
+    rig = RigLink(key, tick_ns=ms, watchdog_ns=50 * ms, max_age_ns=5 * ms, clock=clock, new_nonce=lambda: 77)
+    na, off = 42, 3_000 * ms                                     # the adapter's clock: rig clock - 3 s
+    hello = p.encode(p.hello_key(key), p.Hello(), session=na, sequence=1, time_ns=clock.now - off)
+    assert rig.receive(hello, clock.now) == "welcome"
+    welcome = p.decode(p.session_keys(key, na, 77).rig, rig.reply())
+    keys = p.session_keys(key, na, 77)
+    clock.now += 100 * ms                                        # the START leaves 100 ms later
+    start = p.encode(keys.adapter, p.Start(welcome.header.time_ns), session=77, sequence=2, time_ns=clock.now - off)
+    assert rig.receive(start, clock.now) == "session"
+    report = p.decode(keys.rig, rig.reply())
+    clock.now += 10 * ms
+    first = p.encode(keys.adapter, p.Command(report.header.time_ns, 5.0, 0.0, 0.001), session=77, sequence=3,
+                     time_ns=clock.now - off)
+    assert rig.receive(first, clock.now + 100_000) == "late" and rig.torque == 0.0
+    late = p.decode(keys.rig, rig.reply())
+    assert late.body.status & p.STATUS_LATE and late.body.ack_seq == 3
+    clock.now += ms
+    second = p.encode(keys.adapter, p.Command(late.header.time_ns, 6.0, 0.001, 0.001), session=77, sequence=4,
+                      time_ns=clock.now - off)
+    assert rig.receive(second, clock.now + 100_000) == "command" and rig.torque == 6.0
+    assert rig.command_age_ns <= 1_200_000                      # an upper bound: 0.1 ms transit + 1 ms echo gap
+    assert rig.counters.late == 1
+
+
+class _FakeClock:
+    def __init__(self, now):
+        self.now = now
+
+    def __call__(self):
+        return self.now
