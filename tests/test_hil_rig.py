@@ -173,8 +173,11 @@ def test_twenty_percent_loss_is_bridged_and_nothing_stale_is_applied(fmu_dir, tm
     assert 0.15 < proxy.dropped["up"] / len(proxy.captured["up"]) < 0.25          # the proxy's 20 %, each way
     assert 0.15 < proxy.dropped["down"] / len(proxy.captured["down"]) < 0.25
     # an exchange fails if its command or its reply was dropped (disjoint: no command, no reply); a
-    # loaded machine adds timeouts; the handshake and the BYE are the only datagrams that are no exchange
-    assert link["adapter"]["lost"] >= proxy.dropped["up"] + proxy.dropped["down"] - 4
+    # loaded machine adds timeouts; the handshakes (HELLO, START and their retries, also the renewed
+    # session of the first step) and the BYE, each with its answer, are the only datagrams that are no
+    # exchange
+    no_exchange = sum(1 for d in proxy.captured["up"] if p.peek(d).type != p.COMMAND)
+    assert link["adapter"]["lost"] >= proxy.dropped["up"] + proxy.dropped["down"] - 2 * no_exchange
     assert link["adapter"]["lost"] < exchanges
     assert link["rig"]["lost"] > 0.1 * exchanges                # commands that never arrived in order
     rows = h.read_csv(tmp_path / "hil" / "results.csv")
