@@ -24,6 +24,9 @@ DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the l
                    path, or archive and entry, and its sha256); plus "error" if the run failed
 DIR/panels.png     the paper's four panels (plots.plot_run)
 
+live=LiveServer(...) (sinks/live_sink.py) also serves the run's channels to Foxglove while it runs, and a
+real-time run shows a status line on a terminal (status_line.py): docs/live-view.md.
+
 With log=False nothing but summary.json is written (no results files, no plots: for benchmarks); its
 metrics are still computed, from the points kept in memory. plots=False (`--no-plots`) skips panels.png.
 A failed run still finalises results.mcap / results.csv (the points up to the failure), writes
@@ -103,12 +106,17 @@ def run(system, out_dir, *, fmu_dirs=None, **options) -> RunResult:
 def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=None,
                stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
                log: bool = True, progress: bool | None = None, pacer=None,
-               plots: bool = True, loop: str = "auto") -> RunResult:
+               plots: bool = True, loop: str = "auto", live=None, live_rate: float | None = None) -> RunResult:
     """Run a System into `out_dir`; see the module docstring.
 
-    progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
+    progress: None = a tqdm bar only when stderr is a terminal (a real-time run: the status line,
+    status_line.py); True / False force it on / off.
     loop: auto | python | c, which tick loop runs (loop.Simulation); summary.json "loop" says which ran.
+    live: a sinks.live_sink.LiveServer to publish the run's channels on, every 1/live_rate s of
+    simulated time (default 50 Hz); the caller stops the server. Needs log=True.
     """
+    if live is not None and not log:
+        raise SmsiError("--live needs the run's channels: it cannot be combined with --no-log")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
@@ -121,6 +129,9 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
         sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
         if hasattr(pacer, "timing_sink"):                 # a real-time run: the MCAP /timing channel
             sinks.append(pacer.timing_sink(sinks[0]))
+        if live is not None:
+            from .sinks.live_sink import DEFAULT_RATE, LiveSink
+            sinks.append(LiveSink(live, DEFAULT_RATE if live_rate is None else live_rate, pacer))
     # remove results of an earlier run in the same directory, so nothing stale is left beside a new summary
     for name in ("results.mcap", "results.csv", "panels.png", "summary.json"):
         (out_dir / name).unlink(missing_ok=True)
@@ -128,7 +139,10 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     from .timegrid import make_schedule
     bar = None
     callback = None
-    if progress is not False:
+    if log and hasattr(pacer, "timing_sink") and progress is not False and (progress or sys.stderr.isatty()):
+        from .status_line import StatusLine            # a real-time run: the status line, not the bar
+        sinks.append(StatusLine(pacer))
+    elif progress is not False:
         try:
             n = make_schedule(system, stop_time=stop_time, step=step).n_steps
         except SmsiError:
@@ -171,14 +185,14 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
 
 def summary_columns(names) -> list[str]:
     """The columns summary.json reads: the metrics' (metrics.find_column, as compute_metrics finds them)
-    and each hil component's datagram counters (realtime.timing_summary)."""
+    and each hil component's datagram counters and link_authenticated flag (realtime.timing_summary)."""
     from .metrics import COMMAND, HUB, TIP, TORQUE, find_column
     from smsi.fmus.hil.protocol import COUNTER_NAMES
     from smsi.fmus.hil.window import SIDES, counter_output
 
     present = dict.fromkeys(names)
     keep = {find_column(present, group) for group in (HUB, TIP, TORQUE, COMMAND)} - {None}
-    counters = {counter_output(side, n) for side in SIDES for n in COUNTER_NAMES}
+    counters = {counter_output(side, n) for side in SIDES for n in COUNTER_NAMES} | {"link_authenticated"}
     keep |= {n for n in names if n.rpartition(".")[2] in counters}
     return [n for n in names if n in keep]
 

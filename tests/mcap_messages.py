@@ -21,6 +21,16 @@ def idl_fields(schema_text: str) -> list[tuple[str, str, str | None]]:
     return out
 
 
+def idl_notes(schema_text: str) -> dict[str, str]:
+    """name -> the comment after the field (its description), for the fields that have one."""
+    out = {}
+    for line in schema_text.splitlines():
+        m = _FIELD.match(line)
+        if m and "//" in line[m.end():]:
+            out[m.group("name")] = line[m.end():].split("//", 1)[1].strip()
+    return out
+
+
 def decode(schema, channel, data: bytes) -> dict:
     if channel.message_encoding == "json":
         return json.loads(data)

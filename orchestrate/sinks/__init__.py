@@ -11,6 +11,8 @@
                                        Boolean output exactly, flagged in the bool array int_columns).
                                        A sink without it gets `write` per point.
     close()                            once, always (also after a failure): finalise the file
+    fault(t, name, message)            optional: the error that ends a run, at the last point's time,
+                                       before close() (the /log channel: see channels.py)
 
 A run with no sinks logs nothing (the benchmark mode).
 """

@@ -1,5 +1,8 @@
 """results.mcap: one channel per component (topic = component name), its outputs as the message fields.
 
+The channels' topics, fields, types, units and descriptions are channels.py's (component_channels: the
+live view's are the same); this module writes them.
+
 Encoding (encoding="cdr", the default): each channel's schema is OMG IDL (schema encoding "omgidl",
 message encoding "cdr", both of which Foxglove reads and plots), one struct per component in module
 smsi, every output a field with its unit as the IDL4 standard annotation @unit("rad") and its
@@ -33,39 +36,25 @@ settings (algorithm, steps, periods, the overrides given, the unit conversions a
 "run". MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a
 number as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or
 mapping as JSON. The file is finished in close(), which the master calls also after a failure, so a
-failed run leaves a complete, readable file with the points up to the failure.
+failed run leaves a complete, readable file with the points up to the failure, and the failure itself on
+/log (fault(): a foxglove.Log message at the last point's time, JSON; channels.py).
 """
 from __future__ import annotations
 
 import json
-import keyword
 import math
 import numbers
-import re
 from pathlib import Path
 
 import numpy as np
 
+from .channels import (ChannelSpec, component_channels, extra_channel, log_channel, log_message,
+                       sim_time_ns)
 from .mcap_writer import ChunkWriter
 
-_JSON_TYPE = {"Real": "number", "Integer": "integer", "Boolean": "integer"}
 # Points per MCAP chunk (each chunk compressed on its own).
 CHUNK_ROWS = 4096
 CDR_HEADER = b"\x00\x01\x00\x00"          # plain CDR, little endian, no options
-_IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-# IDL keywords (case-insensitive in IDL): not usable as a field name
-_IDL_KEYWORDS = {w.lower() for w in (
-    "abstract any alias attribute bitfield bitmask bitset boolean case char component connector const "
-    "consumes context custom default double exception emits enum eventtype factory false finder fixed float "
-    "getraises getter home import in inout interface local long manages map mirrorport module multiple native "
-    "Object octet oneway out primarykey private port porttype provides public publishes raises readonly "
-    "setraises setter sequence short string struct supports switch true truncatable typedef typeid typename "
-    "typeprefix unsigned union uses ValueBase valuetype void wchar wstring int8 uint8 int16 int32 int64 "
-    "uint16 uint32 uint64").split()}
-
-
-def sim_time_ns(t: float) -> int:
-    return int(round(t * 1e9))
 
 
 def metadata_text(value) -> str:
@@ -82,44 +71,13 @@ def metadata_text(value) -> str:
     return json.dumps(value, default=str)
 
 
-def _property(type_name: str, unit: str | None, description: str | None) -> dict:
-    """The JSON-schema property of one output: its type, and its unit and description if declared."""
-    prop = {"type": _JSON_TYPE.get(type_name, "number")}
-    if unit:
-        prop["unit"] = unit
-    if description:
-        prop["description"] = description
-    return prop
-
-
-def idl_name(text: str) -> bool:
-    """Whether `text` can be an IDL identifier as it is (a field or struct name Foxglove shows unchanged)."""
-    return bool(_IDENTIFIER.match(text)) and text.lower() not in _IDL_KEYWORDS and not keyword.iskeyword(text)
-
-
-def _idl_string(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def idl_schema(struct: str, names, types, units: dict, descriptions: dict) -> str:
-    """The OMG IDL of one channel (see the module docstring)."""
-    lines = ["module smsi {", f"  struct {struct} {{"]
-    for n, ty in zip(names, types):
-        unit = units.get(n)
-        note = " ".join(str(descriptions.get(n) or "").split())
-        field = f"{'@unit(' + _idl_string(unit) + ') ' if unit else ''}{'double' if ty == 'Real' else 'long'} {n};"
-        lines.append(f"    {field}" + (f"  // {note}" if note else ""))
-    lines += ["  };", "};", ""]
-    return "\n".join(lines)
-
-
 class _CdrLayout:
     """Where one channel's fields sit in its CDR message, and the numpy fields of its records."""
 
-    def __init__(self, cid: int, names, types, first_column: int):
+    def __init__(self, cid: int, spec: ChannelSpec, first_column: int):
         self.cid = cid
-        self.columns = list(range(first_column, first_column + len(names)))
-        self.is_int = [t != "Real" for t in types]
+        self.columns = list(range(first_column, first_column + len(spec.names)))
+        self.is_int = list(spec.int_fields)
         offsets, at = [], 0
         for is_int in self.is_int:
             size = 4 if is_int else 8
@@ -169,33 +127,18 @@ class McapSink:
         self._w = w = ChunkWriter(self._f, self.compression)
         w.start(profile="", library="smsi")
         self._cdr: list[_CdrLayout] = []
-        self._json: list[tuple[int, list[int], list[str], tuple | None]] = []
+        self._json: list[tuple[int, list[int], tuple[bool, ...], object]] = []   # cid, columns, ints, encode
+        self._log = None                                       # /log's channel id, once a fault came
         self._order = list(meta["outputs"])
-        first = 0
-        structs = set()
-        for comp, names in meta["outputs"].items():
-            types = meta.get("output_types", {}).get(comp, ["Real"] * len(names))
-            at, first = first, first + len(names)
-            if not names:
-                continue
-            units = {n: meta.get("units", {}).get(f"{comp}.{n}") for n in names}
-            descriptions = {n: meta.get("descriptions", {}).get(f"{comp}.{n}") for n in names}
-            struct = re.sub(r"\W", "_", comp, flags=re.ASCII)
-            struct = struct if idl_name(struct) and struct not in structs else f"c{len(structs)}_{struct}"
-            if (self.encoding == "cdr" and all(map(idl_name, names))
-                    and len({n.lower() for n in names}) == len(names)          # IDL names ignore case
-                    and all(t in ("Real", "Integer", "Boolean") for t in types)):
-                structs.add(struct)
-                sid = w.register_schema(name=f"smsi::{struct}", encoding="omgidl",
-                                        data=idl_schema(struct, names, types, units, descriptions).encode())
-                cid = w.register_channel(topic=comp, message_encoding="cdr", schema_id=sid)
-                self._cdr.append(_CdrLayout(cid, names, types, at))
+        for spec in component_channels(meta):
+            at = spec.first_column
+            if self.encoding == "cdr" and spec.idl is not None:
+                sid = w.register_schema(name=f"smsi::{spec.struct}", encoding="omgidl", data=spec.idl)
+                cid = w.register_channel(topic=spec.topic, message_encoding="cdr", schema_id=sid)
+                self._cdr.append(_CdrLayout(cid, spec, at))
             else:
-                schema = {"title": comp, "type": "object",
-                          "properties": {n: _property(ty, units[n], descriptions[n]) for n, ty in zip(names, types)},
-                          "required": list(names)}
-                cid = self.register_json(comp, f"smsi.{comp}", json.dumps(schema).encode())
-                self._json.append((cid, list(range(at, at + len(names))), list(names), self._template(names, types)))
+                cid = self._register_json(spec)
+                self._json.append((cid, list(range(at, at + len(spec.names))), spec.int_fields, spec.encode))
         self._dtype, self._starts = _record_dtype(self._cdr)
         self._n_columns = len(columns(meta))
         if meta.get("ssd_text"):
@@ -214,19 +157,6 @@ class McapSink:
         self._row_values: list[list] = []
         self._pending = 0
         self._extras: list[tuple[int, int, int, bytes]] = []    # add(): (channel, time ns, sequence, data)
-
-    @staticmethod
-    def _template(names, types):
-        """(a %-format producing exactly json.dumps(dict(zip(names, values))) for finite values, and
-        None if every output is Real (float.__repr__ them all) else each output's formatter: json
-        writes floats with float.__repr__ and ints with int.__repr__ too); None (use json.dumps) for
-        channels with other types."""
-        if not all(t in ("Real", "Integer", "Boolean") for t in types):
-            return None
-        text = "{" + ", ".join(json.dumps(n).replace("%", "%%") + ": %s" for n in names) + "}"
-        if all(t == "Real" for t in types):
-            return text, None
-        return text, tuple(float.__repr__ if t == "Real" else int.__repr__ for t in types)
 
     # -- points in -----------------------------------------------------------------------------------
     def write(self, t, values_by_component):
@@ -297,10 +227,14 @@ class McapSink:
             index[c] = (ns, np.arange(n, dtype=np.uint64) * size + start)
         parts = [table.tobytes()]
         at = n * size
-        for cid, cols, names, template in self._json:
+        for cid, cols, ints, encode in self._json:
             offsets = []
+            has_int = any(ints)
             for i in range(n):
-                data = self._json_text(names, cols, template, rows[i])
+                values = rows[i, cols].tolist()
+                if has_int:
+                    values = [int(v) if flag else v for v, flag in zip(values, ints)]
+                data = encode(values)
                 head = _message_head(cid, int(seq[i]), int(ns[i]), len(data))
                 offsets.append(at)
                 parts += [head, data]
@@ -320,32 +254,29 @@ class McapSink:
             self._extras = []
         self._w.add_chunk(b"".join(parts), index)
 
-    @staticmethod
-    def _json_text(names, cols, template, row) -> bytes:
-        values = [row[j] for j in cols]
-        if template is not None and all(map(math.isfinite, values)):
-            text, formats = template
-            if formats is None:
-                return (text % tuple(map(float.__repr__, values))).encode()
-            return (text % tuple([f(int(v)) if f is int.__repr__ else f(v)
-                                  for f, v in zip(formats, values)])).encode()
-        return json.dumps(dict(zip(names, values))).encode()
-
-    # -- other channels (the /timing channel of a real-time run) ----------------------------------------
-    def register_json(self, topic: str, schema_name: str, schema: bytes) -> int:
-        """Register a JSON channel (schema encoding jsonschema); its id for add()."""
-        sid = self._w.register_schema(name=schema_name, encoding="jsonschema", data=schema)
-        return self._w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+    # -- other channels (the /timing channel of a real-time run, /log) ---------------------------------
+    def _register_json(self, spec: ChannelSpec) -> int:
+        """Register a JSON channel (schema encoding jsonschema) from its spec; its id for add()."""
+        sid = self._w.register_schema(name=spec.schema_name, encoding="jsonschema", data=spec.schema)
+        return self._w.register_channel(topic=spec.topic, message_encoding="json", schema_id=sid)
 
     def add_channel(self, topic: str, properties: dict) -> int:
         """Register one more JSON channel (e.g. /timing) after open(); its id for add()."""
-        schema = {"title": topic, "type": "object", "properties": properties, "required": list(properties)}
-        return self.register_json(topic, f"smsi{topic.replace('/', '.')}", json.dumps(schema).encode())
+        return self._register_json(extra_channel(topic, properties))
 
     def add(self, channel_id: int, t: float, data: bytes) -> None:
-        """One message on a channel from add_channel or register_json, at simulation time t (sequence:
+        """One message on a channel from add_channel (or /log), at simulation time t (sequence:
         the point just written); it goes into the next chunk written, the last one at close()."""
         self._extras.append((channel_id, sim_time_ns(t), max(self._seq - 1, 0), bytes(data)))
+
+    def fault(self, t: float, name: str, message: str) -> None:
+        """The run's fault on /log (foxglove.Log, level error) at simulation time t; the channel is
+        registered with the first fault, so a run without one keeps its file as before."""
+        if self._w is None:
+            return
+        if self._log is None:
+            self._log = self._register_json(log_channel())
+        self.add(self._log, t, log_message(sim_time_ns(t), "error", message, name))
 
     def close(self):
         try:
