@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -371,3 +372,105 @@ def test_a_hil_run_serves_the_links_datagram_counters_as_the_mcap_has_them(fmu_d
     for log_time, payload in received:
         assert messages[("plant", log_time)] == payload
     assert received[-1][1]["adapter_sent"] > received[0][1]["adapter_sent"] > 0
+
+
+# --- the compiled tick loop (compiled_loop.py) feeds the live view from its row blocks -------------
+
+def test_a_compiled_real_time_run_serves_the_live_view_with_the_mcaps_values(fmu_dir, tmp_path, warm_sdk):
+    """The native set under --realtime runs the C loop (loop "c", chunks of one tick) and its rows
+    reach the live view through LiveSink.write_rows: every message the MCAP's values at its time."""
+    from smsi.orchestrate.native import with_native
+    with LiveServer("127.0.0.1", 0) as server, Client(server.port) as client:
+        result = run("smsi", tmp_path / "out", fmu_dirs=[fmu_dir], replace=with_native("smsi", fmu_dir=fmu_dir),
+                     stop_time=1.5, pacer=RealtimePacer(1.0), live=server, plots=False, progress=False)
+        client.wait_messages(5 * 20)
+    assert result.summary["loop"] == "c" and "loop_note" not in result.summary
+    assert {"plant", "controller", "shaper", "command", "/timing"} <= {t for t, _, _ in client.messages}
+    # 76 points x 5 channels at most; a client subscribing late on a loaded machine sees fewer
+    assert assert_live_equals_mcap(client, tmp_path / "out" / "results.mcap", stride_ns=20_000_000) >= 5 * 20
+
+
+class _StubChannel:
+    def __init__(self, topic):
+        self.topic, self.logged = topic, []
+
+    def has_sinks(self):
+        return True
+
+    def log(self, data, log_time):
+        self.logged.append((log_time, json.loads(data)))
+
+
+class _StubServer:
+    """LiveServer's start() without a socket: channels that record what is logged."""
+    def start(self, specs):
+        self.channels = [_StubChannel(s.topic) for s in specs]
+        return self.channels
+
+
+def _stub_live_run(feed, n_points: int, min_gap: float | None):
+    from smsi.orchestrate.sinks.live_sink import LiveSink
+    meta = {"base_step": 0.001, "outputs": {"a": ["x", "k"], "b": ["y"]},
+            "output_types": {"a": ["Real", "Integer"], "b": ["Real"]}}
+    server = _StubServer()
+    sink = LiveSink(server, rate=50.0)
+    sink.open(None, meta)
+    if min_gap is not None:
+        sink._min_gap = min_gap
+    rng = np.random.default_rng(7)
+    times = np.arange(n_points) * 0.001
+    rows = np.column_stack([rng.standard_normal(n_points), rng.integers(-5, 5, n_points),
+                            rng.standard_normal(n_points)])
+    feed(sink, times, rows)
+    sink.close()
+    return {ch.topic: ch.logged for ch in server.channels}
+
+
+def _per_point(sink, times, rows):
+    for t, r in zip(times, rows):
+        sink.write(float(t), {"a": [float(r[0]), int(r[1])], "b": [float(r[2])]})
+
+
+def _in_blocks(sizes):
+    def feed(sink, times, rows):
+        at = 0
+        for size in sizes:
+            sink.write_rows(times[at:at + size], rows[at:at + size], np.array([False, True, False]))
+            at += size
+        assert at == len(times)
+    return feed
+
+
+def test_row_blocks_are_decimated_on_the_same_points_as_single_points():
+    """With the wall-clock rule off, blocks of any size (the compiled loop's chunks) publish exactly the
+    points, values and value types write() per point publishes: every 20th of 1 kHz, from the first."""
+    n = 4096 + 1000 + 1 + 37 + 19
+    one = _stub_live_run(_per_point, n, min_gap=0.0)
+    for sizes in ([4096, 1000, 1, 37, 19], [1] * n, [n], [19, 20, 21, 4096, 997]):
+        assert _stub_live_run(_in_blocks(sizes), n, min_gap=0.0) == one, sizes
+    times = [t for t, _ in one["a"]]
+    assert times == [k * 20_000_000 for k in range(len(times))] and len(times) == (n + 19) // 20
+    assert all(type(m["k"]) is int and type(m["x"]) is float for _, m in one["a"])
+
+
+def test_an_unpaced_block_sends_what_the_wall_clock_allows_spread_over_the_block():
+    """A 4096-row block arriving at once publishes one due point the first time, then as many as whole
+    half periods passed since the last one sent, spread over the block, never more than it has."""
+    import smsi.orchestrate.sinks.live_sink as live_sink
+    clock = iter([1.0, 1.005, 1.0955, 200.0])          # s; min gap at 50 Hz: 0.01 s
+    real = live_sink._monotonic
+    live_sink._monotonic = lambda: next(clock)
+    try:
+        got = _stub_live_run(_in_blocks([4096, 4096, 4096, 4096]), 4 * 4096, min_gap=None)
+    finally:
+        live_sink._monotonic = real
+    times = [t // 1_000_000 for t, _ in got["a"]]       # ms
+    first, rest = times[:1], times[1:]
+    assert first == [4080]                              # the last due point of the first block
+    # block 2 (5 ms later): none; block 3 (95 ms after the last sent): 9, evenly spread, its last included
+    third = [t for t in rest if 8192 <= t < 3 * 4096]
+    assert len(third) == 9 and third[-1] == 12280 and all(t % 20 == 0 for t in third)
+    assert not [t for t in rest if 4096 <= t < 8192]
+    fourth = [t for t in rest if t >= 3 * 4096]
+    assert fourth == list(range(12300, 4 * 4096, 20))   # 100 s later: every due point of the block
+    assert got["b"] and [t for t, _ in got["b"]] == [t for t, _ in got["a"]]

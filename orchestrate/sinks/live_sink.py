@@ -311,7 +311,9 @@ class LiveSink:
             return
         due = range(first, n, self.stride)
         now = _monotonic()
-        if self._last_wall == -math.inf:
+        if self._min_gap <= 0:                                # no wall-clock rule (tests)
+            budget = len(due)
+        elif self._last_wall == -math.inf:                    # nothing sent yet: one, as write() does
             budget = 1
         else:
             budget = min(len(due), int((now - self._last_wall) / self._min_gap))
