@@ -21,7 +21,11 @@ runs and as tests/hil_harness.py runs the real-time tests: on this shared 2-core
 scheduling leaves even an empty paced loop milliseconds late at p99, which hides everything else;
 --no-fifo keeps ordinary scheduling. The client process (a viewer) runs with ordinary scheduling.
 
+--loop auto|python|c picks the tick loop (run_master's loop; auto: the compiled loop for this native set,
+which hands the sinks blocks of 4096 rows unpaced and one row per block paced: LiveSink.write_rows).
+
 Usage: python bench/live_cost.py [--rounds N] [--stop-time S] [--realtime-stop-time S] [--no-fifo]
+                                 [--loop auto|python|c]
 Goal (issue 17): at most 1 us per tick added, no added lateness at p99.
 """
 from __future__ import annotations
@@ -104,6 +108,9 @@ class Subscribed:
     def write(self, t, values):
         self.live.write(t, values)
 
+    def write_rows(self, times, rows, int_columns=None):
+        self.live.write_rows(times, rows, int_columns)
+
     def close(self):
         self.live.close()
 
@@ -119,11 +126,14 @@ class Stopwatch:
     def write(self, t, values):
         pass
 
+    def write_rows(self, times, rows, int_columns=None):
+        pass
+
     def close(self):
         self.cpu = time.thread_time() - self.cpu
 
 
-def one_run(system, config: str, pacer=None) -> tuple[float, float, object]:
+def one_run(system, config: str, pacer=None, loop: str = "auto") -> tuple[float, float, object]:
     """(wall seconds per tick of the loop, CPU seconds per tick of this thread (Stopwatch), the
     pacer) for one configuration: none, idle (no client), client."""
     gc.collect()        # the garbage of the runs before (every run's MemorySink rows) is not this run's pause
@@ -141,7 +151,7 @@ def one_run(system, config: str, pacer=None) -> tuple[float, float, object]:
     watch = Stopwatch()
     sinks.append(watch)
     try:
-        result = run_master(system, sinks=sinks, pacer=pacer)
+        result = run_master(system, sinks=sinks, pacer=pacer, loop=loop)
     finally:
         if server is not None:
             server.close()
@@ -162,6 +172,7 @@ def main(argv=None) -> int:
     parser.add_argument("--stop-time", type=float, default=20.0, help="simulated s per unpaced run")
     parser.add_argument("--realtime-stop-time", type=float, default=5.0, help="simulated s per paced run")
     parser.add_argument("--no-fifo", action="store_true", help="ordinary scheduling (see the docstring)")
+    parser.add_argument("--loop", choices=("auto", "python", "c"), default="auto", help="the tick loop")
     parser.add_argument("--client", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.client is not None:
@@ -182,12 +193,12 @@ def main(argv=None) -> int:
     cpu = {c: [] for c in configs}
     for _ in range(args.rounds):
         for c in configs:
-            w, u, _ = one_run(system, c)
+            w, u, _ = one_run(system, c, loop=args.loop)
             wall[c].append(w)
             cpu[c].append(u)
     print(f"smsi scenario, native set, 1 ms ticks, {args.stop_time:g} s simulated per run, MemorySink in all; "
           f"{args.rounds} rounds alternating; medians of the rounds, each against its round's baseline; "
-          f"{scheduling}")
+          f"{scheduling}; loop {args.loop}")
     print(f"{'':<36}{'loop wall/tick':>15}{'added':>10}{'ratio':>7}{'loop thread CPU/tick':>23}{'added':>10}")
     for c, label in (("none", "no live view"), ("idle", "--live, no client"),
                      ("client", "--live, a client subscribed to all")):
@@ -202,7 +213,7 @@ def main(argv=None) -> int:
     late = {c: [] for c in ("none", "client")}
     for _ in range(2):
         for c in ("none", "client"):
-            _, _, pacer = one_run(rt_system, c, pacer=RealtimePacer(1.0))
+            _, _, pacer = one_run(rt_system, c, pacer=RealtimePacer(1.0), loop=args.loop)
             late[c].append(pacer.summary())
     print(f"\n--realtime (factor 1), {args.realtime_stop_time:g} s per run, 2 runs each, alternating")
     print(f"{'':<34}{'p50':>10}{'p99':>10}{'max':>12}{'overruns':>10}")

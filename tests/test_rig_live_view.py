@@ -20,8 +20,9 @@ from smsi.orchestrate.sinks.live_sink import RIG_LAYOUT
 
 def start_rig(tmp_path, *options):
     trace = tmp_path / "trace.csv"
+    # its own latch file: the default one (per user and address) may hold an earlier rig's fault
     proc = subprocess.Popen(h.smsi_cmd("rig", "--port", 0, "--key", h.KEY, "--trace", trace, "--live", "0",
-                                       *options),
+                                       "--latch-file", tmp_path / "rig.latch", *options),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=h._realtime_priority)          # as the HIL tests run the rig
     listening, live = proc.stdout.readline(), proc.stdout.readline()
