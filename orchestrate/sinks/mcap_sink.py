@@ -44,6 +44,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -127,7 +128,7 @@ class McapSink:
         self._w = w = ChunkWriter(self._f, self.compression)
         w.start(profile="", library="smsi")
         self._cdr: list[_CdrLayout] = []
-        self._json: list[tuple[int, list[int], tuple[bool, ...], object]] = []   # cid, columns, ints, encode
+        self._json: list[tuple[int, int, int, tuple[bool, ...], object]] = []   # cid, columns a:b, ints, encode
         self._log = None                                       # /log's channel id, once a fault came
         self._order = list(meta["outputs"])
         for spec in component_channels(meta):
@@ -138,7 +139,7 @@ class McapSink:
                 self._cdr.append(_CdrLayout(cid, spec, at))
             else:
                 cid = self._register_json(spec)
-                self._json.append((cid, list(range(at, at + len(spec.names))), spec.int_fields, spec.encode))
+                self._json.append((cid, at, at + len(spec.names), spec.int_fields, spec.encode))
         self._dtype, self._starts = _record_dtype(self._cdr)
         self._n_columns = len(columns(meta))
         if meta.get("ssd_text"):
@@ -227,15 +228,17 @@ class McapSink:
             index[c] = (ns, np.arange(n, dtype=np.uint64) * size + start)
         parts = [table.tobytes()]
         at = n * size
-        for cid, cols, ints, encode in self._json:
+        listed = rows.tolist() if self._json else None
+        seq_list, ns_list = seq.tolist(), ns.tolist()
+        for cid, a, b, ints, encode in self._json:
             offsets = []
             has_int = any(ints)
             for i in range(n):
-                values = rows[i, cols].tolist()
+                values = listed[i][a:b]
                 if has_int:
                     values = [int(v) if flag else v for v, flag in zip(values, ints)]
                 data = encode(values)
-                head = _message_head(cid, int(seq[i]), int(ns[i]), len(data))
+                head = _message_head(cid, seq_list[i], ns_list[i], len(data))
                 offsets.append(at)
                 parts += [head, data]
                 at += len(head) + len(data)
@@ -290,6 +293,8 @@ class McapSink:
                 self._f = None
 
 
+_HEAD = struct.Struct("<BQHIQQ")
+
+
 def _message_head(cid: int, seq: int, t_ns: int, size: int) -> bytes:
-    import struct
-    return struct.pack("<BQHIQQ", 5, 2 + 4 + 8 + 8 + size, cid, seq, t_ns, t_ns)
+    return _HEAD.pack(5, 2 + 4 + 8 + 8 + size, cid, seq, t_ns, t_ns)
