@@ -134,11 +134,14 @@ def test_no_log_writes_only_the_summary(tmp_path):
 
 # --- a failing run ----------------------------------------------------------------------------------
 
-def test_failing_component_leaves_finalised_files_and_an_error_summary(tmp_path):
+@pytest.mark.parametrize("loop", ["python", "c"])
+def test_failing_component_leaves_finalised_files_and_an_error_summary(tmp_path, loop):
+    """Either tick loop (c: the compiled loop, forced on the toy FMUs): the chunked MCAP gets /log."""
     out = tmp_path / "out"
     with pytest.raises(SimulationError, match=r"component 'src' returned fmi2Discard in doStep at t=0.5 s"):
-        run(_toy(tmp_path, src__fail_at=0.5), out)
+        run(_toy(tmp_path, src__fail_at=0.5), out, loop=loop)
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["loop"] == loop
     assert SUMMARY_KEYS <= set(summary)
     assert summary["error"].startswith("component 'src' returned fmi2Discard in doStep at t=0.5 s")
     assert summary["steps"] == 5 and summary["failed_at"] == 0.5
@@ -156,10 +159,11 @@ def test_failing_component_leaves_finalised_files_and_an_error_summary(tmp_path)
     assert not (out / "panels.png").exists()
 
 
-def test_nan_output_leaves_the_points_before_it(tmp_path):
+@pytest.mark.parametrize("loop", ["python", "c"])
+def test_nan_output_leaves_the_points_before_it(tmp_path, loop):
     out = tmp_path / "out"
     with pytest.raises(SimulationError, match=r"^component 'src' output 'y' is NaN at t=0.3 s$"):
-        run(_toy(tmp_path, src__nan_at=0.3), out)
+        run(_toy(tmp_path, src__nan_at=0.3), out, loop=loop)
     _, rows = read_csv(out / "results.csv")
     assert len(rows) == 3
     _, messages, _, _ = read_mcap(out / "results.mcap")
