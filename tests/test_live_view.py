@@ -2,8 +2,10 @@
 loopback, port 0 everywhere. What the live view must show is what results.mcap holds: the same
 channels (topics; the MCAP's CDR channels' IDL fields, types, units and descriptions as the live JSON
 schemas' properties, its JSON channels byte for byte) and, at each time it publishes, the same values
-(the MCAP's CDR decoded by tests/mcap_messages.py's own reader, compared exactly, types included). Clients that leave, never read, or come two at a time never stop or slow the run; a
-port in use is one line before anything runs; nothing is left behind (threads, sockets, fds)."""
+(the MCAP's CDR decoded by tests/mcap_messages.py's own reader, compared exactly, types included).
+Clients that leave, never read, or come two at a time never stop or slow the run; a port in use is one
+line before anything runs; nothing is left behind (threads, sockets, fds). The compiled tick loop feeds
+the view from its row blocks (LiveSink.write_rows) on the same points."""
 from __future__ import annotations
 
 import json

@@ -320,8 +320,7 @@ class LiveSink:
         if budget <= 0:
             return
         self._last_wall = now
-        picked = [due[(len(due) - 1) - (len(due) - 1) * j // budget] for j in range(budget)][::-1] \
-            if budget < len(due) else list(due)
+        picked = _spread(due, budget)
         pacer = self.pacer
         extra = None if pacer is None else (pacer.last, pacer.overruns)
         for i in picked:
@@ -356,6 +355,14 @@ class LiveSink:
         publisher, self._publisher = self._publisher, None
         if publisher is not None:
             publisher.close()
+
+
+def _spread(due: range, budget: int) -> list[int]:
+    """`budget` of the rows `due`, evenly spaced, ending with the last one (the newest values)."""
+    if budget >= len(due):
+        return list(due)
+    last = len(due) - 1
+    return [due[last - last * j // budget] for j in reversed(range(budget))]
 
 
 def check_rate(rate) -> float:
