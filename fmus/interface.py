@@ -68,6 +68,7 @@ UNITS: dict[str, Unit] = {u.name: u for u in (
     _unit("kg/m3", "kilogram per cubic metre", kg=1, m=-3),
     _unit("Pa", "pascal", kg=1, m=-1, s=-2),
     _unit("N.m", "newton metre", kg=1, m=2, s=-2),
+    _unit("J", "joule (energy)", kg=1, m=2, s=-2),
     _unit("N.m.s/rad", "newton metre second per radian (viscous friction)", kg=1, m=2, s=-1, rad=-1),
     _unit("1/rad", "per radian (command per hub-angle error)", rad=-1),
     _unit("s/rad", "second per radian (command per hub rate)", s=1, rad=-1),

@@ -1,4 +1,4 @@
-"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil) and the native set
+"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil, arm) and the native set
 (their C twins, fmus/c_fmu.py NATIVE_PARTS: plant_c, controller_c, shaper_c, command_c) with gcc.
 
 Each Python FMU bundles its part's pure-math modules and interface declaration under a private package
@@ -28,7 +28,7 @@ from .errors import SmsiError
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ROOT / "fmus"
-PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil")
+PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil", "arm")
 # The native set: the C twins of fmus/c_fmu.py NATIVE_PARTS (one line there per twin), built by gcc.
 from smsi.fmus.c_fmu import NATIVE_PARTS  # noqa: E402  (stdlib only: cheap to import)
 C_PARTS = tuple(NATIVE_PARTS)
@@ -38,6 +38,8 @@ ALL_PARTS = PYTHON_PARTS + C_PARTS
 _NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
 # Modules of fmus/ itself that every Python FMU bundles (stdlib and pythonfmu only).
 _SHARED = ("fmu_support.py", "interface.py")
+# Modules of other parts a part's modules import (relative imports, bundled at the same relative path).
+_ALSO_BUNDLED = {"arm": ("plant/params.py",)}
 
 
 def interface_of(part: str):
@@ -56,6 +58,13 @@ def _bundle(part: str, dest: Path) -> Path:
     for module in sorted((FMUS / part).glob("*.py")):
         if module.name not in _NOT_BUNDLED and not module.name.endswith("_fmu.py"):
             shutil.copy2(module, sub / module.name)
+    for relative in _ALSO_BUNDLED.get(part, ()):
+        target = lib / relative
+        if not target.parent.is_dir():
+            target.parent.mkdir(parents=True)
+            (target.parent / "__init__.py").write_text(f'"""Private copy of fmus/{target.parent.name} '
+                                                       f'modules bundled into the {part} FMU."""\n')
+        shutil.copy2(FMUS / relative, target)
     return lib
 
 
