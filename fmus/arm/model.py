@@ -64,13 +64,17 @@ h is evaluated from the accelerations of the mass elements (Kane's form, exact; 
 against the Christoffel symbols of M by finite differences). The FMU integrates by the two-stage
 Gauss-Legendre method (order 4, symplectic, A-stable: no numerical damping or energy drift on lightly
 damped modes; on a linear oscillator its amplitude is exact and its frequency error (h w)^4 / 720)
-with the stage equations solved by fixed-point iteration on the stage accelerations. The sub-step
+with the stage equations solved by simplified Newton on the two stage accelerations (the Jacobian of
+the linear part, frozen per sub-step size and elbow angle; the residual always in full; about 3 residual
+evaluations per sub-step, each both stages at once), started from the previous sub-step's stage line
+extrapolated. The sub-step
 h = H / ceil(H / h_max), h_max = SUBSTEP_OMEGA / omega_max, omega_max the highest flexible frequency
 linearised at the initial pose: the frequency error of the fastest mode is then <= 5.4e-6 (SUBSTEP_OMEGA
 = 0.25; the first modes' far less, (h w)^4 / 720 ~ 1e-10 at 14 rad/s and h = 1 ms), and results depend on
 the host's step H only through h, to that accuracy. Measured (tests/test_arm_plant.py): energy constant
-to ~1e-13 relative over 10 s without damping; outputs with host steps of 0.25, 1 and 2 ms agree to
-~1e-7 of their range.
+to 5e-10 relative and angular momentum to 2e-12 over 10 s without damping (7 sub-steps of 1.43 ms per
+10 ms host step); outputs with host steps of 0.5, 1 and 2.5 ms agree to 1e-5 of their range (the test's
+bound).
 """
 from __future__ import annotations
 
@@ -90,7 +94,9 @@ QUADRATURE_POINTS = 40
 ROOT_SCAN_STEP = 0.01
 SUBSTEP_OMEGA = 0.25         # h_max * omega_max: fastest mode's frequency error (0.25)^4 / 720 = 5.4e-6
 MAX_ITERATIONS = 50
-ITERATION_TOL = 1e-14        # relative change of the stage accelerations that ends the iteration
+ITERATION_TOL = 1e-10        # relative stage residual that ends the iteration, after its Newton update (which
+                             # contracts it by ~1e-5 more: the stages end converged to ~1e-15)
+NEWTON_REFRESH = 0.05        # rad of elbow motion before the simplified-Newton matrix is recomputed
 STALL_TOL = 1e-9             # ...or below this when rounding stops the decrease
 
 
@@ -533,8 +539,9 @@ class GL2Stepper:
         self.model = model
         w = model.highest_frequency(model.params.theta2_0)
         self.h_max = substep_omega / w if w > 0 else math.inf
-        self.iterations = 0          # total fixed-point iterations (for the benchmark)
-        self.slope = None            # d(acceleration)/dt of the previous sub-step's stages (the guess)
+        self.iterations = 0          # total Newton iterations (for the benchmark)
+        self._last = None            # (h, stage accelerations, u) of the previous sub-step: the next guess
+        self._newton = self._newton_key = self._MiB = None
 
     def substeps(self, H: float) -> int:
         return 1 if not math.isfinite(self.h_max) else max(1, math.ceil(H / self.h_max - 1e-12))
@@ -546,29 +553,45 @@ class GL2Stepper:
         u = np.asarray(u, dtype=float)
         n_sub = self.substeps(H)
         h = H / n_sub
-        J = self._newton_matrix(q, h)
         for _ in range(n_sub):
-            q, v = self._substep(q, v, u, h, J)
+            q, v = self._substep(q, v, u, h, self._newton_matrix(q, h))
         return q, v
 
     def _newton_matrix(self, q, h):
-        """The inverse Jacobian of the stage equations with the linear part frozen at q:
-        (I + A^2 (x) h^2 M^-1 K + A (x) h M^-1 D)^-1 (simplified Newton; exactness comes from the
-        residual, which is evaluated in full)."""
+        """The inverse Jacobian of the stage equations with the linear part frozen:
+        (I + A^2 (x) h^2 M^-1 K + A (x) h M^-1 D)^-1 (simplified Newton; the residual is evaluated in full,
+        so this matrix only sets the speed of convergence). Recomputed when h changes or the elbow has
+        turned NEWTON_REFRESH rad since (M depends on theta2 and, a little, the deflections)."""
+        key = self._newton_key
+        if key is not None and key[0] == h and abs(q[1] - key[1]) <= NEWTON_REFRESH:
+            return self._newton
         m = self.model
         Mi = np.linalg.inv(m.mass_matrix(q))
         A = np.array(GL2_A)
         J = np.eye(2 * m.n) + np.kron(A @ A, h * h * (Mi @ m.K)) + np.kron(A, h * (Mi @ m.D))
-        return np.linalg.inv(J)
+        self._newton, self._newton_key, self._MiB = np.linalg.inv(J), (h, float(q[1])), Mi @ m.B
+        return self._newton
+
+    def _guess(self, q, v, u, h):
+        """Stage accelerations to start from: the previous sub-step's stage line extrapolated (plus the
+        jump of M^-1 B u when the input changed), or the acceleration at the start on the first one."""
+        if self._last is None or self._last[0] != h:
+            A0 = self.model.accelerations(q[None], v[None], u)[0]
+            return np.stack((A0, A0))
+        _, L, u_last = self._last
+        c1, c2 = GL2_C
+        slope = (L[1] - L[0]) / (c2 - c1)
+        guess = np.stack((L[0] + slope * (1.0 + c1 - c1), L[0] + slope * (1.0 + c2 - c1)))
+        if not np.array_equal(u, u_last):
+            guess += self._MiB @ (u - u_last)
+        return guess
 
     def _substep(self, q, v, u, h, J):
-        """One sub-step: simplified Newton on the two stage accelerations, started from the acceleration
-        at the sub-step's start plus the previous sub-step's stage slope (zero at first)."""
+        """One sub-step: simplified Newton on the two stage accelerations."""
         acc = self.model.accelerations
         n = self.model.n
         A = np.array(GL2_A)
-        A0 = acc(q[None], v[None], u)[0]
-        L = A0[None] + np.outer(h * np.array(GL2_C), self.slope) if self.slope is not None else np.stack((A0, A0))
+        L = self._guess(q, v, u, h)
         last = math.inf
         for _ in range(MAX_ITERATIONS):
             V = v + h * (A @ L)
@@ -584,6 +607,6 @@ class GL2Stepper:
         else:
             raise ArmError(f"the Gauss-Legendre stages did not converge in {MAX_ITERATIONS} iterations "
                            f"(sub-step {h!r} s)")
-        self.slope = (L[1] - L[0]) / (h * (GL2_C[1] - GL2_C[0]))
+        self._last = (h, L, u.copy())
         V = v + h * (A @ L)
         return q + h * 0.5 * (V[0] + V[1]), v + h * 0.5 * (L[0] + L[1])

@@ -27,6 +27,11 @@ Why the defaults:
   clamped for link 1's modes (a choice).
 * motor_gain1, hub_friction1: 0.0528 and 0.0599 times the rigid M11 at theta2 = 0, so joint 1's rigid
   model at the stretched pose is the paper's eq. (20), as joint 2's is.
+
+What they give (fmus/arm/model.py, open loop, linearised at rest): flexible modes at 14.00, 33.04,
+138.99, 203.26 rad/s stretched (theta2 = 0) and 15.30, 30.59, 141.70, 197.78 rad/s folded (180 deg):
+mode 1 mostly link 1, mode 2 mostly link 2, moving by +9 % and -7 % with the elbow; with link 1 rigid
+and hub 1 locked, link 2's modes are the single-link plant's to 2e-12 (tests/test_arm_plant.py).
 """
 from __future__ import annotations
 

@@ -1,0 +1,120 @@
+"""Cost of one doStep of the Python arm (arm.fmu) beside the Python single-link plant (plant.fmu), from fmpy.
+
+Both FMUs are driven through the raw fmi2SetReal/fmi2DoStep/fmi2GetReal function pointers on
+preallocated ctypes arrays (as bench/plant_step.py and the orchestrator's hot path), 1 ms host steps, in
+alternating rounds in one process; the ratio is taken per round (this machine is shared and noisy).
+The arm's pure-math step (fmus/arm/model.py GL2Stepper, no FMI) is timed in the same rounds, so the
+FMI wrapper's share shows. Usage: python bench/arm_step.py [--steps N] [--rounds N]
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from smsi.orchestrate.fmu_instance import release_pythonfmu_state  # noqa: E402
+from smsi.orchestrate.fmu_store import ensure_fmus  # noqa: E402
+
+H = 0.001
+
+
+class Raw:
+    def __init__(self, path: Path, inputs, outputs):
+        md = read_model_description(str(path))
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=path.stem)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        try:
+            self.fmu.instantiate()
+        finally:
+            release_pythonfmu_state(self.fmu.dll)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.n_in, self.n_out = len(inputs), len(outputs)
+        self.in_vr = (ctypes.c_uint * self.n_in)(*[vr[n] for n in inputs])
+        self.in_buf = (ctypes.c_double * self.n_in)(*([0.2] * self.n_in))
+        self.out_vr = (ctypes.c_uint * self.n_out)(*[vr[n] for n in outputs])
+        self.out_buf = (ctypes.c_double * self.n_out)()
+        self.t = 0.0
+
+    def steps(self, n: int) -> float:
+        f, c = self.fmu, self.fmu.component
+        do_step, set_real, get_real = f.fmi2DoStep, f.fmi2SetReal, f.fmi2GetReal
+        t = self.t
+        start = time.perf_counter()
+        for k in range(n):
+            self.in_buf[0] = 0.2 if (k // 200) % 2 == 0 else -0.2     # a square wave: the input changes
+            set_real(c, self.in_vr, self.n_in, self.in_buf)
+            do_step(c, t, H, 1)
+            get_real(c, self.out_vr, self.n_out, self.out_buf)
+            t += H
+        elapsed = time.perf_counter() - start
+        self.t = t
+        return elapsed / n
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+class PureMath:
+    def __init__(self):
+        from smsi.fmus.arm.model import ArmModel, GL2Stepper
+        self.model = ArmModel()
+        self.stepper = GL2Stepper(self.model)
+        self.state = self.model.initial_state()
+
+    def steps(self, n: int) -> float:
+        q, v = self.state
+        start = time.perf_counter()
+        for k in range(n):
+            u = (0.2, 0.2) if (k // 200) % 2 == 0 else (-0.2, -0.2)
+            q, v = self.stepper.step(q, v, u, H)
+            self.model.outputs(q, v)
+        elapsed = time.perf_counter() - start
+        self.state = (q, v)
+        return elapsed / n
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1000, help="steps per round")
+    parser.add_argument("--rounds", type=int, default=5)
+    args = parser.parse_args(argv)
+    fmu_dir = ensure_fmus()
+    arm = Raw(fmu_dir / "arm.fmu", ("torque1", "torque2"),
+              ("hub_angle1", "hub_angle2", "hub_rate1", "hub_rate2", "tip_deflection1", "tip_deflection2",
+               "tip_x", "tip_y", "energy"))
+    plant = Raw(fmu_dir / "plant.fmu", ("torque",), ("hub_angle", "hub_rate", "tip_deflection", "tip_arc"))
+    math_only = PureMath()
+    for x in (arm, plant, math_only):
+        x.steps(100)                       # warm up
+    rows = []
+    for _ in range(args.rounds):
+        ta, tp, tm = arm.steps(args.steps), plant.steps(args.steps), math_only.steps(args.steps)
+        rows.append((ta, tp, tm))
+    arm.close(), plant.close()
+    med = [statistics.median(r[i] for r in rows) for i in range(3)]
+    ratio = [a / p for a, p, _ in rows]
+    share = [m / a for a, _, m in rows]
+    print(f"one doStep at H = 1 ms (+ setReal inputs, getReal outputs), median of {args.rounds} rounds x "
+          f"{args.steps} steps; default parameters (2 + 2 modes, one Gauss-Legendre sub-step per step)")
+    print(f"{'arm.fmu (pythonfmu)':<34}{med[0] * 1e6:10.1f} us   ({1e-3 / med[0]:.2f}x real time)")
+    print(f"{'plant.fmu (pythonfmu, single link)':<34}{med[1] * 1e6:10.1f} us")
+    print(f"{'arm math alone (model.GL2Stepper)':<34}{med[2] * 1e6:10.1f} us")
+    print(f"{'ratio arm / single link':<34}{statistics.median(ratio):10.1f} x   (per round "
+          f"{min(ratio):.1f} .. {max(ratio):.1f})")
+    print(f"{'math share of the arm doStep':<34}{statistics.median(share) * 100:10.0f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
