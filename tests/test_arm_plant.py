@@ -244,7 +244,8 @@ def test_link2_on_a_locked_rigid_link1_steps_like_the_single_link_plant():
 @pytest.mark.parametrize("deg", [0, 45, 90, 135])
 def test_linearised_frequencies_are_what_smsi_identify_finds_in_a_free_response(arm_fmu, deg):
     """At theta2 = deg, each flexible mode of the model's linearisation at rest is found by `smsi identify`
-    in the FMU's free response (either tip deflection) within 0.5 % (measured: ~1e-6)."""
+    in the FMU's free response (either tip deflection) within 0.5 % (measured: ~1e-6), and every mode it
+    finds there is one of the model's."""
     from smsi.orchestrate.design.arm_frequencies import identified_frequencies
 
     model = ArmModel()
@@ -254,6 +255,8 @@ def test_linearised_frequencies_are_what_smsi_identify_finds_in_a_free_response(
     for wn in expected:
         nearest = min(found, key=lambda f: abs(f - wn))
         assert abs(nearest - wn) <= 5e-3 * wn, (wn, found)
+    for f in found:                  # and nothing else of any size (arm_frequencies.MIN_AMPLITUDE)
+        assert min(abs(f - wn) / wn for wn in expected) <= 5e-3, (f, expected)
 
 
 def test_frequencies_change_with_the_elbow_angle():
@@ -269,7 +272,8 @@ def test_frequencies_change_with_the_elbow_angle():
 
 def test_fmu_results_do_not_depend_on_the_host_step(arm_fmu):
     """fmpy simulate_fmu with host steps of 0.5, 1 and 2.5 ms, constant torques from t = 0: every output
-    agrees at the common times to 1e-5 of its range (the method's error at the sub-step; measured ~1e-7);
+    agrees at the common times to 2e-6 of its range (the method's error at the sub-step; measured 3.8e-7,
+    tip_deflection2 at 1 ms against 0.5 ms);
     the same step twice gives the same bits."""
     from fmpy import simulate_fmu
 
@@ -289,7 +293,7 @@ def test_fmu_results_do_not_depend_on_the_host_step(arm_fmu):
         for name in OUTPUT_NAMES:
             span = np.ptp(base[name])
             assert span > 0, name
-            assert np.max(np.abs(r[name] - base[name])) <= 1e-5 * span, (H, name)
+            assert np.max(np.abs(r[name] - base[name])) <= 2e-6 * span, (H, name)
 
 
 def test_fmu_outputs_before_and_after_initialisation(arm_fmu):

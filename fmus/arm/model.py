@@ -73,8 +73,8 @@ linearised at the initial pose: the frequency error of the fastest mode is then 
 = 0.25; the first modes' far less, (h w)^4 / 720 ~ 1e-10 at 14 rad/s and h = 1 ms), and results depend on
 the host's step H only through h, to that accuracy. Measured (tests/test_arm_plant.py): energy constant
 to 5e-10 relative and angular momentum to 2e-12 over 10 s without damping (7 sub-steps of 1.43 ms per
-10 ms host step); outputs with host steps of 0.5, 1 and 2.5 ms agree to 1e-5 of their range (the test's
-bound).
+10 ms host step); outputs with host steps of 1 and 2.5 ms agree with 0.5 ms to 3.8e-7 of their range (tip_deflection2;
+the hub angles and rates to 4e-10).
 """
 from __future__ import annotations
 
@@ -192,7 +192,8 @@ def _shape_coefficients(z: float, mu: float, iota: float) -> tuple[float, float,
 
 
 def _shape(z: float, co: tuple[float, float, float], xi: float) -> tuple[float, float, float]:
-    """(W, W_xi, W_xixi) at xi, exponential form: cosh/sinh combined as e^(y - z), e^(-y - z)."""
+    """(W, W_xi, W_xixi) at xi, exponential form: the cosh and sinh terms as e^y (C1 + C2) / 2 and
+    e^-y (C1 - C2) / 2."""
     c1, c2, s12 = co
     y = z * xi
     ep = 0.5 * math.exp(y) * s12          # s12 = (C1 + C2) / cosh z is O(e^-z): no cancellation
@@ -348,17 +349,6 @@ class ArmModel:
         gamma = float(q[1] + self.link1.slope_tip @ d1)
         return d1, d2, w1e, gamma
 
-    def _coefficients(self, d1, d2, w1e, gamma):
-        """Scalars of M(q) = const_M + sum_j s_j S_j (the variable part of the rows, see mass_matrix)."""
-        l1, l2 = self.link1, self.link2
-        cg, sg = math.cos(gamma), math.sin(gamma)
-        L1 = self.params.length1
-        alpha, beta = -cg * w1e + sg * L1, sg * w1e + cg * L1     # Vx = alpha e1 + sg tip1, Vy = beta e1 + cg tip1
-        Q1 = float(d1 @ l1.Mq @ d1)
-        Q2 = float(d2 @ l2.Mq @ d2)
-        nu2 = float(l2.v @ d2)
-        return cg, sg, alpha, beta, nu2, (Q1 + l2.mass * w1e * w1e, Q2, -nu2 * alpha, -nu2 * sg, beta, cg)
-
     def _variable_parts(self):
         """The fixed symmetric matrices S_j of mass_matrix."""
         e1, g, tip1 = self.e1, self.g, self.tip1
@@ -372,49 +362,28 @@ class ArmModel:
         with Ex = -w1e e1, Ey = L1 e1 + tip1 the elbow's velocity rows (frame 1), (Vx, Vy) = R(-gamma) (Ex, Ey)
         its rows in frame 2, g the row of psi2', w2 = first2 g + v2, Q_i = d_i' Mq_i d_i, nu2 = v2 . d2,
         and const_M the hub, elbow-housing, link-inertia, m2 Ey Ey' and modal blocks."""
-        q = np.asarray(q, dtype=float)
-        d1, d2, w1e, gamma = self._split(q)
-        *_, s = self._coefficients(d1, d2, w1e, gamma)
-        return self.const_M + np.tensordot(np.array(s), self._S, 1)
+        q = np.asarray(q, dtype=float)[None]
+        return self._terms(q, np.zeros_like(q))[0][0]
 
     def velocity_terms(self, q, qd) -> np.ndarray:
         """h(q, q'): the Coriolis and centripetal generalised forces, from the mass elements' accelerations
-        (Kane's form: sum over mass elements of (dr'/dq')^T r'' with q'' = 0)."""
-        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-        d1, d2, w1e, gamma = self._split(q)
-        return self._velocity_terms(q, qd, d1, d2, w1e, gamma, math.cos(gamma), math.sin(gamma))
-
-    def _velocity_terms(self, q, qd, d1, d2, w1e, gamma, cg, sg):
-        dd1, dd2 = qd[self.i1:self.i2], qd[self.i2:]
-        l1, l2 = self.link1, self.link2
-        L1 = self.params.length1
-        th1 = float(qd[0])
-        w1e_d = float(l1.phi_tip @ dd1)
-        Om = float(self.g @ qd)
-        # elbow acceleration (frame 1), its velocity part, then in frame 2
-        aex = -2.0 * th1 * w1e_d - th1 * th1 * L1
-        aey = -th1 * th1 * w1e
-        Ax, Ay = cg * aex + sg * aey, -sg * aex + cg * aey
-        nu2, nu2_d = float(l2.v @ d2), float(l2.v @ dd2)
-        Mq2d2 = l2.Mq @ d2
-        Mq1d1 = l1.Mq @ d1
-        Fx = l2.mass * Ax - 2.0 * Om * nu2_d - Om * Om * l2.first
-        Fy = l2.mass * Ay - Om * Om * nu2
-        Fr = -Ax * nu2 + Ay * l2.first + 2.0 * Om * float(Mq2d2 @ dd2)
-        alpha, beta = -cg * w1e + sg * L1, sg * w1e + cg * L1
-        h = (alpha * Fx + beta * Fy + 2.0 * th1 * float(Mq1d1 @ dd1)) * self.e1 + (sg * Fx + cg * Fy) * self.tip1 \
-            + Fr * self.g
-        h[self.i2:] += l2.v * Ay - Om * Om * Mq2d2
-        h[self.i1:self.i2] -= th1 * th1 * Mq1d1
-        return h
+        (Kane's form: the sum over mass elements of (dr'/dq')^T r'' with q'' = 0)."""
+        return self._terms(np.asarray(q, dtype=float)[None], np.asarray(qd, dtype=float)[None])[1][0]
 
     def acceleration(self, q, qd, u) -> np.ndarray:
         """q'' = M(q)^-1 (B u - h - D q' - K q); u = (torque1, torque2)."""
         return self.accelerations(np.asarray(q, dtype=float)[None], np.asarray(qd, dtype=float)[None], u)[0]
 
     def accelerations(self, Q, V, u) -> np.ndarray:
-        """acceleration() of a stack of states Q, V (shape (m, n)): the integrator's stages in one go.
-        The same formulas as mass_matrix and velocity_terms, written over the stack's first axis."""
+        """acceleration() of a stack of states Q, V (shape (m, n)): the integrator's two stages in one go."""
+        M, h = self._terms(Q, V)
+        rhs = self.Bu(u) - h - V @ self.D.T - Q @ self.K.T
+        return np.linalg.solve(M, rhs[:, :, None])[:, :, 0]
+
+    def _terms(self, Q, V):
+        """(M, h) of a stack of states (the one place of both formulas; see mass_matrix, velocity_terms).
+        h: link 2's mass elements accelerate, in frame 2, by a(x) = A + psi2'' S (x, w) - psi2'^2 (x, w)
+        + 2 psi2' S (0, w') + (0, w''), A the elbow's acceleration; link 1's likewise about the base."""
         i1, i2 = self.i1, self.i2
         l1, l2 = self.link1, self.link2
         L1 = self.params.length1
@@ -422,7 +391,7 @@ class ArmModel:
         w1e = d1 @ l1.phi_tip
         gamma = Q[:, 1] + d1 @ l1.slope_tip
         cg, sg = np.cos(gamma), np.sin(gamma)
-        alpha, beta = -cg * w1e + sg * L1, sg * w1e + cg * L1
+        alpha, beta = -cg * w1e + sg * L1, sg * w1e + cg * L1     # Vx = alpha e1 + sg tip1, Vy = beta e1 + cg tip1
         Mq1d1, Mq2d2 = d1 @ l1.Mq, d2 @ l2.Mq
         Q1 = np.einsum("ij,ij->i", d1, Mq1d1)
         Q2 = np.einsum("ij,ij->i", d2, Mq2d2)
@@ -431,18 +400,17 @@ class ArmModel:
         M = self.const_M + (s @ self._S_flat).reshape(len(Q), self.n, self.n)
         th1 = V[:, 0]
         Om = V @ self.g
-        aex = -2.0 * th1 * (dd1 @ l1.phi_tip) - th1 * th1 * L1
+        aex = -2.0 * th1 * (dd1 @ l1.phi_tip) - th1 * th1 * L1     # elbow acceleration, velocity part, frame 1
         aey = -th1 * th1 * w1e
-        Ax, Ay = cg * aex + sg * aey, -sg * aex + cg * aey
-        Fx = l2.mass * Ax - 2.0 * Om * nu2_d - Om * Om * l2.first
-        Fy = l2.mass * Ay - Om * Om * nu2
-        Fr = -Ax * nu2 + Ay * l2.first + 2.0 * Om * np.einsum("ij,ij->i", Mq2d2, dd2)
+        Ax, Ay = cg * aex + sg * aey, -sg * aex + cg * aey         # ... in frame 2
+        Fx = l2.mass * Ax - 2.0 * Om * nu2_d - Om * Om * l2.first  # integral a_x dm2
+        Fy = l2.mass * Ay - Om * Om * nu2                          # integral a_y dm2
+        Fr = -Ax * nu2 + Ay * l2.first + 2.0 * Om * np.einsum("ij,ij->i", Mq2d2, dd2)   # integral (-w a_x + x a_y)
         h = (np.outer(alpha * Fx + beta * Fy + 2.0 * th1 * np.einsum("ij,ij->i", Mq1d1, dd1), self.e1)
              + np.outer(sg * Fx + cg * Fy, self.tip1) + np.outer(Fr, self.g))
-        h[:, i2:] += np.outer(Ay, l2.v) - (Om * Om)[:, None] * Mq2d2
-        h[:, i1:i2] -= (th1 * th1)[:, None] * Mq1d1
-        rhs = self.Bu(u) - h - V @ self.D.T - Q @ self.K.T
-        return np.linalg.solve(M, rhs[:, :, None])[:, :, 0]
+        h[:, i2:] += np.outer(Ay, l2.v) - (Om * Om)[:, None] * Mq2d2   # integral phi a_y dm2
+        h[:, i1:i2] -= (th1 * th1)[:, None] * Mq1d1                    # link 1: -theta1'^2 Mq1 d1
+        return M, h
 
     def Bu(self, u) -> np.ndarray:
         f = np.zeros(self.n)
