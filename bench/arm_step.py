@@ -4,7 +4,7 @@ Both FMUs are driven through the raw fmi2SetReal/fmi2DoStep/fmi2GetReal function
 preallocated ctypes arrays (as bench/plant_step.py and the orchestrator's hot path), 1 ms host steps, in
 alternating rounds in one process; the ratio is taken per round (this machine is shared and noisy).
 The arm's pure-math step (fmus/arm/model.py GL2Stepper, no FMI) is timed in the same rounds, so the
-FMI wrapper's share shows. Usage: python bench/arm_step.py [--steps N] [--rounds N]
+FMI wrapper's share shows. Usage: python bench/arm_step.py [--steps N] [--rounds N] [--fmu-dir DIR]
 """
 from __future__ import annotations
 
@@ -49,16 +49,16 @@ class Raw:
         f, c = self.fmu, self.fmu.component
         do_step, set_real, get_real = f.fmi2DoStep, f.fmi2SetReal, f.fmi2GetReal
         t = self.t
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         for k in range(n):
             self.in_buf[0] = 0.2 if (k // 200) % 2 == 0 else -0.2     # a square wave: the input changes
             set_real(c, self.in_vr, self.n_in, self.in_buf)
             do_step(c, t, H, 1)
             get_real(c, self.out_vr, self.n_out, self.out_buf)
             t += H
-        elapsed = time.perf_counter() - start
+        elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
         self.t = t
-        return elapsed / n
+        return elapsed / n, cpu / n
 
     def close(self):
         self.fmu.terminate()
@@ -74,22 +74,24 @@ class PureMath:
 
     def steps(self, n: int) -> float:
         q, v = self.state
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         for k in range(n):
             u = (0.2, 0.2) if (k // 200) % 2 == 0 else (-0.2, -0.2)
             q, v = self.stepper.step(q, v, u, H)
             self.model.outputs(q, v)
-        elapsed = time.perf_counter() - start
+        elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
         self.state = (q, v)
-        return elapsed / n
+        return elapsed / n, cpu / n
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1000, help="steps per round")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--fmu-dir", type=Path, help="take arm.fmu and plant.fmu from here, as they are "
+                                                     "(default: the project's FMU folder, built first)")
     args = parser.parse_args(argv)
-    fmu_dir = ensure_fmus()
+    fmu_dir = args.fmu_dir or ensure_fmus()
     arm = Raw(fmu_dir / "arm.fmu", ("torque1", "torque2"),
               ("hub_angle1", "hub_angle2", "hub_rate1", "hub_rate2", "tip_deflection1", "tip_deflection2",
                "tip_x", "tip_y", "energy"))
@@ -99,20 +101,24 @@ def main(argv=None) -> int:
         x.steps(100)                       # warm up
     rows = []
     for _ in range(args.rounds):
-        ta, tp, tm = arm.steps(args.steps), plant.steps(args.steps), math_only.steps(args.steps)
-        rows.append((ta, tp, tm))
+        rows.append((arm.steps(args.steps), plant.steps(args.steps), math_only.steps(args.steps)))
     arm.close(), plant.close()
-    med = [statistics.median(r[i] for r in rows) for i in range(3)]
-    ratio = [a / p for a, p, _ in rows]
-    share = [m / a for a, _, m in rows]
     print(f"one doStep at H = 1 ms (+ setReal inputs, getReal outputs), median of {args.rounds} rounds x "
-          f"{args.steps} steps; default parameters (2 + 2 modes, one Gauss-Legendre sub-step per step)")
-    print(f"{'arm.fmu (pythonfmu)':<34}{med[0] * 1e6:10.1f} us   ({1e-3 / med[0]:.2f}x real time)")
-    print(f"{'plant.fmu (pythonfmu, single link)':<34}{med[1] * 1e6:10.1f} us")
-    print(f"{'arm math alone (model.GL2Stepper)':<34}{med[2] * 1e6:10.1f} us")
-    print(f"{'ratio arm / single link':<34}{statistics.median(ratio):10.1f} x   (per round "
+          f"{args.steps} steps; default parameters (2 + 2 modes, one Gauss-Legendre sub-step per step);")
+    print("wall time, and the process's CPU time (what the step costs on a core of its own: this machine is shared)")
+    print(f"{'':<36}{'wall (us)':>10}{'CPU (us)':>10}")
+    names = ("arm.fmu (pythonfmu)", "plant.fmu (pythonfmu, single link)", "arm math alone (model.GL2Stepper)")
+    for i, name in enumerate(names):
+        wall = statistics.median(r[i][0] for r in rows)
+        cpu = statistics.median(r[i][1] for r in rows)
+        print(f"{name:<36}{wall * 1e6:10.1f}{cpu * 1e6:10.1f}")
+    ratio = [r[0][1] / r[1][1] for r in rows]
+    share = [r[2][1] / r[0][1] for r in rows]
+    print(f"{'ratio arm / single link (CPU)':<36}{statistics.median(ratio):10.1f} x  (per round "
           f"{min(ratio):.1f} .. {max(ratio):.1f})")
-    print(f"{'math share of the arm doStep':<34}{statistics.median(share) * 100:10.0f} %")
+    print(f"{'math share of the arm doStep (CPU)':<36}{statistics.median(share) * 100:10.0f} %")
+    cpu_arm = statistics.median(r[0][1] for r in rows)
+    print(f"{'arm real-time factor on a free core':<36}{1e-3 / cpu_arm:10.2f} x")
     return 0
 
 
