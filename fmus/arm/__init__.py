@@ -1,1 +1,2 @@
-"""The planar two-link flexible arm: parameters, the rigid model, and (to come) the flexible plant FMU."""
+"""The planar two-link flexible arm: parameters (params.py), the rigid model (rigid.py), the flexible
+model and its integrator (model.py), the plant FMU's interface (interface.py) and wrapper (smsi_arm_fmu.py)."""
