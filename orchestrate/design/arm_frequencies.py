@@ -60,14 +60,14 @@ def identify(result, signal: str, t_from: float = 2 * PULSE) -> list[dict]:
         return json.loads(out.getvalue())["modes"]
 
 
-def identified_frequencies(fmu: Path, theta2: float, **start_values) -> list[float]:
+def identified_frequencies(fmu: Path, theta2: float, signals=SIGNALS, **start_values) -> list[float]:
     """Every mode frequency found in either tip deflection, merged (within 0.2 %), ascending; modes below
     MIN_AMPLITUDE of the signal's largest are left out: the nonlinear coupling's intermodulation products
     (at sums and differences of the modes' frequencies, ~1e-6 of the modes' amplitudes), which a
     noise-free record shows too."""
     result = free_response(fmu, theta2, **start_values)
     found: list[float] = []
-    for signal in SIGNALS:
+    for signal in signals:
         modes = identify(result, signal)
         top = max(abs(float(m["amplitude"])) for m in modes)
         for mode in modes:
@@ -96,7 +96,7 @@ def plot(out: Path, fmu: Path | None = None, angles_deg=(0, 45, 90, 135, 180)) -
     ident = []
     for a in angles_deg:
         ref = [wn for wn, _ in model.linear_modes(math.radians(a))][:2]
-        got = identified_frequencies(fmu, math.radians(a))
+        got = identified_frequencies(fmu, math.radians(a), signals=("tip_deflection2",))   # both modes show there
         ident.append([min(got, key=lambda f: abs(f - r)) for r in ref])
     ident = np.array(ident)
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
