@@ -171,7 +171,8 @@ def test_rigid_arm_is_rigid_py_and_the_textbook_two_link_arm():
     # the textbook closed form (e.g. Spong's two-link arm), with this arm's bodies: link 1 about the base
     # (hub 1, elbow housing, link 1, and link 2 + payload as a point at the elbow), link 2 about the elbow
     m1, m2 = p.density1 * p.width1 * p.thickness1 * p.length1, p.density2 * p.width2 * p.thickness2 * p.length2
-    I1 = p.hub_inertia1 + p.elbow_inertia + m1 * p.length1 ** 2 / 3 + (p.elbow_mass + m2 + p.payload_mass) * p.length1 ** 2
+    I1 = (p.hub_inertia1 + p.elbow_inertia + m1 * p.length1 ** 2 / 3
+          + (p.elbow_mass + m2 + p.payload_mass) * p.length1 ** 2)
     I2 = m2 * p.length2 ** 2 / 3 + p.payload_mass * p.length2 ** 2
     coupling = p.length1 * (m2 * p.length2 / 2 + p.payload_mass * p.length2)
     for th2 in np.linspace(-3, 3, 7):
@@ -183,7 +184,8 @@ def test_rigid_arm_is_rigid_py_and_the_textbook_two_link_arm():
             assert np.allclose(model.mass_matrix(q), M_book, rtol=1e-14, atol=0)
             assert np.allclose(model.mass_matrix(q), rigid.mass_matrix(p, th2), rtol=1e-14, atol=0)
             assert np.allclose(model.velocity_terms(q, qd), h_book, rtol=1e-13, atol=1e-15)
-            assert np.allclose(model.velocity_terms(q, qd), rigid.velocity_terms(p, th2, r1, r2), rtol=1e-13, atol=1e-15)
+            assert np.allclose(model.velocity_terms(q, qd), rigid.velocity_terms(p, th2, r1, r2),
+                               rtol=1e-13, atol=1e-15)
             assert np.allclose(model.D @ qd, rigid.friction(p, r1, r2), rtol=1e-15, atol=0)
             assert model.kinetic_energy(q, qd) == pytest.approx(rigid.kinetic_energy(p, th2, r1, r2), rel=1e-14)
 

@@ -106,7 +106,7 @@ def plot(out: Path, fmu: Path | None = None, angles_deg=(0, 45, 90, 135, 180)) -
                 label="smsi identify, free response of arm.fmu")
         ax.set_ylabel(f"mode {k + 1} (rad/s)")
         ax.grid(True, alpha=0.3)
-    axes[0].set_title("Two-link arm (default parameters): first two flexible frequencies vs elbow angle")
+    axes[0].set_title("Two-link arm, default parameters: flexible modes 1 and 2 vs elbow angle", fontsize=10)
     axes[0].legend(loc="best", fontsize=8)
     axes[1].set_xlabel("elbow angle theta2 (deg, relative to link 1's tip tangent)")
     axes[1].set_xticks(range(0, 181, 45))
