@@ -219,6 +219,48 @@ def test_switching_term_boundary_layer_sat():
     np.testing.assert_allclose(u_sw - u0, -eta * np.sign(sigma) / 0.0528, rtol=1e-12)   # |sigma| > phi
 
 
+def test_boundary_layer_law_reaches_at_a_constant_rate_and_is_the_paper_law_inside():
+    """law 'boundary_layer': sigma' = -eps phi sat(sigma / phi) on the model (checked with the model's
+    own derivative, plant_xdot); inside |sigma| <= phi it is eq. (13)'s linear law, outside sigma moves
+    at the constant rate eps phi, so the reaching torque is capped by phi, not by the initial error."""
+    r = rigid()
+    for phi, coulomb, eta in ((0.5, 0.0, 0.0), (2.0, 1.0, 3.0)):
+        law = L.sliding_mode_from_mck(r.M, r.C, r.K, -7.2919, EPS, coulomb=coulomb, eta=eta, phi=0.1,
+                                      boundary_layer=phi)
+        linear = L.sliding_mode_from_mck(r.M, r.C, r.K, -7.2919, EPS, coulomb=coulomb, eta=eta, phi=0.1)
+        rng = np.random.default_rng(5)
+        inside = outside = 0
+        for _ in range(200):
+            x = rng.normal(size=2) * [0.3, 1.5]
+            u, sigma = law(x)
+            sigma_dot = S21 @ plant_xdot(r.M, r.C, r.K, coulomb, x, u)
+            switching = eta * np.clip(sigma / 0.1, -1, 1)
+            np.testing.assert_allclose(sigma_dot, -EPS * phi * np.clip(sigma / phi, -1, 1) - switching,
+                                       rtol=1e-9, atol=1e-9)
+            if abs(sigma[0]) <= phi:
+                inside += 1
+                np.testing.assert_allclose(u, linear(x)[0], rtol=1e-12, atol=1e-9)
+            else:
+                outside += 1
+                np.testing.assert_allclose(sigma_dot, -np.sign(sigma) * (EPS * phi + eta), rtol=1e-9)
+        assert inside > 20 and outside > 20
+    # the 90 degree slew from rest: the linear law kicks with ~1254, the layer's with M (eps phi)
+    law = L.sliding_mode_from_mck(r.M, r.C, r.K, -7.2919, EPS, boundary_layer=1.0)
+    u, sigma = law(np.zeros(2), [math.pi / 2, 0.0])
+    assert u[0] == pytest.approx(EPS * 1.0 / 0.0528, rel=1e-12) and sigma[0] == pytest.approx(-7.2919 * math.pi / 2)
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(d.DesignError, match="parameter 'boundary_layer' must be positive and finite"):
+            L.sliding_mode_from_mck(r.M, r.C, r.K, -7.2919, EPS, boundary_layer=bad)
+
+
+def test_reaching_term_is_one_formula_for_scalars_and_arrays():
+    """The single-link law (arrays) and the arm's (floats) share fmus/controller/laws.py reaching_term."""
+    sigma = np.array([-3.0, -0.2, 0.0, 0.7, 9.0])
+    np.testing.assert_array_equal(L.reaching_term(2.0, sigma), 2.0 * sigma)
+    np.testing.assert_array_equal(L.reaching_term(2.0, sigma, 0.5), [-1.0, -0.4, 0.0, 1.0, 1.0])
+    assert [float(L.reaching_term(2.0, s, 0.5)) for s in sigma] == [-1.0, -0.4, 0.0, 1.0, 1.0]
+
+
 def test_torque_saturation_clips():
     r = rigid()
     law = L.sliding_mode_from_mck(r.M, r.C, r.K, -7.2919, EPS, u_max=10.0)

@@ -112,6 +112,18 @@ def test_controller_fmu_continuous_law_is_eq22(fmu_dir):
         assert fmu.get("torque") == pytest.approx(798.5873437, rel=1e-9)
 
 
+def test_controller_fmu_boundary_layer_law(fmu_dir):
+    """law boundary_layer: outside the layer the torque is (S B)^-1 (-S f + eps1 phi) (the reaching rate
+    eps1 phi); inside it, eq. (22)'s continuous law."""
+    inertia, damping = 1 / 0.0528, 0.0599 / 0.0528
+    with driven_fmu(fmu_dir / "controller.fmu", law="boundary_layer", boundary_layer=0.4) as fmu:
+        fmu.set(reference=1.0, hub_angle=0.0, hub_rate=0.3)               # sigma = -7.2919 + 0.3, outside
+        expected = inertia * (-(7.2919 * 0.3 - damping / inertia * 0.3) + 5.7825 * 0.4)
+        assert fmu.get("torque") == pytest.approx(expected, rel=1e-12)
+        fmu.set(reference=0.01, hub_angle=0.0, hub_rate=0.0)              # sigma = -0.072919, inside
+        assert fmu.get("torque") == pytest.approx(798.5873437 * 0.01, rel=1e-9)
+
+
 def test_controller_fmu_pd_mode(fmu_dir):
     from smsi.fmus.controller.laws import DEFAULT_PD_KD, DEFAULT_PD_KP
     with driven_fmu(fmu_dir / "controller.fmu", mode="pd") as fmu:
@@ -126,7 +138,7 @@ def test_controller_fmu_torque_limit(fmu_dir):
 
 
 @pytest.mark.parametrize("parameter, value", [
-    ("sample_time", 0.0), ("mode", 3), ("eps1", -1.0), ("lambda1", -7.0), ("law", 0), ("damping", math.nan),
+    ("sample_time", 0.0), ("mode", 3), ("eps1", -1.0), ("lambda1", -7.0), ("law", 0), ("law", 4), ("damping", math.nan),
     ("torque_limit", math.nan), ("torque_limit", math.inf)])
 def test_controller_fmu_bad_parameter_is_an_error_naming_it(fmu_dir, parameter, value):
     """The message names the FMU's parameter (`parameter 'lambda1' must ...`), not the design function's

@@ -97,6 +97,9 @@ CONTROLLER_CASES = {
     "eta-sign": {"eta": 2.0, "phi": 0.0},
     "stiffness": {"stiffness": 2.0, "damping": -0.3},
     "fast-sample": {"sample_time": 0.001, "lambda1": 20.0, "eps1": 0.0},
+    "boundary-layer": {"law": 3, "boundary_layer": 0.5},
+    "boundary-layer-eta-limit": {"law": 3, "boundary_layer": 2.0, "eta": 1.5, "phi": 0.2, "torque_limit": 300.0,
+                                 "coulomb_friction": 0.5},
 }
 #: The discrete law's torque: Kd from the C design against scipy's (a few ulps), and numpy's FMA in K @ e.
 DISCRETE_RTOL = 1e-13
@@ -266,7 +269,7 @@ CONTROLLER_BAD = [
     ({"torque_limit": NAN}, "parameter 'torque_limit' must be finite and >= 0 (0 = no limit), got nan"),
     ({"torque_limit": INF}, "parameter 'torque_limit' must be finite and >= 0 (0 = no limit), got inf"),
     ({"mode": 3}, "parameter 'mode' must be one of 1 (smc), 2 (pd), got 3"),
-    ({"law": 0}, "parameter 'law' must be one of 1 (discrete), 2 (continuous), got 0"),
+    ({"law": 0}, "parameter 'law' must be one of 1 (discrete), 2 (continuous), 3 (boundary_layer), got 0"),
     ({"mode": 2, "kp": NAN}, "parameter 'kp' must be finite, got nan"),
     ({"mode": 2, "kd": INF}, "parameter 'kd' must be finite, got inf"),
     ({"mode": 2, "lambda1": -1.0, "inertia": 0.0}, "ok"),           # PD uses no sliding-mode parameter
@@ -284,6 +287,11 @@ CONTROLLER_BAD = [
     ({"eta": 1.0, "phi": -0.1}, "parameter 'phi' must be non-negative and finite, got -0.1"),
     ({"law": 2, "phi": NAN}, "parameter 'phi' must be non-negative and finite, got nan"),
     ({"phi": NAN}, "ok"),                                   # the discrete law has no switching term
+    ({"law": 3, "boundary_layer": 0.0}, "parameter 'boundary_layer' must be positive and finite, got 0.0"),
+    ({"law": 3, "boundary_layer": NAN}, "parameter 'boundary_layer' must be positive and finite, got nan"),
+    ({"law": 3, "boundary_layer": INF, "eps1": -1.0}, "parameter 'eps1' must be non-negative and finite, got -1.0"),
+    ({"boundary_layer": -1.0}, "ok"),                       # only law boundary_layer reads it
+    ({"law": 2, "boundary_layer": NAN}, "ok"),
     ({"lambda1": -1.0, "eps1": NAN}, "parameter 'lambda1' must be positive and finite, got -1.0"),  # the first
     ({"inertia": 1e-310}, "parameter 'inertia' must be large enough for a finite design model (1/inertia, "
                           "damping/inertia, stiffness/inertia), got 1e-310 with damping 1.134469696969697 and "

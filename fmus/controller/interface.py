@@ -20,6 +20,9 @@ LAW = Enumeration("SlidingModeLaw", "How the sliding-mode gain is obtained", ite
     ("discrete", "Gain Kd by pole placement on the zero-order-hold model at sample_time (eq. 23)"),
     ("continuous", "The continuous law (eq. 13, gain K of eq. 22), sampled; also used whenever "
                    "coulomb_friction or eta is non-zero"),
+    ("boundary_layer", "Boundary-layer reaching law, sampled: eq. (13) with eps1 sigma replaced by eps1 "
+                       "boundary_layer sat(sigma / boundary_layer), the paper's law inside the layer, a "
+                       "constant reaching rate outside (beyond the paper)"),
 ))
 
 # Default PD gains: the rigid model's (eq. 20) closed loop gets the mode that Table 2's ZVD is designed
@@ -28,7 +31,7 @@ _ZETA_PD = 0.01492
 _WN_PD = (math.pi / 0.6545) / math.sqrt(1.0 - _ZETA_PD ** 2)
 _INPUTS = ("reference", "hub_angle", "hub_rate")
 _LAW_PARAMETERS = ("mode", "law", "sample_time", "lambda1", "eps1", "inertia", "damping", "stiffness",
-                   "coulomb_friction", "eta", "phi", "torque_limit", "kp", "kd")
+                   "coulomb_friction", "eta", "phi", "torque_limit", "kp", "kd", "boundary_layer")
 
 INTERFACE = Interface(
     part="controller",
@@ -71,5 +74,8 @@ INTERFACE = Interface(
         parameter("kp", 17, _WN_PD ** 2 / 0.0528, "Proportional gain (mode pd)", "1/rad"),
         parameter("kd", 18, (2.0 * _ZETA_PD * _WN_PD - 0.0599) / 0.0528, "Derivative gain on theta' "
                                                                         "(mode pd)", "s/rad"),
+        parameter("boundary_layer", 19, 1.0, "Boundary-layer width phi_b of law boundary_layer, in units of "
+                                              "sigma: |sigma| <= phi_b is the paper's law, beyond it sigma "
+                                              "approaches at the constant rate eps1 * phi_b", "rad/s"),
     ),
 )

@@ -8,8 +8,8 @@ Each law is a small object called as ``law(x, x_ref) -> (u, sigma)``:
   ``sigma``: shape (m,), the sliding variable S (x - x_ref) (for :class:`PDLaw`, the position error
   x1 - r, see there). Both are numpy arrays even for one input: take ``u[0]`` for a scalar.
 
-Laws: :class:`SlidingModeLaw` (eq. 13, general nonlinear form, with an optional boundary-layer switching
-term and saturation), :class:`LinearStateFeedback` (eqs. 22 and 23), :class:`PDLaw` (Figs. 3-7), and
+Laws: :class:`SlidingModeLaw` (eq. 13, general nonlinear form: the paper's linear reaching law or a
+boundary-layer one, an optional switching term and saturation), :class:`LinearStateFeedback` (eqs. 22 and 23), :class:`PDLaw` (Figs. 3-7), and
 :class:`SampledController`, the zero-order hold that runs any of them at a fixed sample time.
 
 The sampling rule is here once: :func:`sample_index` gives the index k of the latest sample instant
@@ -41,6 +41,8 @@ __all__ = [
     "MCKDynamics",
     "SlidingModeLaw",
     "sliding_mode_from_mck",
+    "boundary_layer_vector",
+    "reaching_term",
     "LinearStateFeedback",
     "PDLaw",
     "pd_gains_for_mode",
@@ -137,22 +139,32 @@ class SlidingModeLaw:
     """Law (13) in its general form, plus an optional switching term and saturation::
 
         sigma = S (x - x_ref)
-        u = -(S B)^-1 (S (f(x) - x_ref_dot) + eps sigma + eta sat(sigma / phi)),   |u_i| <= u_max_i
+        u = -(S B)^-1 (S (f(x) - x_ref_dot) + reach(sigma) + eta sat(sigma / phi)),   |u_i| <= u_max_i
 
-    so that, unsaturated and with f and B exact, sigma' = -eps sigma - eta sat(sigma / phi) and
-    dV/dt = sigma^T sigma' = -sum eps_i sigma_i^2 - ... (eq. 15). The paper's law is eta = 0. The
-    switching term (beyond the paper) makes sigma attractive despite a matched uncertainty smaller than
-    eta; phi > 0 is a boundary layer (sat = clip to [-1, 1], no chattering), phi = 0 the pure sign.
+    so that, unsaturated and with f and B exact, sigma' = -reach(sigma) - eta sat(sigma / phi).
+
+    The reaching term ``reach`` is the paper's linear law eps sigma (``boundary_layer=None``, eq. 13:
+    dV/dt = -sum eps_i sigma_i^2, eq. 15), or the boundary-layer law eps phi_b sat(sigma / phi_b) with
+    phi_b = ``boundary_layer`` > 0: inside the layer |sigma_i| <= phi_b it is the paper's law exactly
+    (same eps, same poles, so the linearisation at the set point is eq. 22's K); outside, sigma_i moves
+    towards it at the constant rate eps_i phi_b, reaching it in finite time (|sigma_i(0)| / phi_b - 1) /
+    eps_i. That caps the reaching torque at a size set by phi_b instead of by the initial error, and
+    the braking on the surface then needs about as much torque as the acceleration did.
+
+    The separate switching term (beyond the paper) makes sigma attractive despite a matched uncertainty
+    smaller than eta; phi > 0 is its boundary layer (sat = clip to [-1, 1], no chattering), phi = 0 the
+    pure sign. The paper's law is eta = 0 and no boundary_layer.
 
     For a constant reference (x_ref_dot = None, i.e. 0) this is exactly the reaching law. On a linear
     model f(x) = A x it equals -K (x - x_ref) with K from :func:`design.equivalent_gain` whenever
     A x_ref = 0 (x_ref an equilibrium: any rigid-body set point at zero velocity).
 
     Parameters: S (m x 2n), eps / eta / phi (>= 0, scalar or length m), SB_inv = (S B)^-1 (m x m),
-    f a callable x -> f(x) (length 2n), u_max (> 0, scalar or length m, inf = none).
+    f a callable x -> f(x) (length 2n), u_max (> 0, scalar or length m, inf = none), boundary_layer
+    (None, or > 0 and finite, scalar or length m).
     """
 
-    def __init__(self, S, eps, SB_inv, f: Callable, eta=0.0, phi=0.0, u_max=math.inf):
+    def __init__(self, S, eps, SB_inv, f: Callable, eta=0.0, phi=0.0, u_max=math.inf, boundary_layer=None):
         S = _array("S", S, ndim=2)
         m, nx = S.shape
         SB_inv = _array("SB_inv", SB_inv, ndim=2)
@@ -173,11 +185,16 @@ class SlidingModeLaw:
         self._layer = self.phi > 0
         self._phi_safe = np.where(self._layer, self.phi, 1.0)
         self._saturates = bool(np.any(np.isfinite(self.u_max)))
+        self.boundary_layer = None if boundary_layer is None else boundary_layer_vector(boundary_layer, m)
         self.dynamics = None  # set by sliding_mode_from_mck
 
     def sat(self, sigma: np.ndarray) -> np.ndarray:
         """sat(sigma / phi) per surface: clip to [-1, 1] where phi > 0, sign(sigma) where phi == 0."""
         return np.where(self._layer, np.clip(sigma / self._phi_safe, -1.0, 1.0), np.sign(sigma))
+
+    def reach(self, sigma: np.ndarray) -> np.ndarray:
+        """The reaching term (:func:`reaching_term`)."""
+        return reaching_term(self.eps, sigma, self.boundary_layer)
 
     def __call__(self, x, x_ref=None, x_ref_dot=None):
         x = _state("x", x, self.n_states)
@@ -186,7 +203,7 @@ class SlidingModeLaw:
         fx = np.asarray(self.f(x), dtype=float)
         if x_ref_dot is not None:
             fx = fx - _state("x_ref_dot", x_ref_dot, self.n_states)
-        v = self.S @ fx + self.eps * sigma
+        v = self.S @ fx + self.reach(sigma)
         if self._switching:
             v = v + self.eta * self.sat(sigma)
         u = -(self.SB_inv @ v)
@@ -195,8 +212,32 @@ class SlidingModeLaw:
         return u, sigma
 
 
+def reaching_term(eps, sigma, boundary_layer=None):
+    """sigma' = -reaching_term: eps sigma (the paper's linear law, boundary_layer None) or
+    eps (phi_b sat(sigma / phi_b)) with phi_b = boundary_layer (the boundary-layer law). Scalars or
+    arrays alike, the same operations in that order (the C twins repeat them for the same bits)."""
+    if boundary_layer is None:
+        return eps * sigma
+    return eps * (boundary_layer * np.clip(sigma / boundary_layer, -1.0, 1.0))
+
+
+def boundary_layer_vector(value, m: int, name: str = "boundary_layer") -> np.ndarray:
+    """The boundary-layer widths phi_b (scalar or length m), each positive and finite."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DesignError(f"parameter '{name}' must be numeric, got {value!r}") from None
+    if a.ndim == 0:
+        a = np.full(m, float(a))
+    if a.ndim != 1 or a.shape[0] != m:
+        raise DesignError(f"parameter '{name}' must be a scalar or a vector of length {m}, got shape {a.shape}")
+    if not np.all(np.isfinite(a) & (a > 0)):
+        raise DesignError(f"parameter '{name}' must be positive and finite, got {a.tolist()!r}")
+    return a
+
+
 def sliding_mode_from_mck(M, C, K, surface, eps, coulomb=0.0, eta=0.0, phi=0.0, u_max=math.inf,
-                          coulomb_width: float = 0.0) -> SlidingModeLaw:
+                          coulomb_width: float = 0.0, boundary_layer=None) -> SlidingModeLaw:
     """A :class:`SlidingModeLaw` for form (2) with f, B from (M, C, K) and Coulomb friction.
 
     ``surface`` is either the n desired sliding poles (a scalar or a vector of length n, real and
@@ -212,7 +253,8 @@ def sliding_mode_from_mck(M, C, K, surface, eps, coulomb=0.0, eta=0.0, phi=0.0, 
         S = surface_from_matrix(surface)
         if S.shape[1] != 2 * dyn.n:
             raise DesignError(f"parameter 'S' must be {dyn.n} x {2 * dyn.n} for this M, got shape {S.shape}")
-    law = SlidingModeLaw(S, eps, sb_inverse(S, dyn.B), dyn, eta=eta, phi=phi, u_max=u_max)
+    law = SlidingModeLaw(S, eps, sb_inverse(S, dyn.B), dyn, eta=eta, phi=phi, u_max=u_max,
+                         boundary_layer=boundary_layer)
     law.dynamics = dyn
     return law
 

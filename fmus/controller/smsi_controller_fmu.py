@@ -75,7 +75,8 @@ class controller(Fmi2Slave):
         if mode == "pd":
             return laws.PDLaw(self._finite("kp"), self._finite("kd"), u_max=u_max)
         nonlinear = self.coulomb_friction != 0.0 or self.eta != 0.0
-        continuous = law == "continuous" or nonlinear
+        layer = law == "boundary_layer"
+        continuous = law == "continuous" or nonlinear or layer
         inertia = self._positive("inertia")
         damping, stiffness = self._finite("damping"), self._finite("stiffness")
         if continuous:
@@ -84,6 +85,8 @@ class controller(Fmi2Slave):
         if continuous:
             self._non_negative("eta")
             self._non_negative("phi")
+        if layer:
+            self._positive("boundary_layer")
         minv = 1.0 / inertia                       # the design model's M^-1, M^-1 C, M^-1 K (design.py)
         if not (math.isfinite(minv) and math.isfinite(minv * damping) and math.isfinite(minv * stiffness)):
             fail(f"parameter 'inertia' must be large enough for a finite design model (1/inertia, "
@@ -92,7 +95,8 @@ class controller(Fmi2Slave):
         M, C, K = [[inertia]], [[damping]], [[stiffness]]
         if continuous:
             return laws.sliding_mode_from_mck(M, C, K, surface=[-lambda1], eps=eps1, coulomb=self.coulomb_friction,
-                                              eta=self.eta, phi=self.phi, u_max=u_max)
+                                              eta=self.eta, phi=self.phi, u_max=u_max,
+                                              boundary_layer=self.boundary_layer if layer else None)
         try:
             with np.errstate(all="ignore"):          # an overflow (e^(a T)) is the error below, not a warning
                 A, B = design.linear_model_from_mck(M, C, K)

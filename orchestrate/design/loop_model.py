@@ -6,7 +6,8 @@
 Bridge between the plain System (parameters after overrides, connections, periods) and the pure math:
 the plant's ``smsi.fmus.plant.models`` (physical assumed modes, eq. 20, eq. 24) and the controller's law
 as the controller FMU builds it from its parameters (``smsi.fmus.controller``: PD gains; the
-sliding-mode equivalent gain K of eq. 22 for law 'continuous', the discrete Kd of eq. 23 at
+sliding-mode equivalent gain K of eq. 22 for law 'continuous' (and 'boundary_layer': the same law
+inside its layer, where a small motion about the set point stays), the discrete Kd of eq. 23 at
 sample_time for law 'discrete'), closed through the connections' factors. When a piece cannot be
 modelled exactly (a third-party FMU, a nonlinear law, the Jacobi algorithm's delays, a controller
 stepped off its sample grid), :class:`NoLinearModel` says why, and the caller identifies the loop
@@ -211,6 +212,8 @@ def _controller_gain(system: System, mds: dict, name: str) -> tuple[np.ndarray, 
         K = design.equivalent_gain(A, B, S, p("eps1"))
         if law == "continuous":
             return K, K, T, "sliding mode, equivalent gain K (eq. 22) sampled"
+        if law == "boundary_layer":      # inside its layer (about the set point) the law is eq. 22's exactly
+            return K, K, T, "sliding mode, boundary layer: inside it the equivalent gain K (eq. 22) sampled"
         if law == "discrete":
             return design.discrete_gain(A, B, design.closed_loop_poles(A, B, K), T), K, T, \
                 "sliding mode, discrete gain Kd (eq. 23)"

@@ -41,6 +41,7 @@ void model_set_start_values(ModelInstance *comp)
     m->p.torque_limit = START_torque_limit;
     m->p.kp = START_kp;
     m->p.kd = START_kd;
+    m->p.boundary_layer = START_boundary_layer;
     m->reference = START_reference;
     m->hub_angle = START_hub_angle;
     m->hub_rate = START_hub_rate;
@@ -184,6 +185,7 @@ static double *real_slot(ModelData *m, fmi2ValueReference vr, const char **name,
     case vr_torque_limit: *name = "torque_limit"; return &m->p.torque_limit;
     case vr_kp: *name = "kp"; return &m->p.kp;
     case vr_kd: *name = "kd"; return &m->p.kd;
+    case vr_boundary_layer: *name = "boundary_layer"; return &m->p.boundary_layer;
     default: *name = NULL; return NULL;
     }
 }

@@ -127,7 +127,7 @@ int smc_ackermann(const double Phi[4], const double Gamma[2], double z1, double 
 
 int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *context)
 {
-    int bad = 0, nonlinear;
+    int bad = 0, nonlinear, layer;
 
     memset(law, 0, sizeof *law);
     bad += positive(report, context, "sample_time", p->sample_time);
@@ -152,7 +152,8 @@ int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *cont
         return bad;
     }
     nonlinear = p->coulomb_friction != 0.0 || p->eta != 0.0;
-    law->kind = (p->law == SlidingModeLaw_continuous || nonlinear) ? SMC_LAW_CONTINUOUS : SMC_LAW_DISCRETE;
+    layer = p->law == SlidingModeLaw_boundary_layer;
+    law->kind = (p->law == SlidingModeLaw_continuous || nonlinear || layer) ? SMC_LAW_CONTINUOUS : SMC_LAW_DISCRETE;
     bad += positive(report, context, "inertia", p->inertia);
     bad += require_finite(report, context, "damping", p->damping);
     bad += require_finite(report, context, "stiffness", p->stiffness);
@@ -164,6 +165,9 @@ int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *cont
     if (law->kind == SMC_LAW_CONTINUOUS) {
         bad += non_negative(report, context, "eta", p->eta);
         bad += non_negative(report, context, "phi", p->phi);
+    }
+    if (layer) {
+        bad += positive(report, context, "boundary_layer", p->boundary_layer);
     }
     if (bad) {
         return bad;
@@ -191,6 +195,8 @@ int smc_design(const SmcParameters *p, SmcLaw *law, SmcReport report, void *cont
         law->coulomb = p->coulomb_friction;
         law->has_coulomb = p->coulomb_friction > 0.0;
         law->switching = p->eta > 0.0;
+        law->has_layer = layer;
+        law->layer = p->boundary_layer;
         return 0;
     }
     {
@@ -237,7 +243,11 @@ void smc_evaluate(const SmcLaw *law, double reference, double angle, double rate
         }
         *sigma = law->lambda1 * e0 + e1;
         v = law->lambda1 * rate + acc;
-        v = v + law->eps * *sigma;
+        if (law->has_layer) {   /* laws.SlidingModeLaw.reach, the same operations */
+            v = v + law->eps * (law->layer * clip(*sigma / law->layer, -1.0, 1.0));
+        } else {
+            v = v + law->eps * *sigma;
+        }
         if (law->switching) {
             v = v + law->eta * (law->phi > 0.0 ? clip(*sigma / law->phi, -1.0, 1.0) : sign(*sigma));
         }

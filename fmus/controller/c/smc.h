@@ -10,10 +10,13 @@
  *   PD          u = -kp (theta - r) - kd theta',  sigma = theta - r;
  *   continuous  eq. (13): u = -(S B)^-1 (S f(x) + eps1 sigma + eta sat(sigma / phi)),
  *               f(x) = [theta', -minv (damping theta' + stiffness theta + coulomb sgn theta')];
+ *   boundary_layer  the continuous law with eps1 sigma replaced by eps1 (phi_b sat(sigma / phi_b)),
+ *               phi_b = boundary_layer > 0 (laws.SlidingModeLaw.reach);
  *   discrete    eq. (23): u = -Kd (x - x_ref), Kd placing exp(-lambda1 T), exp(-eps1 T) on the exact
  *               zero-order-hold model (Phi, Gamma) = expm([[A, B], [0, 0]] T) (the shared Pade expm)
  *               by Ackermann's formula; sigma = S (x - x_ref).
- * The law is 'continuous' whenever coulomb_friction or eta is non-zero (the discrete design is linear).
+ * The law is 'continuous' whenever coulomb_friction or eta is non-zero (the discrete design is linear);
+ * boundary_layer is always evaluated in the continuous form.
  * Every law saturates |u| <= torque_limit when torque_limit > 0.
  *
  * The arithmetic follows the Python twin operation by operation (the same roundings), so the
@@ -30,7 +33,7 @@ typedef enum { SMC_LAW_PD = 1, SMC_LAW_CONTINUOUS = 2, SMC_LAW_DISCRETE = 3 } Sm
 typedef struct {
     int mode, law;
     double sample_time, lambda1, eps1, inertia, damping, stiffness;
-    double coulomb_friction, eta, phi, torque_limit, kp, kd;
+    double coulomb_friction, eta, phi, torque_limit, kp, kd, boundary_layer;
 } SmcParameters;
 
 /* a designed law, ready to evaluate */
@@ -42,6 +45,8 @@ typedef struct {
     double lambda1, eps, eta, phi, coulomb;          /* continuous (lambda1 also for sigma of discrete) */
     double minv, minv_c, minv_k, sb_inv;
     int has_coulomb, switching;
+    int has_layer;                                   /* boundary-layer reaching law, width layer */
+    double layer;
     double Kd[2];                                    /* discrete */
 } SmcLaw;
 
