@@ -1,5 +1,5 @@
-"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil) and the native set
-(their C twins, fmus/c_fmu.py NATIVE_PARTS: plant_c, controller_c, shaper_c, command_c) with gcc.
+"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil, arm_controller) and
+the native set (their C twins, fmus/c_fmu.py NATIVE_PARTS: plant_c, controller_c, shaper_c, command_c) with gcc.
 
 Each Python FMU bundles its part's pure-math modules and interface declaration under a private package
 name (smsi_<part>_lib, laid out as fmus/: fmu_support.py and interface.py beside <part>/), so the FMU
@@ -28,7 +28,7 @@ from .errors import SmsiError
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ROOT / "fmus"
-PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil")
+PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil", "arm_controller")
 # The native set: the C twins of fmus/c_fmu.py NATIVE_PARTS (one line there per twin), built by gcc.
 from smsi.fmus.c_fmu import NATIVE_PARTS  # noqa: E402  (stdlib only: cheap to import)
 C_PARTS = tuple(NATIVE_PARTS)
@@ -38,6 +38,11 @@ ALL_PARTS = PYTHON_PARTS + C_PARTS
 _NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
 # Modules of fmus/ itself that every Python FMU bundles (stdlib and pythonfmu only).
 _SHARED = ("fmu_support.py", "interface.py")
+# Modules of other parts a part's math imports (relatively), bundled beside it: fmus/<folder>/<module>.
+_ALSO_BUNDLED = {
+    "arm_controller": (("arm", "params.py"), ("arm", "rigid.py"), ("plant", "params.py"),
+                       ("controller", "laws.py"), ("controller", "design.py")),
+}
 
 
 def interface_of(part: str):
@@ -56,6 +61,13 @@ def _bundle(part: str, dest: Path) -> Path:
     for module in sorted((FMUS / part).glob("*.py")):
         if module.name not in _NOT_BUNDLED and not module.name.endswith("_fmu.py"):
             shutil.copy2(module, sub / module.name)
+    for folder, module in _ALSO_BUNDLED.get(part, ()):
+        other = lib / folder
+        if not other.exists():
+            other.mkdir()
+            (other / "__init__.py").write_text(f'"""Private copy of part of fmus/{folder}, bundled into the '
+                                               f'{part} FMU."""\n')
+        shutil.copy2(FMUS / folder / module, other / module)
     return lib
 
 
