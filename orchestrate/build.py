@@ -38,11 +38,9 @@ ALL_PARTS = PYTHON_PARTS + C_PARTS
 _NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
 # Modules of fmus/ itself that every Python FMU bundles (stdlib and pythonfmu only).
 _SHARED = ("fmu_support.py", "interface.py")
-# Modules of other parts a part's math imports (relatively), bundled beside it: fmus/<folder>/<module>.
-_ALSO_BUNDLED = {
-    "arm_controller": (("arm", "params.py"), ("arm", "rigid.py"), ("plant", "params.py"),
-                       ("controller", "laws.py"), ("controller", "design.py")),
-}
+# Modules of other parts a part's modules import (relative imports, bundled at the same relative path).
+_ALSO_BUNDLED = {"arm_controller": ("arm/params.py", "arm/rigid.py", "plant/params.py", "controller/laws.py",
+                                    "controller/design.py")}
 
 
 def interface_of(part: str):
@@ -61,13 +59,13 @@ def _bundle(part: str, dest: Path) -> Path:
     for module in sorted((FMUS / part).glob("*.py")):
         if module.name not in _NOT_BUNDLED and not module.name.endswith("_fmu.py"):
             shutil.copy2(module, sub / module.name)
-    for folder, module in _ALSO_BUNDLED.get(part, ()):
-        other = lib / folder
-        if not other.exists():
-            other.mkdir()
-            (other / "__init__.py").write_text(f'"""Private copy of part of fmus/{folder}, bundled into the '
-                                               f'{part} FMU."""\n')
-        shutil.copy2(FMUS / folder / module, other / module)
+    for relative in _ALSO_BUNDLED.get(part, ()):
+        target = lib / relative
+        if not target.parent.is_dir():
+            target.parent.mkdir(parents=True)
+            (target.parent / "__init__.py").write_text(f'"""Private copy of fmus/{target.parent.name} '
+                                                       f'modules bundled into the {part} FMU."""\n')
+        shutil.copy2(FMUS / relative, target)
     return lib
 
 

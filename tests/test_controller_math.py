@@ -253,6 +253,39 @@ def test_boundary_layer_law_reaches_at_a_constant_rate_and_is_the_paper_law_insi
             L.sliding_mode_from_mck(r.M, r.C, r.K, -7.2919, EPS, boundary_layer=bad)
 
 
+def boundary_layer_braking_ratio(lam: float, eps: float) -> float:
+    """Braking / accelerating torque peak of the boundary-layer law on a frictionless double integrator,
+    a step from rest outside the layer (docs/arm-controller.md): the reaching phase accelerates with eps phi
+    at the start, and from the layer on e'' = -eps^2 phi / (lam - eps) (e^-eps t - e^-lam t), whose peak is
+    at t* = ln(lam / eps) / (lam - eps). The ratio does not depend on phi."""
+    r = eps / lam
+    return eps / (lam - eps) * (r ** (eps / (lam - eps)) - r ** (lam / (lam - eps)))
+
+
+def test_boundary_layer_slew_torque_asymmetry_is_set_by_lambda_and_eps():
+    """Why law boundary_layer cannot give Fig. 11's symmetric torque: a 90 degree step, the continuous law
+    integrated with solve_ivp: the torque's asymmetry |max + min| / (max - min) is (1 - rho) / (1 + rho)
+    with rho = boundary_layer_braking_ratio(7.2919, 5.7825) = 0.326, i.e. 0.508, whatever the layer
+    (narrower than the step's sigma, so the reaching phase settles): measured 0.5081 and 0.5091 for phi = 1
+    and 2 rad/s without friction, 0.5150 and 0.5160 with eq. (20)'s (it adds to the accelerating torque
+    and takes from the braking)."""
+    from scipy.integrate import solve_ivp
+
+    rho = boundary_layer_braking_ratio(7.2919, EPS)
+    assert rho == pytest.approx(0.3262, abs=1e-3)
+    x_ref = np.array([math.pi / 2, 0.0])
+    for damping, tol in ((0.0, 0.0015), (0.0599 / 0.0528, 0.01)):
+        A, B = np.array([[0.0, 1.0], [0.0, -damping * 0.0528]]), np.array([0.0, 0.0528])
+        for phi in (1.0, 2.0):
+            law = L.sliding_mode_from_mck([[1 / 0.0528]], [[damping]], [[0.0]], -7.2919, EPS, boundary_layer=phi)
+            sol = solve_ivp(lambda t, x: A @ x + B * law(x, x_ref)[0][0], (0.0, 4.0), [0.0, 0.0], method="DOP853",
+                            rtol=1e-10, atol=1e-12, max_step=0.01, dense_output=True)
+            u = np.array([law(x, x_ref)[0][0] for x in sol.sol(np.linspace(0.0, 4.0, 4001)).T])
+            asymmetry = abs(u.max() + u.min()) / (u.max() - u.min())
+            assert u.max() == pytest.approx(EPS * phi / 0.0528, rel=1e-9)     # the reaching torque, capped
+            assert asymmetry == pytest.approx((1 - rho) / (1 + rho), abs=tol), (damping, phi, asymmetry)
+
+
 def test_reaching_term_is_one_formula_for_scalars_and_arrays():
     """The single-link law (arrays) and the arm's (floats) share fmus/controller/laws.py reaching_term."""
     sigma = np.array([-3.0, -0.2, 0.0, 0.7, 9.0])
