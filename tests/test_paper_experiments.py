@@ -76,6 +76,25 @@ def test_shaped_torque_is_closer_to_symmetric_about_zero(runs):
     assert runs("smsi").summary["metrics"]["torque_max"] < 0.6 * runs("sm").summary["metrics"]["torque_max"]
 
 
+def test_boundary_layer_law_does_not_make_the_shaped_torque_symmetric(runs):
+    """docs/arm-controller.md: law boundary_layer caps the reaching torque, but its asymmetry is set by
+    lambda and eps (0.508 in closed form, test_controller_math), not by the shaper: with a 1 rad/s layer
+    SM and SM-SI are the same run (asymmetry 0.512 both, the shaper has nothing to act on); with the
+    default 5 rad/s the shaper keeps >= 10x (13x measured) and the shaped asymmetry drops to 0.49 from
+    the linear law's 0.63, still far from Fig. 11's symmetry."""
+    def metrics(name, layer):
+        sets = ["controller.law=boundary_layer"] + ([f"controller.boundary_layer={layer}"] if layer else [])
+        return runs(name, sets=sets).summary["metrics"]
+    sm, smsi = metrics("sm", 1), metrics("smsi", 1)
+    assert sm["torque_asymmetry"] == pytest.approx(0.512, abs=0.005)
+    assert smsi["torque_asymmetry"] == pytest.approx(sm["torque_asymmetry"], abs=1e-6)
+    assert smsi["tip_residual_peak"] == pytest.approx(sm["tip_residual_peak"], rel=1e-6)
+    assert sm["torque_max"] == pytest.approx(5.7825 * 1.0 / 0.0528, rel=1e-9)      # inertia eps1 phi
+    sm, smsi = metrics("sm", None), metrics("smsi", None)
+    assert smsi["tip_residual_peak"] * 10 <= sm["tip_residual_peak"]
+    assert 0.4 < smsi["torque_asymmetry"] < runs("smsi").summary["metrics"]["torque_asymmetry"] - 0.1
+
+
 def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
     """A plain ZVD sampled by the 5 ms controller slips its impulses to the next sample; the digitised one
     (Murphy-Watanabe) keeps zero residual vibration at the design mode."""

@@ -96,8 +96,8 @@ def _non_negative(name: str, value) -> float:
 
 
 def design(law: str = "linear", lambda1: float = PAPER_LAMBDA, lambda2: float = PAPER_LAMBDA,
-           eps1: float = PAPER_EPS, eps2: float = PAPER_EPS, boundary_layer1: float = 1.0,
-           boundary_layer2: float = 1.0, torque_limit1: float = 0.0, torque_limit2: float = 0.0,
+           eps1: float = PAPER_EPS, eps2: float = PAPER_EPS, boundary_layer1: float = 5.0,
+           boundary_layer2: float = 5.0, torque_limit1: float = 0.0, torque_limit2: float = 0.0,
            **rigid_parameters) -> ArmSlidingMode:
     """The law from the FMU's parameters (its names), checked in this order; ArmControllerError naming the
     first bad one. ``rigid_parameters``: any of RIGID_PARAMETERS (the rest keep fmus/arm/params.py's

@@ -80,9 +80,9 @@ INTERFACE = Interface(
         parameter("lambda2", 13, PAPER_LAMBDA, "Sliding pole of joint 2", "1/s"),
         parameter("eps1", 14, PAPER_EPS, "Reaching gain of joint 1 (law 13)", "1/s"),
         parameter("eps2", 15, PAPER_EPS, "Reaching gain of joint 2", "1/s"),
-        parameter("boundary_layer1", 16, 1.0, "Boundary-layer width of joint 1 (law boundary_layer), in units "
+        parameter("boundary_layer1", 16, 5.0, "Boundary-layer width of joint 1 (law boundary_layer), in units "
                                               "of sigma1", "rad/s"),
-        parameter("boundary_layer2", 17, 1.0, "Boundary-layer width of joint 2 (law boundary_layer)", "rad/s"),
+        parameter("boundary_layer2", 17, 5.0, "Boundary-layer width of joint 2 (law boundary_layer)", "rad/s"),
         parameter("torque_limit1", 18, 0.0, "|torque1| <= torque_limit1; 0 means no limit", "1", min=0.0),
         parameter("torque_limit2", 19, 0.0, "|torque2| <= torque_limit2; 0 means no limit", "1", min=0.0),
         *[parameter(name, 20 + k, float(getattr(ARM, name)), f"{text} (rigid model; the arm plant's parameter)", unit)

@@ -74,7 +74,7 @@ INTERFACE = Interface(
         parameter("kp", 17, _WN_PD ** 2 / 0.0528, "Proportional gain (mode pd)", "1/rad"),
         parameter("kd", 18, (2.0 * _ZETA_PD * _WN_PD - 0.0599) / 0.0528, "Derivative gain on theta' "
                                                                         "(mode pd)", "s/rad"),
-        parameter("boundary_layer", 19, 1.0, "Boundary-layer width phi_b of law boundary_layer, in units of "
+        parameter("boundary_layer", 19, 5.0, "Boundary-layer width phi_b of law boundary_layer, in units of "
                                               "sigma: |sigma| <= phi_b is the paper's law, beyond it sigma "
                                               "approaches at the constant rate eps1 * phi_b", "rad/s"),
     ),
