@@ -38,6 +38,8 @@ from pathlib import Path
 
 from lxml import etree
 
+from smsi.fmus.arm.interface import INTERFACE as ARM_INTERFACE
+from smsi.fmus.arm_controller.interface import INTERFACE as ARM_CONTROLLER_INTERFACE
 from smsi.fmus.command.interface import INTERFACE as COMMAND_INTERFACE
 from smsi.fmus.controller.interface import INTERFACE as CONTROLLER_INTERFACE
 from smsi.fmus.interface import UNITS
@@ -46,7 +48,8 @@ from smsi.fmus.shaper.interface import INTERFACE as SHAPER_INTERFACE
 from smsi.orchestrate.portability import NS_OMS, OMS_IDENTIFIER, append_oms_annotation
 
 HERE = Path(__file__).resolve().parent
-INTERFACES = {i.part: i for i in (COMMAND_INTERFACE, SHAPER_INTERFACE, CONTROLLER_INTERFACE, PLANT_INTERFACE)}
+INTERFACES = {i.part: i for i in (COMMAND_INTERFACE, SHAPER_INTERFACE, CONTROLLER_INTERFACE, PLANT_INTERFACE,
+                                   ARM_CONTROLLER_INTERFACE, ARM_INTERFACE)}
 
 # How an SSD writes a choice (a declared parameter with named items, FMI Integer or Enumeration); both are
 # SSP 1.0:
@@ -181,6 +184,89 @@ SCENARIOS = [
              SM_STOP, SMC, zvd((WN_SM, ZETA_SM), digitise=SAMPLE), ssv=("controller",)),
 ]
 
+# ---- the two-link arm ----------------------------------------------------------------------------
+# The paper's rig with both links flexible (fmus/arm, defaults of fmus/arm/params.py) under the centralised
+# sliding-mode controller (fmus/arm_controller: eq. 13 on the rigid model, the paper's surface and gain
+# on each joint). The slew: joint 1 +90 deg and joint 2 -90 deg at the same time, from the stretched arm.
+
+ARM_SLEW = (SLEW, -SLEW)
+ARM_START = (0.0, 0.0)
+ARM_PERIODS = {"command1": 0.001, "command2": 0.001, "shaper1": 0.001, "shaper2": 0.001, "controller": SAMPLE,
+               "plant": 0.001}
+ARM_CONTROLLER = {"law": "linear", "sample_time": SAMPLE, "lambda1": LAMBDA1, "lambda2": LAMBDA1, "eps1": EPS1,
+                  "eps2": EPS1, "torque_limit1": 0.0, "torque_limit2": 0.0}
+ARM_PLANT = {"n_modes1": 2, "n_modes2": 2, "theta1_0": ARM_START[0], "theta2_0": ARM_START[1]}
+ARM_STOP = 5.0
+ARM_STOP_WHY = ("5 s: the sliding-mode loop settles in about 1 s as the single link's; the arm's first two "
+                "closed-loop modes (about 14 and 32 rad/s, damping 0.027 and 8e-4) keep ringing without the "
+                "shaper, which the second half of the run shows")
+
+
+def arm_mid_pose_modes() -> list[tuple[float, float]]:
+    """(wn, zeta) of the two lowest modes of the sampled closed loop at the slew's mid pose (elbow at
+    -45 deg), the default arm's under the default arm controller: what the default shaper cancels.
+    Rounded (wn to 1e-4 rad/s, zeta to 1e-6), so the written files do not depend on the last bits of an
+    eigenvalue solver: far below what a ZVD notices (its 5 % band is +/- 14 % of wn wide)."""
+    from smsi.fmus.arm.model import ArmModel
+    from smsi.fmus.arm.params import DEFAULTS
+    from smsi.fmus.arm_controller import centralised, closed_loop
+
+    law = centralised.design(**{k: v for k, v in ARM_CONTROLLER.items() if k != "sample_time"})
+    model = ArmModel(DEFAULTS.with_values(**ARM_PLANT))
+    mid = closed_loop.mid_pose(ARM_START[1], ARM_START[1] + ARM_SLEW[1])
+    return [(round(wn, 4), round(zeta, 6)) for wn, zeta in closed_loop.modes(model, law, mid, SAMPLE)[:2]]
+
+
+@dataclass
+class ArmScenario:
+    name: str
+    description: str
+    comment: str
+    stop_time: float
+    shaper: dict | None               # one instance per joint with these parameters; None: unshaped
+    ssv: tuple[str, ...] = ()
+
+
+def arm_system(s: ArmScenario):
+    """(components, wiring, periods) of an arm scenario: a command (and a shaper) per joint, the
+    centralised controller, the arm; every connection by connector name (referenceI <- shaperI.reference)."""
+    components = []
+    wiring = []
+    for i in (1, 2):
+        components.append((f"command{i}", "command", {**COMMAND, "amplitude": ARM_SLEW[i - 1]}))
+        if s.shaper is not None:
+            components.append((f"shaper{i}", "shaper", s.shaper))
+            wiring += [(f"command{i}", "command", f"shaper{i}", "command"),
+                       (f"shaper{i}", "reference", "controller", f"reference{i}")]
+        else:
+            wiring.append((f"command{i}", "command", "controller", f"reference{i}"))
+    components += [("controller", "arm_controller", ARM_CONTROLLER), ("plant", "arm", ARM_PLANT)]
+    for i in (1, 2):
+        wiring += [("plant", f"hub_angle{i}", "controller", f"hub_angle{i}"),
+                   ("plant", f"hub_rate{i}", "controller", f"hub_rate{i}"),
+                   ("controller", f"torque{i}", "plant", f"torque{i}")]
+    return components, wiring, ARM_PERIODS
+
+
+ARM_MODES = arm_mid_pose_modes()
+ARM_SCENARIOS = [
+    ArmScenario("arm-sm", "Two-link flexible arm, centralised sliding-mode controller alone: joint 1 +90 deg, "
+                "joint 2 -90 deg",
+                f"The paper's two-link rig (both links flexible) under the centralised sliding-mode controller "
+                f"(eq. 13 on the rigid model, eq. 2; surface [7.2919 1] and eps 5.7825 on each joint, sampled "
+                f"every 5 ms), both joints stepped at t = 0, no shaping: the arm's counterpart of the single "
+                f"link's Figs. 8-10 and 12 (the paper's experiments are single-link runs). Stop time "
+                f"{ARM_STOP_WHY}.",
+                ARM_STOP, None),
+    ArmScenario("arm-smsi", "As arm-sm with a ZVD shaper per joint, designed at the slew's mid pose",
+                f"As arm-sm, each joint's reference shaped by a two-mode ZVD (impulses digitised onto the "
+                f"controller's 5 ms grid) designed for the sampled closed loop's two lowest modes at the mid "
+                f"pose (elbow -45 deg): {ARM_MODES[0][0]:.4f} rad/s, zeta {ARM_MODES[0][1]:.5f} and "
+                f"{ARM_MODES[1][0]:.4f} rad/s, zeta {ARM_MODES[1][1]:.6f} (fmus/arm_controller/closed_loop.py): "
+                f"the arm's counterpart of Figs. 8, 10, 11 and 13. Stop time {ARM_STOP_WHY}.",
+                ARM_STOP, zvd(*ARM_MODES, digitise=SAMPLE), ssv=("shaper1", "shaper2")),
+]
+
 # ---- writing ---------------------------------------------------------------------------------------
 
 
@@ -245,14 +331,17 @@ def parameter_set(name: str, interface, params: dict, nsmap: dict | None = None)
     return ps
 
 
-def component(elements: etree._Element, name: str, params: dict, files: dict, via_ssv: bool) -> None:
-    interface = INTERFACES[name]
+def component(elements: etree._Element, name: str, params: dict, files: dict, via_ssv: bool,
+              part: str | None = None) -> None:
+    """Component `name` running resources/<part>.fmu (part = name unless given: two shaper instances)."""
+    part = part or name
+    interface = INTERFACES[part]
     unknown = set(params) - set(interface.names("parameter"))
     if unknown:
-        raise ValueError(f"{name}: {sorted(unknown)} are not parameters of fmus/{name}/interface.py")
+        raise ValueError(f"{name}: {sorted(unknown)} are not parameters of fmus/{part}/interface.py")
     params = {v.name: params[v.name] for v in interface.of("parameter") if v.name in params}   # declared order
     c = etree.SubElement(elements, q("ssd", "Component"), name=name, type="application/x-fmu-sharedlibrary",
-                         source=f"resources/{name}.fmu")
+                         source=f"resources/{part}.fmu")
     cs = etree.SubElement(c, q("ssd", "Connectors"))
     declared = interface.of("input") + interface.of("output") + tuple(interface.variable(k) for k in params)
     for v in declared:
@@ -300,24 +389,33 @@ def identifier(name: str) -> str:
     return ident
 
 
-def build(s: Scenario) -> dict[str, bytes]:
-    """The files of one scenario folder: name -> bytes."""
+def build(s) -> dict[str, bytes]:
+    """The files of one scenario folder (a Scenario or an ArmScenario): name -> bytes."""
+    if isinstance(s, ArmScenario):
+        return build_system(s, *arm_system(s))
+    parts = ["command"] + (["shaper"] if s.shaper is not None else []) + ["controller", "plant"]
+    params = {"command": COMMAND, "shaper": s.shaper or {}, "controller": s.controller, "plant": PLANT}
+    wiring = ([("command", "command", "shaper", "command"), ("shaper", "reference", "controller", "reference")]
+              if s.shaper is not None else [("command", "command", "controller", "reference")])
+    wiring += [("plant", "hub_angle", "controller", "hub_angle"), ("plant", "hub_rate", "controller", "hub_rate"),
+               ("controller", "torque", "plant", "torque")]
+    return build_system(s, [(part, part, params[part]) for part in parts], wiring, PERIODS)
+
+
+def build_system(s, components, wiring, periods) -> dict[str, bytes]:
+    """The files of a scenario: components [(name, part, parameters)], wiring [(from, connector, to,
+    connector)], periods {name: communication period}."""
     files: dict[str, etree._Element] = {}
     root = etree.Element(q("ssd", "SystemStructureDescription"), nsmap=NS, version="1.0", name=identifier(s.name))
     system = etree.SubElement(root, q("ssd", "System"), name=identifier(s.name), description=s.description)
     elements = etree.SubElement(system, q("ssd", "Elements"))
     wrapped = textwrap.fill(s.comment, width=100, initial_indent="", subsequent_indent=" " * 11)
     elements.append(etree.Comment(f" {wrapped}\n      "))
-    parts = ["command"] + (["shaper"] if s.shaper is not None else []) + ["controller", "plant"]
-    params = {"command": COMMAND, "shaper": s.shaper or {}, "controller": s.controller, "plant": PLANT}
     declared = []
-    for part in parts:
-        declared += component(elements, part, params[part], files, part in s.ssv)
+    for name, part, params in components:
+        declared += component(elements, name, params, files, name in s.ssv, part=part)
+    parts = [name for name, _, _ in components]
     conns = etree.SubElement(system, q("ssd", "Connections"))
-    wiring = ([("command", "command", "shaper", "command"), ("shaper", "reference", "controller", "reference")]
-              if s.shaper is not None else [("command", "command", "controller", "reference")])
-    wiring += [("plant", "hub_angle", "controller", "hub_angle"), ("plant", "hub_rate", "controller", "hub_rate"),
-               ("controller", "torque", "plant", "torque")]
     for se, sc, ee, ec in wiring:
         etree.SubElement(conns, q("ssd", "Connection"), startElement=se, startConnector=sc,
                          endElement=ee, endConnector=ec)
@@ -330,7 +428,7 @@ def build(s: Scenario) -> dict[str, bytes]:
     master = etree.SubElement(ours, q("smsi", "Master"), algorithm="gauss-seidel", baseStep=text(BASE_STEP),
                               scenario=s.name)
     for part in parts:
-        etree.SubElement(master, q("smsi", "Component"), name=part, period=text(PERIODS[part]))
+        etree.SubElement(master, q("smsi", "Component"), name=part, period=text(periods[part]))
     osp = etree.SubElement(anns, q("ssc", "Annotation"), type="com.opensimulationplatform")
     alg = etree.SubElement(osp, q("osp", "Algorithm"))
     etree.SubElement(alg, q("osp", "FixedStepAlgorithm"), baseStepSize=text(BASE_STEP))
@@ -352,7 +450,7 @@ def _serialise(root: etree._Element, header: str) -> bytes:
 def generate(out_dir: Path = HERE) -> dict[Path, bytes]:
     """All scenario files: path -> content (not written)."""
     files = {}
-    for s in SCENARIOS:
+    for s in SCENARIOS + ARM_SCENARIOS:
         for fname, data in build(s).items():
             files[out_dir / s.name / fname] = data
     return files

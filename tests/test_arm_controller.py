@@ -286,3 +286,47 @@ def test_fmu_bad_parameter_is_one_line_naming_it(fmu_dir, parameter, value, mess
         with pytest.raises(FMICallException):
             fmu.fmu.exitInitializationMode()
         assert any(m.splitlines()[-1] == message for m in fmu.messages), fmu.messages
+
+
+# ---------------------------------------------------------------------------- the bundled arm scenarios
+
+@pytest.fixture(scope="module")
+def arm_runs(fmu_dir, tmp_path_factory):
+    from smsi.orchestrate.run import run
+    from smsi.orchestrate.scenarios import scenario_path
+    return {name: run(scenario_path(name), tmp_path_factory.mktemp(name), fmu_dirs=[fmu_dir], progress=False)
+            for name in ("arm-sm", "arm-smsi")}
+
+
+def _residual(result, signal: str) -> float:
+    """max |signal| over the second half of the run (the single link's tip_residual_peak)."""
+    t, x = result.data["time"], np.abs(result.data[signal])
+    return float(np.max(x[t >= 0.5 * (t[0] + t[-1])]))
+
+
+def test_arm_shaper_is_the_zvd_of_the_sampled_loop_at_the_mid_pose(arm_runs):
+    """arm-smsi's two shapers (one per joint) are two-mode ZVDs at the mid pose's closed-loop modes,
+    recomputed here (fmus/arm_controller/closed_loop.py), as ssp/make_scenarios.py rounds them."""
+    from smsi.fmus.arm.model import ArmModel
+    from smsi.fmus.arm_controller import closed_loop
+    p = arm_runs["arm-smsi"].summary["parameters"]
+    modes = closed_loop.modes(ArmModel(ARM), centralised.design(), -math.pi / 4, 0.005)
+    for shaper in ("shaper1", "shaper2"):
+        assert (p[f"{shaper}.type"], p[f"{shaper}.n_modes"], p[f"{shaper}.digitise_period"]) == ("zvd", 2, 0.005)
+        for k, (wn, zeta) in enumerate(modes[:2], start=1):
+            assert p[f"{shaper}.wn{k}"] == pytest.approx(wn, abs=5e-5)
+            assert p[f"{shaper}.zeta{k}"] == pytest.approx(zeta, abs=5e-7)
+    assert modes[0][0] == pytest.approx(13.93, abs=0.01) and modes[1][0] == pytest.approx(32.23, abs=0.01)
+
+
+def test_arm_smsi_cuts_residual_tip_vibration_tenfold(arm_runs):
+    """The issue's goal on the default arm: SM-SI's residual tip vibration at least 10x below SM's on
+    either link (measured: link 1 92.0 -> 0.84 mm, 109x; link 2 161.3 -> 1.64 mm, 98x), and both slews
+    end at the references (joint 1 +90 deg, joint 2 -90 deg)."""
+    sm, smsi = arm_runs["arm-sm"], arm_runs["arm-smsi"]
+    for link in (1, 2):
+        a, b = _residual(sm, f"plant.tip_deflection{link}"), _residual(smsi, f"plant.tip_deflection{link}")
+        assert b * 10 <= a, (link, a, b)
+    for result, tol in ((sm, 0.02), (smsi, 2e-4)):
+        assert result.data["plant.hub_angle1"][-1] == pytest.approx(math.pi / 2, abs=tol)
+        assert result.data["plant.hub_angle2"][-1] == pytest.approx(-math.pi / 2, abs=tol)

@@ -54,7 +54,7 @@ def test_build_one_part(fmu_dir, tmp_path):
     assert unknown.returncode == 2 and "gearbox" in unknown.stderr and "plant_c" in unknown.stderr
 
 
-def test_scenarios_lists_the_six_experiments(fmu_dir):
+def test_scenarios_lists_the_six_experiments_and_the_arm(fmu_dir):
     out = smsi(fmu_dir, "scenarios")
     names = [line.split()[0] for line in out.stdout.splitlines()]
-    assert names == ["pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled"]
+    assert names == ["arm-sm", "arm-smsi", "pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled"]

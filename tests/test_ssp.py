@@ -22,6 +22,7 @@ REPO = Path(__file__).resolve().parent.parent
 SSP = REPO / "ssp"
 PARTS = ("command", "shaper", "controller", "plant")
 SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
+ARM_SCENARIOS = ("arm-sm", "arm-smsi")        # the two-link arm: tests/test_arm_controller.py
 PLANT_OUTPUTS = {"hub_angle", "hub_rate", "tip_deflection", "tip_arc", *(f"q{i}" for i in range(1, 9))}
 
 
@@ -53,7 +54,7 @@ def one_line(e: pytest.ExceptionInfo) -> str:
 
 def test_bundled_scenarios_are_listed():
     names = [n for n, _, _ in list_scenarios()]
-    assert names == sorted(SCENARIOS)
+    assert names == sorted(SCENARIOS + ARM_SCENARIOS)
     for name, desc, path in list_scenarios():
         assert desc, name
         assert "Fig" in path.read_text(), f"{name}: say which paper figure it reproduces"
