@@ -15,6 +15,9 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from fractions import Fraction
 
 import numpy as np
@@ -330,3 +333,18 @@ def test_arm_smsi_cuts_residual_tip_vibration_tenfold(arm_runs):
     for result, tol in ((sm, 0.02), (smsi, 2e-4)):
         assert result.data["plant.hub_angle1"][-1] == pytest.approx(math.pi / 2, abs=tol)
         assert result.data["plant.hub_angle2"][-1] == pytest.approx(-math.pi / 2, abs=tol)
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("controller.lambda1=-1", "parameter 'lambda1' must be positive and finite, got -1.0"),
+    ("controller.length2=0", "parameter 'length2' must be positive and finite, got 0.0"),
+])
+def test_smsi_run_names_a_bad_arm_controller_parameter(fmu_dir, tmp_path, setting, message):
+    """One line on stderr naming the component and the parameter, exit 2, no traceback."""
+    env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
+    res = subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", "run", "arm-sm", "--set", setting,
+                          "--stop-time", "0.01", "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("smsi: error: component 'controller'") and message in lines[0]
