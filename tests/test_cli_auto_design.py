@@ -90,6 +90,20 @@ def test_default_plant_gives_the_papers_mode(cli, tmp_path):
     assert values["shaper.type"] == "zvd" and values["shaper.digitise_period"] == 0.005
 
 
+def test_boundary_layer_law_is_modelled_by_its_linear_law_inside_the_layer(cli, tmp_path):
+    """controller.law=boundary_layer is eq. 22's continuous law about the set point (inside its layer),
+    so the model method finds the continuous law's modes exactly."""
+    found = {}
+    for law in ("continuous", "boundary_layer"):
+        code, out, err = cli("design", "auto", "smsi", "--method", "model", "--json", "--set", f"controller.law={law}",
+                             "--out", tmp_path / f"{law}.ssv")
+        assert code == 0, err
+        report = json.loads(out)
+        assert report["method"] == "model"
+        found[law] = report["found_modes"]
+    assert found["boundary_layer"] == found["continuous"]
+
+
 def test_the_ssv_is_applied_and_cuts_the_residual(cli, fmu_dir, tmp_path):
     """The written file, through smsi run --parameters, is what the shaper runs, and it changes the run:
     residual vibration 0.12 mm against the bundled smsi's 1.5 mm and the unshaped 36 mm."""

@@ -213,7 +213,7 @@ def _controller_gain(system: System, mds: dict, name: str) -> tuple[np.ndarray, 
         if law == "continuous":
             return K, K, T, "sliding mode, equivalent gain K (eq. 22) sampled"
         if law == "boundary_layer":      # inside its layer (about the set point) the law is eq. 22's exactly
-            return K, K, T, "sliding mode, boundary layer: inside it the equivalent gain K (eq. 22) sampled"
+            return K, K, T, "sliding mode, boundary layer (inside it the equivalent gain K of eq. 22)"
         if law == "discrete":
             return design.discrete_gain(A, B, design.closed_loop_poles(A, B, K), T), K, T, \
                 "sliding mode, discrete gain Kd (eq. 23)"
