@@ -218,6 +218,8 @@ def test_torque_limit_clips_each_command():
     ({"length2": 0.0}, "parameter 'length2' must be positive and finite, got 0.0"),
     ({"motor_gain1": 0.0}, "parameter 'motor_gain1' must be finite and non-zero, got 0.0"),
     ({"payload_mass": -1.0}, "parameter 'payload_mass' must be non-negative and finite, got -1.0"),
+    ({"motor_gain1": float("nan")}, "parameter 'motor_gain1' must be finite and non-zero, got nan"),   # not the
+    ({"hub_friction1": float("nan")}, "parameter 'hub_friction1' must be non-negative and finite, got nan"),  # default
     ({"law": "bang-bang"}, "parameter 'law' must be one of linear, boundary_layer, got 'bang-bang'"),
 ])
 def test_bad_parameters_name_themselves(params, message):

@@ -118,8 +118,14 @@ def design(law: str = "linear", lambda1: float = PAPER_LAMBDA, lambda2: float = 
     unknown = sorted(set(rigid_parameters) - set(RIGID_PARAMETERS))
     if unknown:
         raise ArmControllerError(f"unknown arm controller parameter '{unknown[0]}'")
+    values = {k: float(v) for k, v in rigid_parameters.items()}
+    # ArmParams fills a NaN motor_gain1 or hub_friction1 with its eq. (20) default: a NaN given here is an error
+    if math.isnan(values.get("hub_friction1", 0.0)):
+        raise ArmControllerError("parameter 'hub_friction1' must be non-negative and finite, got nan")
+    if math.isnan(values.get("motor_gain1", 0.0)):
+        raise ArmControllerError("parameter 'motor_gain1' must be finite and non-zero, got nan")
     try:
-        arm = ARM_DEFAULTS.with_values(**{k: float(v) for k, v in rigid_parameters.items()}).validated()
+        arm = ARM_DEFAULTS.with_values(**values).validated()
     except ArmParameterError as error:
         raise ArmControllerError(str(error)) from None
     return ArmSlidingMode(arm, lambdas, eps, layers, tuple(limits))
