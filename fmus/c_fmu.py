@@ -65,6 +65,8 @@ NATIVE_PARTS: dict[str, NativePart] = {
     "shaper_c": NativePart("shaper", ("model.c", "shaper_math.c", "shaper_online.c"),
                            ("config.h", "shaper_math.h", "shaper_online.h"), ("fmi2_layer", "pyrepr"),
                            "C implementation of the smsi shaper"),
+    "arm_controller_c": NativePart("arm_controller", ("model.c", "arm_smc.c"), ("config.h", "arm_smc.h"),
+                                   ("fmi2_layer", "pyrepr"), "C implementation of the smsi arm controller"),
 }
 
 

@@ -350,3 +350,65 @@ def test_smsi_run_names_a_bad_arm_controller_parameter(fmu_dir, tmp_path, settin
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smsi: error: component 'controller'") and message in lines[0]
+
+
+# --------------------------------------------------------------------------- the C twin, arm_controller_c
+
+TWIN_CASES = {
+    "linear": {},
+    "boundary-layer": {"law": 2, "boundary_layer1": 0.7, "boundary_layer2": 2.5, "eps2": 3.0},
+    "limits": {"torque_limit1": 300.0, "torque_limit2": 40.0, "payload_mass": 0.3, "lambda2": 11.0},
+}
+_INPUT_NAMES = ("reference1", "reference2", "hub_angle1", "hub_angle2", "hub_rate1", "hub_rate2")
+
+
+def _drive_twin(path, params, inputs, h, t0, skip):
+    """Set the inputs (unless skipped), read every output twice, doStep; the same calls on either twin."""
+    rows = []
+    with driven_fmu(path, experiment_start=t0, initialize=False, **params) as f:
+        f.set(**dict(zip(_INPUT_NAMES, inputs[0])))
+        rows.append([f.get(n) for n in ("torque1", "torque2", "sigma1", "sigma2")])
+        f.fmu.exitInitializationMode()
+        for k in range(len(inputs) - 1):
+            if k not in skip:
+                f.set(**dict(zip(_INPUT_NAMES, inputs[k + 1])))
+            row = [f.get(n) for n in ("torque1", "torque2", "sigma1", "sigma2")]
+            assert row == [f.get(n) for n in ("torque1", "torque2", "sigma1", "sigma2")]
+            rows.append(row)
+            f.fmu.doStep(t0 + k * h, h)
+        rows.append([f.get(n) for n in ("torque1", "torque2", "sigma1", "sigma2")])
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("case", TWIN_CASES)
+@pytest.mark.parametrize("rate", ["at-T", "T/5", "2T", "t0"])
+def test_c_twin_is_the_python_fmu_bit_for_bit(fmu_dir, case, rate):
+    """arm_controller_c repeats centralised.py's operations in order (libm's cos and sin are Python's):
+    random inputs at the sample time, faster, slower and from t0 != 0, some points without new inputs."""
+    h, t0 = {"at-T": (0.005, 0.0), "T/5": (0.001, 0.0), "2T": (0.01, 0.0), "t0": (0.005, 0.3)}[rate]
+    rng = np.random.default_rng(len(case) * 11 + len(rate))
+    inputs = rng.normal(size=(121, 6)) * [1.5, 1.5, 1.5, 2.0, 3.0, 3.0]
+    skip = set(range(2, 120, 7))
+    py = _drive_twin(fmu_dir / "arm_controller.fmu", TWIN_CASES[case], inputs, h, t0, skip)
+    c = _drive_twin(fmu_dir / "arm_controller_c.fmu", TWIN_CASES[case], inputs, h, t0, skip)
+    assert np.all(np.isfinite(c)) and len(np.unique(c[:, 2])) > 10 and len(np.unique(c[:, 0])) > 3
+    if case == "limits":                                   # both clipped and free commands were compared
+        assert np.any(np.abs(c[:, 0]) == 300.0) and np.any(np.abs(c[:, 0]) < 300.0)
+    np.testing.assert_array_equal(c, py)
+
+
+@pytest.mark.parametrize("params", [
+    {"sample_time": 0.0}, {"law": 3}, {"lambda2": -1.0}, {"eps1": float("nan")},
+    {"law": 2, "boundary_layer2": 0.0}, {"boundary_layer2": 0.0, "length1": 0.0},
+    {"torque_limit2": float("inf")}, {"motor_gain1": float("nan")}, {"hub_friction1": float("nan")},
+    {"thickness2": -1.0}, {"elbow_inertia": -1.0}, {"motor_gain2": 0.0}, {"length1": 0.0, "lambda1": 0.0},
+], ids=lambda p: ",".join(f"{k}={v!r}" for k, v in p.items()))
+def test_c_twin_names_the_same_bad_parameter(fmu_dir, params):
+    """fmi2ExitInitializationMode fails in both twins with the same one-line message (the first bad one)."""
+    messages = []
+    for name in ("arm_controller.fmu", "arm_controller_c.fmu"):
+        with driven_fmu(fmu_dir / name, initialize=False, **params) as f:
+            with pytest.raises(FMICallException):
+                f.fmu.exitInitializationMode()
+            messages.append([m.splitlines()[-1] for m in f.messages if m.splitlines()[-1].startswith("parameter '")])
+    assert messages[0] and messages[1][0] == messages[0][0], messages

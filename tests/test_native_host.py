@@ -31,9 +31,11 @@ NATIVE = tuple(NATIVE_PARTS)
 LIBM_FLAGS = "-Wl,--no-as-needed -lm"           # the README's LDFLAGS for `fmpy compile`
 
 #: Real inputs and their amplitudes (each input is AMPLITUDE * r, r the host's sequence in [-1, 1)).
-AMPLITUDES = {"torque": 200.0, "reference": 1.6, "hub_angle": 1.6, "hub_rate": 5.0, "command": 1.6}
+AMPLITUDES = {"torque": 200.0, "reference": 1.6, "hub_angle": 1.6, "hub_rate": 5.0, "command": 1.6,
+              "reference1": 1.6, "reference2": 1.6, "hub_angle1": 1.6, "hub_angle2": 1.6, "hub_rate1": 5.0,
+              "hub_rate2": 5.0}
 #: Per FMU: host step and run cases (parameter name -> value, as the FMU holds it).
-EXPERIMENT = {"plant_c": 1e-3, "controller_c": 5e-3, "shaper_c": 1e-3, "command_c": 1e-3}
+EXPERIMENT = {"plant_c": 1e-3, "controller_c": 5e-3, "shaper_c": 1e-3, "command_c": 1e-3, "arm_controller_c": 5e-3}
 CASES = {
     "plant_c": [{}, {"formulation": 2}, {"n_modes": 4, "tip_mass": 0.1}],
     "controller_c": [{}, {"law": 2}, {"mode": 2, "torque_limit": 50.0},
@@ -42,6 +44,8 @@ CASES = {
     "command_c": [{"profile": 2, "start_time": 0.1, "duration": 0.2, "offset": -0.3},
                   {"profile": 3, "start_time": 0.05, "duration": 0.2},
                   {"profile": 4, "interpolation": 2, "table": "0:0; 0.1:1.5, 0.2:-0.5; 0.3:1_000e-3"}],
+    "arm_controller_c": [{}, {"law": 2, "boundary_layer1": 0.5}, {"torque_limit1": 300.0, "torque_limit2": 60.0,
+                                                                 "sample_time": 0.01}],
 }
 #: Bad parameters: (FMU, other parameters, the bad one, its value); the message must name it.
 NAN, INF = float("nan"), float("inf")
@@ -65,6 +69,10 @@ BAD_REALS = [
     ("shaper_c", {}, "initial_command", INF), ("shaper_c", {"type": 7}, "zeta1", 0.5),
     ("shaper_c", {"type": 6}, "zeta1", 0.99), ("shaper_c", {"type": 7, "zeta1": 0.01}, "vtol", 0.1),
     ("controller_c", {}, "torque_limit", INF),
+    ("arm_controller_c", {}, "sample_time", 0.0), ("arm_controller_c", {}, "lambda2", -1.0),
+    ("arm_controller_c", {}, "eps1", NAN), ("arm_controller_c", {"law": 2}, "boundary_layer2", 0.0),
+    ("arm_controller_c", {}, "torque_limit1", INF), ("arm_controller_c", {}, "length1", 0.0),
+    ("arm_controller_c", {}, "motor_gain1", NAN), ("arm_controller_c", {}, "payload_mass", -1.0),
 ]
 
 
