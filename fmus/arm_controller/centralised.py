@@ -16,7 +16,8 @@ Then |u_i| <= torque_limit_i (0 = no limit), each command clipped on its own: wh
 the joints are no longer decoupled (the price of a limit; the boundary-layer law keeps the reaching
 torque bounded without one).
 
-Plain floats (no numpy arrays): a few dozen operations per sample, as the C twin will do them.
+Plain floats (no numpy arrays): a few dozen operations per sample, in the order the C twin (c/arm_smc.c)
+repeats them for the same bits.
 """
 from __future__ import annotations
 
