@@ -81,6 +81,6 @@ INTERFACE = Interface(
                                                     "the rig must be started with --insecure-no-key too"),
         Variable("link_authenticated", _P0 + 7, "output", "Boolean", "True if the link is authenticated by a "
                                                                     "shared key, false with insecure_no_key",
-                 "discrete"),
+                 "discrete", initial_dependencies=("insecure_no_key",)),
     ),
 )
