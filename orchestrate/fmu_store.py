@@ -207,27 +207,15 @@ def open_system(what, fmu_dirs: Sequence | None = None):
 def read_archive(archive: Path, folder: Path):
     """Extract ``archive`` into ``folder`` and read its system from there, and only from there.
 
-    Every FMU and parameter file the SSD names must be in the archive: a missing one (or a source
-    outside the archive) is a SystemDescriptionError naming the archive and the entry.
+    Every FMU and parameter file the SSD names must be in the archive: ``ssp_archive.open_ssp`` checks
+    that before it extracts them (and only them), and refuses a missing one, a source outside the
+    archive or an oversized entry with a SystemDescriptionError naming the archive and the entry.
     """
-    from .schema import display_path
-    from .ssd import parse_ssd, resolve_components, source_path
+    from .ssd import parse_ssd, resolve_components
     from .ssp_archive import open_ssp
 
-    shown = display_path(archive)
     with _archive_messages(archive, folder):
-        ssd = open_ssp(archive, folder)
-        parsed = parse_ssd(ssd)
-        root = folder.resolve()
-        for name, source in parsed.sources.items():
-            p = source_path(source, folder)
-            inside = p is not None and (p.resolve() == root or root in p.resolve().parents)
-            if not inside:
-                raise SystemDescriptionError(f"{shown}: component '{name}': FMU '{source}' is outside the "
-                                             f"archive (an .ssp must contain every file its SSD names)")
-            if not p.is_file():
-                raise SystemDescriptionError(f"{shown}: component '{name}': FMU '{source}' is not in the archive")
-        system = resolve_components(parsed, ())
+        system = resolve_components(parse_ssd(open_ssp(archive, folder)), ())
     system.source = archive
     system.archive_root = folder
     return system

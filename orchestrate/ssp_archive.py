@@ -7,17 +7,24 @@ permissions, so packing the same inputs twice gives identical bytes. The SSD get
 fixed-step master annotation at the base step if it lacks one (the one change that no host reads
 differently, see portability.py); `portability.archive_problems` says what else would stop another host.
 
-``open_ssp(path, dest_dir)`` extracts an archive and returns the path of its ``SystemStructure.ssd``.
-Before writing anything it checks every entry: absolute names, drive letters, ``..`` components,
-backslashes and symbolic links are refused (zip slip) with a SystemDescriptionError naming the archive
-and the entry, and nothing is extracted.
+``open_ssp(path, dest_dir)`` extracts what an archive's SSD needs and returns the path of its
+``SystemStructure.ssd``. Before writing anything it checks every entry's name: absolute names, drive
+letters, ``..`` components, backslashes and symbolic links are refused (zip slip). Then it extracts the
+SSD alone, checks that every FMU and parameter file it names is an entry of the archive, and only then
+extracts those entries (nothing else: an archive may carry anything beside them). No entry may be
+larger than the limit (``max_entry_size()``: 1 GiB, or ``$SMSI_SSP_MAX_ENTRY_SIZE``), by the size its
+header declares or by the bytes it really decompresses to, counted as they are written, so a zip bomb
+stops at the limit. Every refusal is a one-line SystemDescriptionError naming the archive and the
+entry, and leaves nothing extracted.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import stat
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 from typing import Mapping, Sequence, Union
 
@@ -26,13 +33,18 @@ from lxml import etree
 from .errors import SmsiError, SystemDescriptionError
 from .portability import add_oms_annotation
 from .schema import NS_SSD, display_path
-from .ssd import SSD_FILE_NAME, parse_ssd, resolve_components, source_path
+from .ssd import SSD_FILE_NAME, load_tree, parse_ssd, resolve_components, source_path
 from .outputs import replace_atomically
 
 PathLike = Union[str, os.PathLike]
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)      # the earliest time a zip entry can carry
 _FILE_MODE = 0o644
+
+MAX_ENTRY_SIZE_VARIABLE = "SMSI_SSP_MAX_ENTRY_SIZE"
+DEFAULT_MAX_ENTRY_SIZE = 1 << 30    # 1 GiB: FMUs with several platforms' binaries and big tables fit
+_SIZE_SUFFIXES = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+_CHUNK = 1 << 20
 
 
 def _entry(zf: zipfile.ZipFile, name: str, data: bytes) -> None:
@@ -118,6 +130,27 @@ def pack(ssd_path: PathLike, fmu_paths: Mapping[str, PathLike] | None, out: Path
     return out
 
 
+def max_entry_size() -> int:
+    """The most bytes one archive entry may decompress to: ``$SMSI_SSP_MAX_ENTRY_SIZE`` (bytes, or a
+    number with a K, M, G or T suffix, binary: ``2G`` is 2 GiB), else DEFAULT_MAX_ENTRY_SIZE."""
+    text = os.environ.get(MAX_ENTRY_SIZE_VARIABLE, "").strip()
+    if not text:
+        return DEFAULT_MAX_ENTRY_SIZE
+    m = re.fullmatch(r"(\d+(?:\.\d*)?)\s*([KMGT]?)(?:I?B)?", text.upper())
+    value = int(float(m.group(1)) * _SIZE_SUFFIXES[m.group(2)]) if m else 0
+    if value < 1:
+        raise SmsiError(f"{MAX_ENTRY_SIZE_VARIABLE}={text!r}: not a size (a number of bytes of at least 1, "
+                        f"or with a K, M, G or T suffix, e.g. 2G)")
+    return value
+
+
+def _size_text(n: int) -> str:
+    for unit, factor in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= factor:
+            return f"{n / factor:.4g} {unit}"
+    return f"{n} bytes"
+
+
 def _bad_entry(info: zipfile.ZipInfo) -> str | None:
     """Why an archive entry may not be extracted, or None if it is safe."""
     name = info.filename
@@ -139,16 +172,76 @@ def _bad_entry(info: zipfile.ZipInfo) -> str | None:
     return None
 
 
-def open_ssp(path: PathLike, dest_dir: PathLike) -> Path:
-    """Extract the .ssp archive at ``path`` into ``dest_dir``; return the extracted SystemStructure.ssd.
+def _referenced_entries(ssd: Path, dest: Path, files: Mapping[str, zipfile.ZipInfo], shown: str) -> list[str]:
+    """The archive entries the extracted SSD at ``ssd`` names (component FMUs, then parameter files),
+    each checked to be a file entry of the archive."""
+    root = load_tree(ssd).getroot()
+    wanted: list[str] = []
+    refs = [(f"component '{el.get('name')}': FMU", el.get("source"))
+            for el in root.iter(f"{{{NS_SSD}}}Component")]
+    refs += [("parameter binding source", el.get("source"))
+             for el in root.iter(f"{{{NS_SSD}}}ParameterBinding") if el.get("source")]
+    for what, source in refs:
+        if not source:
+            continue                                     # parse_ssd says what is wrong with it
+        p = source_path(source, dest)
+        target = p.resolve() if p is not None else None
+        if target is None or dest not in target.parents:
+            raise SystemDescriptionError(f"{shown}: {what} '{source}' is outside the archive "
+                                         f"(an .ssp must contain every file its SSD names)")
+        entry = PurePosixPath(*target.relative_to(dest).parts).as_posix()
+        if entry not in files:
+            raise SystemDescriptionError(f"{shown}: {what} '{source}' is not in the archive")
+        if entry not in wanted:
+            wanted.append(entry)
+    return wanted
 
-    Every entry is checked before anything is written; an entry that would land outside ``dest_dir``
-    (absolute path, '..', symbolic link, ...) raises SystemDescriptionError naming the archive and the
-    entry, and nothing is extracted. An archive without SystemStructure.ssd at its root is refused too.
+
+def _extract(zf: zipfile.ZipFile, info: zipfile.ZipInfo, target: Path, limit: int, shown: str) -> None:
+    """Write the entry ``info`` to ``target``, refusing it (and removing what was written) when its
+    declared size or the bytes it decompresses to pass ``limit``, or when it is corrupt."""
+    def refuse(why: str) -> SystemDescriptionError:
+        return SystemDescriptionError(f"{shown}: refusing to extract entry '{info.filename}': {why} "
+                                      f"(nothing extracted)")
+
+    hint = f"the limit is {_size_text(limit)}; set {MAX_ENTRY_SIZE_VARIABLE} to raise it"
+    if info.file_size > limit:
+        raise refuse(f"it declares {_size_text(info.file_size)} uncompressed ({hint})")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    written = 0
+    try:
+        with zf.open(info) as src, open(target, "wb") as dst:
+            while True:
+                chunk = src.read(min(_CHUNK, limit + 1 - written))
+                if not chunk:
+                    break
+                written += len(chunk)
+                if written > limit:
+                    raise refuse(f"it decompresses to more than {_size_text(limit)} ({hint})")
+                dst.write(chunk)
+        if written != info.file_size:
+            raise refuse(f"it decompresses to {written} bytes, its header says {info.file_size}")
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as e:
+        target.unlink(missing_ok=True)
+        raise refuse(f"it is corrupt or unreadable ({' '.join(str(e).split())})") from None
+    except BaseException:
+        target.unlink(missing_ok=True)
+        raise
+
+
+def open_ssp(path: PathLike, dest_dir: PathLike, *, limit: int | None = None) -> Path:
+    """Extract from the .ssp archive at ``path`` into ``dest_dir`` its SystemStructure.ssd and the files
+    it names; return the extracted SSD's path.
+
+    Refused with a SystemDescriptionError naming the archive and the entry, leaving nothing extracted:
+    an unsafe entry name anywhere in the archive (absolute path, '..', symbolic link, ...), an archive
+    without SystemStructure.ssd at its root, a file the SSD names that is outside the archive or not
+    in it, and an entry larger than ``limit`` bytes (default ``max_entry_size()``) declared or actual.
     """
     path = Path(path)
     dest = Path(dest_dir)
     shown = display_path(path)
+    limit = max_entry_size() if limit is None else limit
     try:
         zf = zipfile.ZipFile(path)
     except FileNotFoundError:
@@ -167,16 +260,24 @@ def open_ssp(path: PathLike, dest_dir: PathLike) -> Path:
             if why is not None:
                 raise SystemDescriptionError(
                     f"{shown}: refusing to extract entry '{info.filename}': {why} (nothing extracted)")
-        names = {i.filename for i in infos}
-        if SSD_FILE_NAME not in names:
+        files = {i.filename: i for i in infos if not i.is_dir()}
+        if SSD_FILE_NAME not in files:
             raise SystemDescriptionError(f"{shown}: the archive has no {SSD_FILE_NAME} at its root")
+        existed = dest.exists()
         dest.mkdir(parents=True, exist_ok=True)
-        for info in infos:
-            target = dest_resolved / info.filename
-            if info.is_dir():
-                target.mkdir(parents=True, exist_ok=True)
-                continue
-            target.parent.mkdir(parents=True, exist_ok=True)
-            with zf.open(info) as src, open(target, "wb") as dst:
-                shutil.copyfileobj(src, dst)
+        written: list[Path] = []
+        try:
+            ssd = dest_resolved / SSD_FILE_NAME
+            _extract(zf, files[SSD_FILE_NAME], ssd, limit, shown)
+            written.append(ssd)
+            for entry in _referenced_entries(ssd, dest_resolved, files, shown):
+                target = dest_resolved / entry
+                _extract(zf, files[entry], target, limit, shown)
+                written.append(target)
+        except BaseException:
+            for p in written:
+                p.unlink(missing_ok=True)
+            if not existed:
+                shutil.rmtree(dest, ignore_errors=True)
+            raise
     return dest / SSD_FILE_NAME
