@@ -30,6 +30,7 @@ import math
 import os
 import re
 import shutil
+import tempfile
 import weakref
 from collections import deque
 from pathlib import Path
@@ -315,6 +316,11 @@ class PortGroup:
         self.fn = None          # the direct function, bound once the FMU is loaded (bind())
 
 
+# The folder instances extract their FMU into (None: the temporary folder). A study worker sets it to
+# its dask-managed folder while it instantiates (studies/fmu_files.py), so a killed worker leaves none.
+extract_root: str | None = None
+
+
 class FmuInstance:
     """An FMU2Slave with preallocated ports, collected log messages and checked status codes."""
 
@@ -410,7 +416,7 @@ class FmuInstance:
 
     def instantiate(self, logging_on: bool = True) -> None:
         from fmpy import calloc, free
-        self.unzipdir = fmpy.extract(str(self.path))
+        self.unzipdir = fmpy.extract(str(self.path), unzipdir=tempfile.mkdtemp(dir=extract_root))
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                  modelIdentifier=self.md.coSimulation.modelIdentifier,

@@ -1,14 +1,20 @@
 """FMU files as content-addressed bytes, so that workers which do not share our disk can run them.
 
 The driver reads each component's .fmu once (`read_fmus`) and names it by its SHA-256. A worker writes
-the bytes it is sent into a temporary folder of its own process, once per content hash
-(`local_path`), and the instances load that copy; nothing but bytes and plain data crosses the wire
-(no pickled FMU objects, no paths of the driver's machine). The copies are removed when the process
-exits.
+the bytes it is sent into a folder of its own process, once per content hash (`local_path`), and the
+instances load that copy and extract it there too (`extracting_into`); nothing but bytes and plain
+data crosses the wire (no pickled FMU objects, no paths of the driver's machine).
+
+Leaving no waste (`study_folder`). On a dask worker the folder is inside the worker's own local
+directory, which dask manages: removed when the worker closes, and, when the worker was killed
+(SIGKILL, the nanny's terminate, an out-of-memory kill: no exit handler runs), purged by the next
+worker that starts with the same local directory (the nanny's restart does). Elsewhere (an
+in-process study) it is a temporary folder removed when the process exits.
 """
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import os
 import shutil
@@ -16,12 +22,13 @@ import tempfile
 import threading
 from pathlib import Path
 
+from .. import fmu_instance
 from ..errors import SmsiError
 from ..system import System
 
 _lock = threading.Lock()
-_local: dict[str, Path] = {}
-_folder: list[Path] = []
+_folders: dict[str | None, Path] = {}         # dask worker's local directory (None: none) -> our folder
+_written: set[tuple[Path, str]] = set()       # (folder, content hash) of the copies written
 
 
 def sha256(data: bytes) -> str:
@@ -43,25 +50,44 @@ def read_fmus(system: System) -> tuple[dict[str, str], dict[str, bytes]]:
     return refs, blobs
 
 
-def _process_folder() -> Path:
-    if not _folder:
-        folder = Path(tempfile.mkdtemp(prefix=f"smsi-study-{os.getpid()}-"))
-        _folder.append(folder)
-        atexit.register(shutil.rmtree, folder, True)
-    return _folder[0]
-
-
-def local_path(digest: str, data: bytes) -> Path:
-    """This process's copy of the FMU with content hash `digest`, written on first use (checked)."""
+def study_folder() -> Path:
+    """This process's folder for FMU copies and extractions (see the module docstring). Call it on the
+    task's thread: dask knows its worker there only."""
+    try:
+        from distributed import get_worker
+        base: str | None = get_worker().local_directory
+    except (ImportError, ValueError):
+        base = None
     with _lock:
-        path = _local.get(digest)
-        if path is not None and path.is_file():
+        folder = _folders.get(base)
+        if folder is None or not folder.is_dir():
+            folder = Path(tempfile.mkdtemp(prefix=f"smsi-study-{os.getpid()}-", dir=base))
+            _folders[base] = folder
+            atexit.register(shutil.rmtree, folder, True)
+        return folder
+
+
+def local_path(digest: str, data: bytes, folder: Path) -> Path:
+    """The copy in `folder` of the FMU with content hash `digest`, written on first use (checked)."""
+    with _lock:
+        path = folder / f"{digest}.fmu"
+        if (folder, digest) in _written and path.is_file():
             return path
         if sha256(data) != digest:
             raise SmsiError(f"FMU {digest[:12]}: the bytes received do not match their SHA-256")
-        path = _process_folder() / f"{digest}.fmu"
         tmp = path.with_suffix(".part")
         tmp.write_bytes(data)
         tmp.replace(path)
-        _local[digest] = path
+        _written.add((folder, digest))
         return path
+
+
+@contextlib.contextmanager
+def extracting_into(folder: Path):
+    """Instances made inside the block extract their FMUs into `folder` (fmu_instance.extract_root)."""
+    before = fmu_instance.extract_root
+    fmu_instance.extract_root = str(folder)
+    try:
+        yield
+    finally:
+        fmu_instance.extract_root = before

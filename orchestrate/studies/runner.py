@@ -37,6 +37,7 @@ import queue
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..configure import model_descriptions
@@ -48,7 +49,7 @@ from ..plan import Plan
 from ..sinks import MemorySink
 from ..system import System
 from ..timegrid import make_schedule
-from .fmu_files import local_path
+from .fmu_files import extracting_into, local_path, study_folder
 
 Parameters = Mapping[str, Mapping[str, Any]]      # component -> variable -> value
 
@@ -83,11 +84,12 @@ def make_task(system: System, fmus: Mapping[str, str], variants: Mapping[str, Sy
 class SampleRunner:
     """One instantiated instance set of a task's system, run once per (sample, variant)."""
 
-    def __init__(self, task: StudyTask, fmu_bytes: Mapping[str, bytes]):
+    def __init__(self, task: StudyTask, fmu_bytes: Mapping[str, bytes], folder: Path | None = None):
         t0 = time.perf_counter()
+        folder = study_folder() if folder is None else folder
         system = copy.deepcopy(task.system)
         for name, comp in system.components.items():
-            comp.source = local_path(task.fmus[name], fmu_bytes[task.fmus[name]])
+            comp.source = local_path(task.fmus[name], fmu_bytes[task.fmus[name]], folder)
         self.mds = model_descriptions(system)
         self.system = system
         self.plan = Plan(system, self.mds, make_schedule(system))
@@ -95,7 +97,8 @@ class SampleRunner:
         self.variables = {c: {v.name: v for v in md.modelVariables} for c, md in self.mds.items()}
         self.simulation = Simulation(self.plan)
         try:
-            self.simulation.instantiate()
+            with extracting_into(folder):
+                self.simulation.instantiate()
         except BaseException:
             self.simulation.close()
             raise
@@ -188,13 +191,13 @@ def _drop() -> None:
 atexit.register(_close_at_exit)
 
 
-def _runner(task: StudyTask, fmu_bytes) -> tuple[SampleRunner, float]:
+def _runner(task: StudyTask, fmu_bytes, folder: Path) -> tuple[SampleRunner, float]:
     """The cached runner for `task` (built if missing) and the seconds spent building it now."""
     runner = _cached.get(task.key)
     if runner is not None:
         return runner, 0.0
     _drop()                                    # one instance set per process
-    runner = SampleRunner(task, fmu_bytes)
+    runner = SampleRunner(task, fmu_bytes, folder)
     _cached[task.key] = runner
     return runner, runner.setup_s
 
@@ -216,12 +219,12 @@ def run_batch(task: StudyTask, fmu_bytes: Mapping[str, bytes],
     reset, initialisation, loop, metrics), loop_s (the loops alone), cpu_s (CPU time of all that: on a
     loaded machine wall time grows, CPU time does not), runs, setups.
     """
-    out = FMU_THREAD.call(_run_batch, task, fmu_bytes, samples)
+    out = FMU_THREAD.call(_run_batch, task, fmu_bytes, samples, study_folder())
     out["worker"] = worker_name()          # here: dask knows its worker on the task's thread only
     return out
 
 
-def _run_batch(task: StudyTask, fmu_bytes, samples) -> dict:
+def _run_batch(task: StudyTask, fmu_bytes, samples, folder: Path) -> dict:
     records: list[dict] = []
     setup_s = run_s = loop_s = 0.0
     setups = 0
@@ -230,7 +233,7 @@ def _run_batch(task: StudyTask, fmu_bytes, samples) -> dict:
         for label, variant in task.variants.items():
             record = {"index": int(index), "variant": label}
             try:
-                runner, spent = _runner(task, fmu_bytes)
+                runner, spent = _runner(task, fmu_bytes, folder)
             except SmsiError as e:
                 record["error"] = f"cannot set up the instances: {e}"
                 records.append(record)
