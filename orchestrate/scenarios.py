@@ -10,8 +10,8 @@ holding SystemStructure.ssd, or a .ssp archive (extracted, safely, to a folder t
 """
 from __future__ import annotations
 
+import importlib.resources
 import os
-import sys
 from pathlib import Path
 from typing import Union
 
@@ -25,15 +25,20 @@ PathLike = Union[str, os.PathLike]
 SSD_FILE_NAME = "SystemStructure.ssd"
 DEFAULT_SCENARIO = "smsi"
 
-_PACKAGE_DIR = Path(__file__).resolve().parent
+_CHECKOUT = Path(__file__).resolve().parent.parent / "ssp"   # an editable install made before smsi.ssp existed
 
 
 def _candidates() -> list[Path]:
-    return [
-        _PACKAGE_DIR.parent / "ssp",                     # source checkout / editable install
-        _PACKAGE_DIR / "ssp",                            # if shipped as package data
-        Path(sys.prefix) / "share" / "smsi" / "ssp",     # if shipped as data files
-    ]
+    """The installed package data of smsi.ssp (any install: venv, --user, a prefix, editable), then the
+    source checkout's ssp/ folder."""
+    found = []
+    try:
+        root = importlib.resources.files("smsi.ssp")
+    except ModuleNotFoundError:
+        root = None
+    if isinstance(root, Path):                        # installed as files (not inside a zip)
+        found.append(root)
+    return found + [_CHECKOUT]
 
 
 def ssp_root() -> Path:
@@ -41,10 +46,8 @@ def ssp_root() -> Path:
     for c in _candidates():
         if c.is_dir() and any((d / SSD_FILE_NAME).is_file() for d in c.iterdir() if d.is_dir()):
             return c
-    raise SmsiError("the bundled scenarios (ssp/ folder) are not installed; looked in "
+    raise SmsiError("the bundled scenarios (package smsi.ssp) are not installed; looked in "
                     + ", ".join(str(c) for c in _candidates()))
-
-
 
 
 def _description(ssd: Path) -> str:

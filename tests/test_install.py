@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import site
 import subprocess
 import sys
 from pathlib import Path
@@ -136,35 +137,85 @@ def test_build_without_gcc(tmp_path):
     assert out.returncode == 2 and out.stderr.startswith("smsi: error: the native FMUs (plant_c, controller_c")
 
 
-@pytest.mark.parametrize("name", ["smsi"])
-def test_non_editable_install_runs_a_scenario(tmp_path, name):
-    """A wheel install (not editable) into a fresh virtual environment runs a bundled scenario from
-    another folder: the installed smsi.fmus / smsi.orchestrate packages, the scenarios under
-    share/smsi/ssp and the FMU build all work from site-packages."""
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    """The project's wheel, built from a copy of the checkout (setuptools writes build/ and *.egg-info
+    into the source tree)."""
     repo = Path(__file__).resolve().parent.parent
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
-    py = venv / "bin" / "python"
-    wheel_dir = tmp_path / "wheel"
-    # setuptools builds in the source tree (build/, *.egg-info): build from a copy, not the checkout
-    source = tmp_path / "source"
+    tmp = tmp_path_factory.mktemp("wheel")
+    source = tmp / "source"
     shutil.copytree(repo, source, ignore=shutil.ignore_patterns(
         ".git", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis"))
-    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
-                            "-w", str(wheel_dir), str(source)], capture_output=True, text=True)
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp / "dist"),
+                            str(source)], capture_output=True, text=True)
     assert built.returncode == 0, built.stderr
-    wheel = next(wheel_dir.glob("smsi-*.whl"))
-    inst = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "-q", "--force-reinstall", str(wheel)],
-                          capture_output=True, text=True)
-    assert inst.returncode == 0, inst.stderr
+    return next((tmp / "dist").glob("smsi-*.whl"))
+
+
+def these_site_packages() -> str:
+    """A .pth file's lines adding this interpreter's site-packages (where the dependencies are) to
+    another environment, after its own: lines of a .pth are only paths, so the .pth files in those
+    folders (this checkout's editable install) are not run there."""
+    return "".join(f"{p}\n" for p in site.getsitepackages())
+
+
+def check_installed_run(smsi_exe: Path, py: Path, inside: Path, env: dict, tmp_path: Path) -> None:
+    """From an empty folder: the installed packages and scenarios are the ones under `inside`, and the
+    bundled smsi scenario runs, writing nothing but its --out folder."""
     work = tmp_path / "work"
     work.mkdir()
-    env = env_with(tmp_path / "cache")
     env.pop("PYTHONPATH", None)
-    where = subprocess.run([str(py), "-c", "import smsi.orchestrate as o; print(o.__file__)"], cwd=work, env=env,
-                           capture_output=True, text=True)
-    assert str(venv) in where.stdout, where.stdout + where.stderr
-    out = subprocess.run([str(venv / "bin" / "smsi"), "run", name, "--stop-time", "0.02", "--out", "o"],
+    where = subprocess.run([str(py), "-c", "import smsi.orchestrate as o, smsi.orchestrate.scenarios as s; "
+                            "print(o.__file__); print(s.ssp_root())"],
+                           cwd=work, env=env, capture_output=True, text=True)
+    assert where.returncode == 0, where.stderr
+    package, scenarios = where.stdout.splitlines()
+    assert Path(package).is_relative_to(inside) and Path(scenarios).is_relative_to(inside), where.stdout
+    out = subprocess.run([str(smsi_exe), "run", "smsi", "--stop-time", "0.02", "--out", "o"],
                          cwd=work, env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert sorted(p.name for p in work.iterdir()) == ["o"]
+    assert (work / "o" / "results.csv").is_file()
+
+
+@pytest.mark.slow
+def test_non_editable_install_runs_a_scenario(tmp_path, wheel):
+    """The wheel installed (not editable) into a fresh virtual environment: the installed smsi.fmus /
+    smsi.orchestrate packages, the scenarios (smsi.ssp's package data) and the FMU build all work
+    from site-packages. The venv sees the dependencies of the interpreter running the tests through
+    a .pth file, so this works whether the tests run in a venv or not."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    (site_dir,) = subprocess.run([str(py), "-c", "import site; print(*site.getsitepackages())"],
+                                 capture_output=True, text=True, check=True).stdout.split()
+    Path(site_dir, "smsi-test-dependencies.pth").write_text(these_site_packages())
+    inst = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q",
+                           str(wheel)], capture_output=True, text=True)
+    assert inst.returncode == 0, inst.stderr
+    check_installed_run(venv / "bin" / "smsi", py, venv, env_with(tmp_path / "cache"), tmp_path)
+
+
+@pytest.mark.slow
+def test_user_install_runs_a_scenario(tmp_path, wheel):
+    """`pip install --user` of the wheel (HOME and PYTHONUSERBASE in the test's folder), by the base
+    interpreter: the scenarios are found in the user site, not under sys.prefix (where the old
+    share/smsi/ssp data files would have been looked for)."""
+    base_python = Path(getattr(sys, "_base_executable", sys.executable))
+    home, userbase = tmp_path / "home", tmp_path / "userbase"
+    home.mkdir()
+    env = env_with(tmp_path / "cache")
+    # a Debian interpreter refuses --user installs (PEP 668) unless told: this one goes into the test's folder
+    env.update(HOME=str(home), PYTHONUSERBASE=str(userbase), PIP_BREAK_SYSTEM_PACKAGES="1")
+    env.pop("PYTHONPATH", None)
+    env.pop("VIRTUAL_ENV", None)
+    user_site = subprocess.run([str(base_python), "-c", "import site; print(site.getusersitepackages())"],
+                               env=env, capture_output=True, text=True, check=True).stdout.strip()
+    assert Path(user_site).is_relative_to(userbase), user_site
+    Path(user_site).mkdir(parents=True)
+    Path(user_site, "smsi-test-dependencies.pth").write_text(these_site_packages())
+    inst = subprocess.run([sys.executable, "-m", "pip", "--python", str(base_python), "install", "--user",
+                           "--no-deps", "--no-warn-script-location", "-q", str(wheel)],
+                          env=env, capture_output=True, text=True)
+    assert inst.returncode == 0, inst.stderr
+    check_installed_run(userbase / "bin" / "smsi", base_python, userbase, env, tmp_path)
