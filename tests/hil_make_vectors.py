@@ -1,4 +1,4 @@
-"""Writes fmus/hil/vectors.txt: the rig link's fixed test vectors (python tests/hil_make_vectors.py).
+"""Writes tests/fixtures/hil_vectors.txt: the rig link's fixed test vectors (python tests/hil_make_vectors.py).
 
 The datagrams are assembled here byte by byte from the README's tables with struct and hmac, not
 with fmus/hil/protocol.py, so the file checks the implementations (Python and C) against the
@@ -25,7 +25,7 @@ import hmac
 import struct
 from pathlib import Path
 
-OUT = Path(__file__).resolve().parent.parent / "fmus" / "hil" / "vectors.txt"
+OUT = Path(__file__).resolve().parent / "fixtures" / "hil_vectors.txt"
 
 HELLO, WELCOME, COMMAND, REPORT, BYE = 1, 2, 3, 4, 5
 SIGNED = 1

@@ -1,4 +1,4 @@
-"""Reads fmus/hil/vectors.txt (format: tests/hil_make_vectors.py) and runs it against the Python side.
+"""Reads tests/fixtures/hil_vectors.txt (format: tests/hil_make_vectors.py) and runs it against the Python side.
 
 The C side reads the same file in tests/c/hil_vectors.c; both report a failure as 'NAME: what'.
 """
@@ -9,7 +9,7 @@ from pathlib import Path
 from smsi.fmus.hil import protocol as p
 from smsi.fmus.hil.rig_link import RigLink
 
-VECTORS = Path(__file__).resolve().parent.parent / "fmus" / "hil" / "vectors.txt"
+VECTORS = Path(__file__).resolve().parent / "fixtures" / "hil_vectors.txt"
 
 
 def statements(path=VECTORS):

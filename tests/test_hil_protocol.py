@@ -25,7 +25,7 @@ from smsi.orchestrate.secrets import shown_parameters, shown_sets
 
 def test_vectors_file_is_what_the_generator_writes():
     assert hil_vectors.VECTORS.read_text() == hil_make_vectors.main(), \
-        "fmus/hil/vectors.txt is stale: run python tests/hil_make_vectors.py"
+        "tests/fixtures/hil_vectors.txt is stale: run python tests/hil_make_vectors.py"
 
 
 def test_digest_vectors_fips_180_4_and_rfc_4231():

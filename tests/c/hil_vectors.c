@@ -1,4 +1,4 @@
-/* Runs fmus/hil/vectors.txt against the C pair (format: tests/hil_make_vectors.py).
+/* Runs tests/fixtures/hil_vectors.txt against the C pair (format: tests/hil_make_vectors.py).
  *     hil_vectors PATH/vectors.txt     prints each failure as "NAME: what" and exits 1 if any
  * Compiled and run by tests/test_hil_c.py (also with -fsanitize=address,undefined). */
 #include "smsi_rig_link.h"
