@@ -13,14 +13,16 @@ from pathlib import Path
 
 from .errors import SmsiError
 from .outputs import output_file, output_folder, plot_suffixes
+from .scenarios import DEFAULT_SCENARIO
 
 
 def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "run", help="run a system (scenario name, .ssd, folder or .ssp) and write results into a folder",
         description="Run a co-simulation: DIR/results.mcap, results.csv, summary.json, panels.png.")
-    p.add_argument("system", nargs="?", default="smsi",
-                   help="bundled scenario name (default: smsi), .ssd file, folder with SystemStructure.ssd, or .ssp")
+    p.add_argument("system", nargs="?", default=DEFAULT_SCENARIO,
+                   help=f"bundled scenario name (default: {DEFAULT_SCENARIO}), .ssd file, folder with "
+                        f"SystemStructure.ssd, or .ssp")
     p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder")
     p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
                    help="run component C with another FMU (same connectors); repeatable")

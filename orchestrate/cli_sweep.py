@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .errors import SmsiError
 from .outputs import output_folder
+from .scenarios import DEFAULT_SCENARIO
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -42,8 +43,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     m = sub.add_parser("montecarlo", help="full co-simulations with perturbed parameters, on dask",
                        description="Monte Carlo co-simulation: DIR/samples.csv (every run), summary.json "
                                    "(percentiles per shaper, failures), distributions.png.")
-    m.add_argument("system", nargs="?", default="smsi",
-                   help="bundled scenario name (default: smsi), .ssd file, folder or .ssp")
+    m.add_argument("system", nargs="?", default=DEFAULT_SCENARIO,
+                   help=f"bundled scenario name (default: {DEFAULT_SCENARIO}), .ssd file, folder or .ssp")
     m.add_argument("--samples", type=int, required=True, metavar="N")
     m.add_argument("--vary", action="append", default=[], metavar="C.V=SPEC",
                    help="a varied Real parameter: C.V=+-P%% (uniform about the configured value), "
