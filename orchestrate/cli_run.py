@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .errors import SmsiError
 from .outputs import output_file, output_folder, plot_suffixes
+from .cli_types import positive_seconds
 from .scenarios import DEFAULT_SCENARIO
 
 
@@ -34,8 +35,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
                         "(a later one for the same variable wins)")
     p.add_argument("--parameters", type=Path, metavar="F.ssv",
                    help="parameter set applied over the SSD bindings (names COMPONENT.VARIABLE)")
-    p.add_argument("--stop-time", type=float, metavar="S")
-    p.add_argument("--step", type=float, metavar="H", help="base communication step (s)")
+    p.add_argument("--stop-time", type=positive_seconds, metavar="S")
+    p.add_argument("--step", type=positive_seconds, metavar="H", help="base communication step (s)")
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
     p.add_argument("--no-log", action="store_true",
                    help="write no results (summary.json only): for timing runs")

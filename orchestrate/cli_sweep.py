@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .errors import SmsiError
 from .outputs import output_folder
+from .cli_types import positive_seconds
 from .scenarios import DEFAULT_SCENARIO
 
 
@@ -66,8 +67,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     m.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
                    help="a fixed override for every run; repeatable")
     m.add_argument("--parameters", type=Path, metavar="F.ssv")
-    m.add_argument("--stop-time", type=float, metavar="S")
-    m.add_argument("--step", type=float, metavar="H")
+    m.add_argument("--stop-time", type=positive_seconds, metavar="S")
+    m.add_argument("--step", type=positive_seconds, metavar="H")
     m.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
     m.set_defaults(handler=cmd_montecarlo)
     return p

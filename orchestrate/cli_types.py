@@ -1,5 +1,5 @@
 """argparse types for values the command line takes, checked when the arguments are parsed (one line,
-exit 2, through cli.OneLineParser): numbers that must be finite, UDP ports. Paths are in outputs.py."""
+exit 2, through cli.OneLineParser): numbers that must be finite, times that must be positive, UDP ports. Paths are in outputs.py."""
 from __future__ import annotations
 
 import argparse
@@ -14,6 +14,15 @@ def finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return value
+
+
+def positive_seconds(text: str) -> float:
+    """A finite time > 0 (--stop-time, --step): refused here, naming the flag, not later by the time
+    grid, which could only name the SSD."""
+    value = finite_float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
     return value
 
 
