@@ -85,14 +85,21 @@ def cmd_run(args) -> int:
     if m:
         keys = ("hub_final", "hub_overshoot", "settling_time", "tip_peak", "tip_residual_peak",
                 "torque_min", "torque_max", "torque_asymmetry")
-        print("  " + ", ".join(f"{k}={m[k]:.4g}" if isinstance(m.get(k), float) else f"{k}={m.get(k)}"
-                               for k in keys if k in m))
+        print("  " + ", ".join(f"{k}={metric_text(k, m[k])}" for k in keys if k in m))
     if "timing" in s:
         t = s["timing"]
         print(f"  real time x{t['factor']:g}: lateness p50 {t['lateness_p50'] * 1e6:.0f} us, p99 "
               f"{t['lateness_p99'] * 1e6:.0f} us, max {t['lateness_max'] * 1e3:.3g} ms, {t['overruns']} overruns")
     print(f"  results in {args.out}")
     return 0
+
+
+def metric_text(name: str, value) -> str:
+    """A metric as the run's summary line shows it: 4 significant digits; a settling time of None (the
+    hub is outside the band at the end of the run) as 'not settled'."""
+    if value is None and name == "settling_time":
+        return "not settled"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def cmd_compare(args) -> int:

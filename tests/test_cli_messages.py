@@ -17,6 +17,21 @@ from smsi.orchestrate.cli_run import metric_text
 from smsi.orchestrate.run_log import read_log
 
 
+def test_a_settling_time_that_never_came_prints_as_not_settled():
+    assert metric_text("settling_time", None) == "not settled"
+    assert metric_text("settling_time", 1.02834) == "1.028"
+    assert metric_text("hub_final", 1.5707963) == "1.571"
+
+
+def test_the_summary_line_of_a_run_that_does_not_settle(fmu_dir, tmp_path, capsys, monkeypatch):
+    """pd after 0.3 s is still on its way: the hub is outside the 2 % band at the end."""
+    monkeypatch.setenv("SMSI_FMU_DIR", str(fmu_dir))
+    assert main(["run", "pd", "--stop-time", "0.3", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "settling_time=not settled," in out and "None" not in out
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["metrics"]["settling_time"] is None
+
+
 @pytest.mark.parametrize("value,why", [("-1", "must be a positive number of seconds, got -1"),
                                        ("0", "must be a positive number of seconds, got 0"),
                                        ("nan", "must be finite, got nan")])
