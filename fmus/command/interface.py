@@ -34,8 +34,8 @@ INTERFACE = Interface(
         real_output("command", 0, "The command (hub angle reference) at the communication point: "
                                   "offset + profile(t)", "rad", initial_dependencies=_PROFILE_PARAMETERS),
         parameter("profile", 1, _D.kind, "Shape of the command", enumeration=PROFILE),
-        parameter("amplitude", 2, _D.amplitude, "Size of the slew (the paper's 90 degrees: 1.5708 rad)",
-                  "rad"),
+        parameter("amplitude", 2, _D.amplitude, "Size of the slew (the paper's 90 degrees: pi/2 rad, which "
+                                                "it prints as 1.5708)", "rad"),
         parameter("start_time", 3, _D.start_time, "When the step, ramp or smooth slew starts", "s"),
         parameter("duration", 4, _D.duration, "Duration of the ramp or smooth slew (> 0)", "s"),
         parameter("offset", 5, _D.offset, "Added to every profile", "rad"),

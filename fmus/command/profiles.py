@@ -52,7 +52,7 @@ class Profile:
     The offset is added to every profile.
     """
     kind: str = "step"
-    amplitude: float = 1.5708
+    amplitude: float = math.pi / 2      # the paper's 90 degree slew, as the bundled scenarios bind it
     start_time: float = 0.0
     duration: float = 1.0
     offset: float = 0.0

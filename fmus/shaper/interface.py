@@ -6,9 +6,15 @@ shaper is added. The command it shapes is the hub angle command, so command and 
 """
 from __future__ import annotations
 
+import math
+
 from ..interface import DefaultExperiment, Enumeration, Interface, Item, parameter, real_input, real_output
 
 MAX_MODES = 4
+# The default mode: the paper's sliding-mode loop, damped 31.072 rad/s at zeta 5.3e-4, as undamped
+# frequency (31.0720044 rad/s): the value the bundled scenarios design for (ssp/make_scenarios.py WN_SM).
+ZETA1 = 5.3e-4
+WN1 = 31.072 / math.sqrt(1 - ZETA1 * ZETA1)
 
 
 def _shaper_types() -> tuple[Item, ...]:
@@ -48,9 +54,9 @@ INTERFACE = Interface(
         parameter("initial_command", 7, 0.0, "The command before the start time (the system is at rest "
                                              "there)", "rad"),
         *[v for i in range(1, MAX_MODES + 1) for v in (
-            parameter(f"wn{i}", 6 + 2 * i, 31.072 if i == 1 else 0.0,
+            parameter(f"wn{i}", 6 + 2 * i, WN1 if i == 1 else 0.0,
                       f"Undamped natural frequency of mode {i}", "rad/s"),
-            parameter(f"zeta{i}", 7 + 2 * i, 5.3e-4 if i == 1 else 0.0,
+            parameter(f"zeta{i}", 7 + 2 * i, ZETA1 if i == 1 else 0.0,
                       f"Damping ratio of mode {i}, in [0, 1)", "1", min=0.0))],
     ),
 )
