@@ -127,8 +127,14 @@ def build_into(directory: Path, parts: Sequence[str], validate: bool = True,
     return built
 
 
-def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Path:
-    """The folder holding the project's FMUs, building the parts missing there first.
+def building_message(directory: Path, parts: Sequence[str]) -> str:
+    """The one line a run that builds FMUs first prints (the build takes a while, once)."""
+    return f"smsi: building the FMUs once into {directory} ({', '.join(parts)}); later runs reuse them"
+
+
+def ensure_fmus(directory: Path | None = None, quiet: bool = False) -> Path:
+    """The folder holding the project's FMUs, building the parts missing there first (saying so in
+    one line on stderr, building_message, unless ``quiet``).
 
     In the cache a folder's FMUs are current by construction (its name is the source key); in
     $SMSI_FMU_DIR (or ``directory``) existing FMUs are used as they are. Without gcc, the C parts stay
@@ -140,10 +146,8 @@ def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Pat
     if len(buildable) < len(missing):
         _warn_no_gcc(directory)
     if buildable:
-        if quiet is None:
-            quiet = not sys.stderr.isatty()
         if not quiet:
-            print(f"building FMUs into {directory}: {', '.join(buildable)}", file=sys.stderr)
+            print(building_message(directory, buildable), file=sys.stderr, flush=True)
         build_into(directory, buildable, only_missing=True)
     return directory
 

@@ -32,6 +32,19 @@ def test_the_summary_line_of_a_run_that_does_not_settle(fmu_dir, tmp_path, capsy
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["metrics"]["settling_time"] is None
 
 
+def test_building_fmus_says_so_in_one_line(fmu_dir, tmp_path, capsys):
+    """One part missing from a folder: building it prints one line naming the folder and the part."""
+    folder = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, folder)
+    (folder / "command.fmu").unlink()
+    assert fmu_store.ensure_fmus(folder) == folder
+    assert capsys.readouterr().err.splitlines() == [
+        f"smsi: building the FMUs once into {folder} (command); later runs reuse them"]
+    assert (folder / "command.fmu").is_file()
+    fmu_store.ensure_fmus(folder)                                  # nothing missing: nothing said
+    assert capsys.readouterr().err == ""
+
+
 @pytest.mark.parametrize("value,why", [("-1", "must be a positive number of seconds, got -1"),
                                        ("0", "must be a positive number of seconds, got 0"),
                                        ("nan", "must be finite, got nan")])

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from smsi.orchestrate import fmu_store
-from smsi.orchestrate.build import ALL_PARTS, PYTHON_PARTS, validate_fmu
+from smsi.orchestrate.build import ALL_PARTS, C_PARTS, PYTHON_PARTS, validate_fmu
 
 
 def env_with(cache: Path, path: str | None = None) -> dict:
@@ -51,11 +51,11 @@ def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_pat
         d.mkdir()
     run = ["run", "pd", "--stop-time", "0.01", "--out", "out"]
 
-    # 1. no gcc: one clear line, the Python FMUs are built and the run works
+    # 1. no gcc: one clear line, the Python FMUs are built (one line says so) and the run works
     out = smsi(run, first, env_with(cache, path_without_gcc(tmp_path)))
     assert out.returncode == 0, out.stderr
-    assert out.stderr.splitlines() == [fmu_store.NO_GCC_MESSAGE]
     where = cached_dir(cache)
+    assert out.stderr.splitlines() == [fmu_store.NO_GCC_MESSAGE, fmu_store.building_message(where, PYTHON_PARTS)]
     assert where.name == fmu_store.source_key()
     assert sorted(p.stem for p in where.glob("*.fmu")) == sorted(PYTHON_PARTS)
     assert not (first / "build").exists() and sorted(p.name for p in first.iterdir()) == ["out"]
@@ -63,7 +63,8 @@ def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_pat
     # 2. with gcc, from another folder: only the C plant is built, the others are reused
     stamps = {p.name: p.stat().st_mtime_ns for p in where.glob("*.fmu")}
     out = smsi(run, second, env_with(cache))
-    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.splitlines() == [fmu_store.building_message(where, C_PARTS)]
     assert sorted(p.stem for p in where.glob("*.fmu")) == sorted(ALL_PARTS)
     assert all(where.joinpath(n).stat().st_mtime_ns == t for n, t in stamps.items())
     assert validate_fmu(where / "plant_c.fmu") == []
