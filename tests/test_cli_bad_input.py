@@ -74,7 +74,7 @@ def test_an_output_under_a_file_or_where_nothing_can_be_made(smsi, afile):
 
 def test_argument_errors_are_one_line(smsi):
     one_line(*smsi("run", "smsi", "--out", "r", "--stop-time", "abc"), "run: argument --stop-time",
-             "invalid float value: 'abc'")
+             "'abc' is not a number")
     one_line(*smsi("run", "smsi", "--algorithm", "foo", "--out", "r"), "run: argument --algorithm")
     one_line(*smsi("run", "smsi"), "run: the following arguments are required: --out")
     one_line(*smsi("design", "shaper", "--type", "zvd", "--mode", "-5:0.01"),
