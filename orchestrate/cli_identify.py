@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,8 @@ def cmd_identify(args) -> int:
         if given:
             raise SmsiError(f"identify: {', '.join(given)} only go with --shaper TYPE")
     log = read_log(args.log)
+    for note in log.notes:
+        print(f"smsi: warning: {note}", file=sys.stderr)
     y_all = log.signal(args.signal)
     t = np.asarray(log.data["time"], dtype=float)
     t_from, t_to, how = _window(log, t, args.t_from, args.t_to)

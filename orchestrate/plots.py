@@ -30,33 +30,42 @@ ARC = ("plant.tip_arc", "tip_arc")
 REFERENCE = ("shaper.reference", "reference")
 
 
-def read_results(path) -> dict[str, np.ndarray]:
-    """results.csv (a file or a run directory) -> {'time': array, 'plant.hub_angle': array, ...}."""
+def read_results(path, notes: list[str] | None = None) -> dict[str, np.ndarray]:
+    """results.csv (a file or a run directory) -> {'time': array, 'plant.hub_angle': array, ...}.
+
+    A file whose last row is cut short (no line end: its run was killed while writing) is an error,
+    or, given ``notes``, read without that row and a line saying so appended to ``notes``."""
     path = Path(path)
     if path.is_dir():
         path = path / "results.csv"
     if not path.is_file():
         raise SmsiError(f"no results.csv in {path.parent}" if path.name == "results.csv" else f"not found: {path}")
     with open(path, newline="") as f:
-        reader = csv.reader(f)
-        try:
-            header = next(reader)
-        except StopIteration:
-            raise SmsiError(f"{path}: empty file") from None
-        rows = []
-        for r in reader:
-            if not r:
-                continue
-            if len(r) != len(header):
-                raise SmsiError(f"{path}:{reader.line_num}: not a results table: {len(r)} values in a row "
-                                f"of {len(header)} columns")
-            rows.append(r)
+        lines = list(csv.reader(f))
+    with open(path, "rb") as f:
+        cut = f.seek(0, 2) > 0 and f.seek(-1, 2) >= 0 and f.read(1) != b"\n"
+    if not lines:
+        raise SmsiError(f"{path}: empty file")
+    header, rows = lines[0], lines[1:]
+    if cut and rows:
+        if notes is None:
+            raise SmsiError(f"{path}: the last row is cut short (its run did not finish writing the file)")
+        rows.pop()
+    for number, r in enumerate(rows, start=2):
+        if r and len(r) != len(header):
+            raise SmsiError(f"{path}:{number}: not a results table: {len(r)} values in a row "
+                            f"of {len(header)} columns")
+    rows = [r for r in rows if r]
     if "time" not in header:
         raise SmsiError(f"{path}: no 'time' column")
     try:
         data = np.array([[float(x) for x in r] for r in rows], dtype=float).reshape(len(rows), len(header))
     except ValueError as e:
         raise SmsiError(f"{path}: not a results table: {e}") from None
+    if cut and notes is not None and len(rows):
+        notes.append(f"{path}: the results are truncated (its run did not finish writing them, e.g. killed): "
+                     f"read the {len(rows)} complete rows, t = {data[0, header.index('time')]:g} to "
+                     f"{data[-1, header.index('time')]:g} s")
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
@@ -151,7 +160,7 @@ def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None,
         if labels is None and summary.get("scenario") and sum(
                 _summary(Path(o)).get("scenario") == summary["scenario"] for o in run_dirs) > 1:
             label = d.name
-        series = panel_series(read_results(d), summary)
+        series = panel_series(read_results(d, notes), summary)
         if not len(series["time"]):
             raise SmsiError(f"compare: {d}: results.csv holds no rows")
         missing = [title for key, title, _ in _PANELS if series.get(key) is None]

@@ -25,6 +25,7 @@ class RunLog:
     path: Path
     data: dict[str, np.ndarray]
     parameters: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)       # what the reader had to say (a truncated log)
 
     @property
     def signals(self) -> list[str]:
@@ -55,7 +56,8 @@ def read_log(path) -> RunLog:
 def _read_csv(path: Path) -> RunLog:
     from .plots import read_results
 
-    data = read_results(path)                        # has a 'time' column
+    notes: list[str] = []
+    data = read_results(path, notes)                 # has a 'time' column
     if not len(data["time"]):
         raise SmsiError(f"{path}: the log holds no rows")
     params = {}
@@ -65,7 +67,7 @@ def _read_csv(path: Path) -> RunLog:
             params = dict(json.loads(summary.read_text()).get("parameters") or {})
         except (OSError, ValueError):
             params = {}
-    return RunLog(path, data, params)
+    return RunLog(path, data, params, notes)
 
 
 def _literal(text: str):
@@ -76,29 +78,53 @@ def _literal(text: str):
 
 
 def _read_mcap(path: Path) -> RunLog:
-    from mcap.reader import make_reader
+    """Read the records in file order (mcap's stream reader), so that a log whose run was killed
+    (SIGKILL: no summary, no footer, a chunk cut short) gives the points of its complete chunks and a
+    note saying it is truncated, instead of the mcap library's error about the record it cut."""
+    from mcap.records import Channel, Footer, Message, Metadata
+    from mcap.stream_reader import StreamReader
 
+    topics: dict[int, str] = {}
     columns: dict[str, dict[str, list]] = {}
     times: dict[str, list[int]] = {}
     params: dict = {}
+    complete = False
+    damage = None
     try:
         with open(path, "rb") as f:
-            reader = make_reader(f)
-            for _schema, channel, message in reader.iter_messages():
-                values = json.loads(message.data)
-                comp = channel.topic
-                times.setdefault(comp, []).append(message.log_time)
-                cols = columns.setdefault(comp, {})
-                for k, v in values.items():
-                    cols.setdefault(k, []).append(np.nan if v is None else float(v))
-        with open(path, "rb") as f:
-            for record in make_reader(f).iter_metadata():
-                if record.name == "parameters":
-                    params = {k: _literal(v) for k, v in record.metadata.items()}
-    except SmsiError:
-        raise
-    except Exception as e:   # the mcap package raises its own exception types for damaged files
-        raise SmsiError(f"{path}: cannot read the MCAP log: {' '.join(str(e).split())}") from None
+            try:
+                for record in StreamReader(f).records:
+                    if isinstance(record, Channel):
+                        topics[record.id] = record.topic
+                    elif isinstance(record, Message):
+                        comp = topics[record.channel_id]
+                        values = json.loads(record.data)
+                        times.setdefault(comp, []).append(record.log_time)
+                        cols = columns.setdefault(comp, {})
+                        for k, v in values.items():
+                            cols.setdefault(k, []).append(np.nan if v is None else float(v))
+                    elif isinstance(record, Metadata) and record.name == "parameters":
+                        params = {k: _literal(v) for k, v in record.metadata.items()}
+                    elif isinstance(record, Footer):
+                        complete = True
+            except Exception as e:  # noqa: BLE001  (the mcap package's own types for a damaged record)
+                damage = " ".join(str(e).split()) or type(e).__name__
+    except OSError as e:
+        raise SmsiError(f"{path}: cannot read the MCAP log: {e.strerror or e}") from None
+    notes = []
+    if damage is not None or not complete:
+        if not times:
+            raise SmsiError(f"{path}: the MCAP log is damaged or truncated and holds no complete message"
+                            + (f" ({damage})" if damage else ""))
+        n = min(len(v) for v in times.values())              # the points every channel has
+        ref = next(iter(times.values()))[:n]
+        for comp in times:
+            if times[comp][:n] != ref:
+                raise SmsiError(f"{path}: channel '{comp}' is logged at other times than the others")
+            times[comp] = ref
+            columns[comp] = {k: v[:n] for k, v in columns[comp].items()}
+        notes.append(f"{path}: the MCAP log is truncated (its run did not finish writing it, e.g. killed): "
+                     f"read the {n} complete points, t = {ref[0] / 1e9:g} to {ref[-1] / 1e9:g} s")
     if not times:
         raise SmsiError(f"{path}: the MCAP log holds no messages")
     ref = next(iter(times.values()))
@@ -110,7 +136,7 @@ def _read_mcap(path: Path) -> RunLog:
             if len(v) != len(ref):
                 raise SmsiError(f"{path}: '{comp}.{k}' is missing from some messages")
             data[f"{comp}.{k}"] = np.asarray(v, dtype=float)
-    return RunLog(path, data, params)
+    return RunLog(path, data, params, notes)
 
 
 __all__ = ["RunLog", "read_log"]
