@@ -35,7 +35,7 @@ C_PARTS = tuple(NATIVE_PARTS)
 ALL_PARTS = PYTHON_PARTS + C_PARTS
 
 # Modules of fmus/<part>/ that are design-time only and stay out of the FMU.
-_NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
+_NOT_BUNDLED = {"__init__.py", "calibrate.py", "report.py"}
 # Modules of fmus/ itself that every Python FMU bundles (stdlib and pythonfmu only).
 _SHARED = ("fmu_support.py", "interface.py")
 

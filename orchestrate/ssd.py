@@ -80,7 +80,6 @@ FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
 PARAMETER_SET_MIME_TYPE = "application/x-ssp-parameter-set"
 
 SMSI_ANNOTATION = "org.smsi.master"
-NS_SMSI = "https://smsi.example/ssp/master"
 OSP_ANNOTATION = "com.opensimulationplatform"
 NS_OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 

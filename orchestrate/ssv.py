@@ -136,11 +136,6 @@ def read_ssv(path: PathLike, validate: bool = True) -> dict[str, Value]:
     return {p.name: p.value for p in read_parameters(path, validate)}
 
 
-def parameter_set_name(path: PathLike) -> str:
-    """The name attribute of a .ssv file's ParameterSet."""
-    return _read_tree(path, validate=False).get("name", "")
-
-
 def ssv_type(value: Value) -> str:
     """The SSV type a Python value is written as (bool before int: bool is an int in Python)."""
     if isinstance(value, bool) or type(value).__name__ in ("bool", "bool_"):

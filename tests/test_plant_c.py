@@ -1,4 +1,4 @@
-"""The C-source plant FMU plant_c (fmus/plant/c, fmus/plant/build_c.py).
+"""The C-source plant FMU plant_c (fmus/plant/c, built by fmus/c_fmu.py build_native).
 
 It must be a drop-in for the Python plant FMU: same variable names, same numbers, same messages.  Checked
 here against two references: the project's Python model (fmus.plant.models + zoh + linalg, what the
@@ -27,8 +27,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime)
 from fmpy.validation import validate_fmu
 
-from smsi.fmus.plant import build_c
-from smsi.fmus.plant.build_c import build_plant_c
+from smsi.fmus.c_fmu import NATIVE_PARTS, build_native
 from smsi.fmus.plant.interface import INTERFACE
 from smsi.fmus.plant.params import DEFAULTS, MAX_MODES, PhysicalParams
 
@@ -44,7 +43,7 @@ NAN, INF = float("nan"), float("inf")
 
 @pytest.fixture(scope="session")
 def c_fmu(tmp_path_factory) -> Path:
-    return build_plant_c(tmp_path_factory.mktemp("plant_c") / "plant_c.fmu")
+    return build_native("plant_c", tmp_path_factory.mktemp("plant_c") / "plant_c.fmu")
 
 
 @pytest.fixture(scope="session")
@@ -54,7 +53,7 @@ def c_unzipped(c_fmu, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def source_fmu(tmp_path_factory) -> Path:
-    return build_plant_c(tmp_path_factory.mktemp("plant_c_src") / "plant_c.fmu", with_binary=False)
+    return build_native("plant_c", tmp_path_factory.mktemp("plant_c_src") / "plant_c.fmu", with_binary=False)
 
 
 @pytest.fixture(scope="session")
@@ -303,7 +302,8 @@ def test_archive_layout(c_fmu, source_fmu):
     md = read_model_description(str(c_fmu))
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     from smsi.fmus.c_fmu import c_files
-    compiled, shipped = c_files(build_c.C_DIR, build_c.C_SOURCES, build_c.C_HEADERS, build_c.SHARED)
+    native = NATIVE_PARTS["plant_c"]
+    compiled, shipped = c_files(native.c_dir, native.sources, native.headers, native.shared)
     assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "linalg.c", "pyrepr.c"])
     with zipfile.ZipFile(c_fmu) as zf:
         names = set(zf.namelist())
