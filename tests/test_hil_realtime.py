@@ -130,6 +130,7 @@ def timing_messages(mcap_path):
         return [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/timing"])]
 
 
+@pytest.mark.slow
 def test_realtime_run_of_the_simulated_plant(fmu_dir, tmp_path):
     out = tmp_path / "rt"
     t0 = time.monotonic()
@@ -154,6 +155,7 @@ def test_an_ordinary_run_has_no_timing_channel(fmu_dir, tmp_path):
     assert timing_messages(tmp_path / "results.mcap") == [] and "timing" not in h.summary(tmp_path)
 
 
+@pytest.mark.slow
 def test_strict_is_one_line_and_keeps_the_results(fmu_dir, tmp_path):
     done = h.run_smsi(["run", "smsi", "--out", tmp_path, "--stop-time", "0.5", "--realtime", "--strict", "1e-9"],
                       h.env_for(fmu_dir))
@@ -182,6 +184,7 @@ def _wait_until_logging(p, csv_path, size=20000, within=60.0) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_sigterm_ends_a_realtime_run_cleanly(fmu_dir, tmp_path):
     with h.popen_smsi(["run", "smsi", "--out", tmp_path, "--stop-time", "30", "--realtime"], h.env_for(fmu_dir)) as p:
         _wait_until_logging(p, tmp_path / "results.csv")

@@ -54,6 +54,7 @@ def fmu_errors(report: str) -> list[list[str]]:
     return [r for r in records if any("/binaries/linux64/" in x for x in r)]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind (Debian: valgrind)")
 def test_memcheck_sees_pythonfmus_exit_write_into_freed_memory_only_without_the_release(fmu_dir):
     env = dict(os.environ, PYTHONMALLOC="malloc")        # Python's own allocator confuses memcheck

@@ -138,6 +138,7 @@ def test_sample_metrics_equal_smsi_run(system, tmp_path):
     assert zv["metrics"]["torque_max"] != ei["metrics"]["torque_max"]     # the shaper type really changed
 
 
+@pytest.mark.slow
 def test_montecarlo_through_the_scheduler_equals_a_serial_run(cluster, system, fmu_dir, tmp_path):
     out = tmp_path / "dask"
     env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
@@ -164,6 +165,7 @@ def test_montecarlo_through_the_scheduler_equals_a_serial_run(cluster, system, f
     assert json.loads((out / "summary.json").read_text()) == data
 
 
+@pytest.mark.slow
 def test_failing_samples_are_reported_and_the_rest_finish(cluster, system):
     """A negative tip mass is refused by the plant at initialisation: those runs fail with the
     plant's message and their parameters; the others complete, and equal a serial run's (the
@@ -186,6 +188,7 @@ def test_failing_samples_are_reported_and_the_rest_finish(cluster, system):
     assert result.records == run_montecarlo(study, None).records
 
 
+@pytest.mark.slow
 def test_killing_a_worker_mid_study_still_completes(system, tmp_path):
     study = prepare_montecarlo(system, samples=10, vary=VARY, seed=5, stop_time=STOP)
     serial = run_montecarlo(study, None)
@@ -241,6 +244,7 @@ def test_bad_input_fails_before_any_worker_starts(fmu_dir, tmp_path, capsys, mon
     assert "cannot connect to the dask scheduler tcp://127.0.0.1:9" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_every_run_failing_is_an_error_after_writing_the_results(cluster, fmu_dir, tmp_path, capsys,
                                                                   monkeypatch):
     from smsi.orchestrate.cli import main
@@ -264,6 +268,7 @@ def test_study_arguments_are_checked(system):
         run_montecarlo(study, None, batch_size=0)
 
 
+@pytest.mark.slow
 def test_a_scheduler_without_workers_is_a_one_line_error(fmu_dir, tmp_path, capsys, monkeypatch):
     from distributed import LocalCluster
 

@@ -18,6 +18,8 @@ import pytest
 
 from smsi.orchestrate.metrics import SETTLING_BAND, compute_metrics
 
+pytestmark = pytest.mark.slow                   # a third-party host, every scenario to its stop time
+
 SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
 SIGNALS = (("command", "command"), ("plant", "hub_angle"), ("plant", "tip_deflection"), ("controller", "torque"))
 README_PD_OVERSHOOT = 0.972          # the README's `pd` row (our master): 97.2 %
