@@ -317,6 +317,7 @@ def test_the_generator_writes_no_string():
     assert math.isclose(mod.BASE_STEP, 0.001)
 
 
+@pytest.mark.needs_gcc
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_native_archives_follow_every_rule_too(fmu_dir, tmp_path, name):
     """`smsi pack NAME --native`: the archive OMSimulator's command line runs without libpython."""

@@ -90,6 +90,7 @@ def test_default_plant_gives_the_papers_mode(cli, tmp_path):
     assert values["shaper.type"] == "zvd" and values["shaper.digitise_period"] == 0.005
 
 
+@pytest.mark.needs_gcc
 def test_the_ssv_is_applied_and_cuts_the_residual(cli, fmu_dir, tmp_path):
     """The written file, through smsi run --parameters, is what the shaper runs, and it changes the run:
     residual vibration 0.12 mm against the bundled smsi's 1.5 mm and the unshaped 36 mm."""
@@ -117,6 +118,7 @@ PLANTS = [
 ]
 
 
+@pytest.mark.needs_gcc
 @pytest.mark.parametrize("sets", PLANTS, ids=["+".join(s.split(".")[1] for s in p) for p in PLANTS])
 def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
     """Any plant a user sets: the recommended shaper cuts tip_residual_peak at least tenfold."""
@@ -138,6 +140,7 @@ def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
     assert ratio >= 10, (sets, rec.modes, ratio)
 
 
+@pytest.mark.needs_gcc
 def test_modes_from_an_excitation_run_equal_the_model(fmu_dir):
     """--method simulation (what a third-party FMU gets) finds the sampled model's modes."""
     from smsi.orchestrate.design.recommend import recommend
@@ -266,6 +269,7 @@ def test_identify_a_measured_record_with_noise_and_quantisation(cli, unshaped_lo
     assert abs(m["wn"] - ref.wn) <= 4 * m["wn_std"]
 
 
+@pytest.mark.needs_gcc
 def test_identify_shaper_ssv_runs(cli, fmu_dir, unshaped_log, tmp_path):
     code, out, _ = cli("identify", unshaped_log / "results.mcap", "--shaper", "ei", "--json",
                        "--out", tmp_path / "e.ssv", "--plot", tmp_path / "p")

@@ -90,6 +90,7 @@ def test_a_step_too_small_for_exact_ticks(smsi, tmp_path):
              "base steps of 1e-300 s: at most 2^53")
 
 
+@pytest.mark.needs_gcc
 def test_two_fmus_for_one_component_is_an_error(smsi, fmu_dir, tmp_path):
     """(A later --set of the same variable wins, as scripts that append overrides expect.)"""
     one_line(*smsi("run", "smsi", "--no-log", "--out", tmp_path / "r", "--stop-time", "0.01",

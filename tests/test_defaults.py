@@ -20,15 +20,13 @@ def start_value(variable):
     return variable.start
 
 
-@pytest.mark.parametrize("suffix", ["", "_c"])
+@pytest.mark.parametrize("suffix", ["", pytest.param("_c", marks=pytest.mark.needs_gcc)])
 def test_every_default_is_the_value_the_smsi_scenario_binds(fmu_dir, suffix):
     assert DEFAULT_SCENARIO == "smsi"
     system = read_ssd(scenario_path("smsi"), [fmu_dir])
     checked = 0
     for name, component in system.components.items():
         fmu = fmu_dir / f"{name}{suffix}.fmu"
-        if suffix and not fmu.is_file():
-            pytest.skip(f"no {fmu.name}: the native FMUs need gcc")
         variables = {v.name: v for v in read_model_description(str(fmu)).modelVariables}
         for var, value in component.parameters.items():
             assert start_value(variables[var]) == value, (f"{fmu.name}: {var} defaults to {variables[var].start}, "

@@ -167,6 +167,7 @@ def test_a_command_that_would_be_infinite_is_an_error_of_the_step_that_computes_
     assert messages[-1][0] == FATAL and messages[-1][1].endswith("output 'command' is not finite (inf) at t=0.25")
 
 
+@pytest.mark.needs_gcc
 def test_non_finite_outputs_and_inputs_are_errors_naming_them(fmu_dir):
     mode_pd = interface_of("controller").variable("mode").enumeration.value_of("pd")
     with driven_fmu(fmu_dir / "controller.fmu", mode=mode_pd, kp=1e308) as c:
@@ -270,6 +271,7 @@ BAD = {"plant": ("length", -0.5), "controller": ("sample_time", 0.0), "shaper": 
        "command": ("amplitude", math.inf)}
 
 
+@pytest.mark.needs_gcc
 def test_bad_parameter_is_an_fmpy_exception_run_after_run_in_one_process(fmu_dir):
     """The issue's script and more, in one process: for each Python FMU and the C plant, good and bad
     simulate_fmu calls alternate, with debug logging (a logger each call) and without. A bad call raises
@@ -363,6 +365,7 @@ def test_pythonfmu_exception_path_leaves_reference_counts_balanced(fmu_dir, part
     assert res.returncode == 0 and res.stdout.strip().endswith("ok"), (res.returncode, res.stdout, res.stderr[-3000:])
 
 
+@pytest.mark.needs_gcc
 def test_fmpy_keeps_one_logger_for_every_later_fmu_using_its_default_callbacks(fmu_dir):
     """Why a simulate_fmu(..., debug_logging=True) without a logger, after one with logger=f, kills the
     process whatever the FMU (our C plant too): fmpy's native logger proxy keeps the last custom logger in

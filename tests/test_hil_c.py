@@ -13,6 +13,8 @@ import pytest
 import hil_harness as h
 import hil_vectors
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 ROOT = Path(__file__).resolve().parent.parent
 PAIR = ROOT / "fmus" / "hil" / "c"
 TESTS_C = Path(__file__).resolve().parent / "c"

@@ -36,6 +36,7 @@ def test_hil_replaces_the_plant_without_faking_its_modal_coordinates(smsi_system
     assert smsi_system.components["plant"].connectors[5].name == "q1"       # the input is never changed
 
 
+@pytest.mark.needs_gcc
 def test_the_c_plant_swap_keeps_everything(smsi_system, fmu_dir):
     system, _ = configure(smsi_system, replace={"plant": fmu_dir / "plant_c.fmu"})
     assert system.replacement_notes == []

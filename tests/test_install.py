@@ -44,6 +44,7 @@ def cached_dir(cache: Path) -> Path:
     return dirs[0]
 
 
+@pytest.mark.needs_gcc
 def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_path):
     cache = tmp_path / "cache"
     first, second, third = (tmp_path / n for n in ("first", "second", "third"))
@@ -105,6 +106,7 @@ def test_the_cache_key_is_the_content_of_the_sources(tmp_path, monkeypatch):
     assert fmu_store.source_key() != key
 
 
+@pytest.mark.needs_gcc
 def test_two_processes_building_at_once(tmp_path):
     """Both wait for the one lock, neither sees half an FMU, both end with every FMU valid."""
     code = ("import sys\n"

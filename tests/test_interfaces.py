@@ -30,6 +30,7 @@ from smsi.fmus.interface import UNITS
 from smsi.fmus.model_description import declared_type, variable_description, vr_header, write_c_interface
 from smsi.orchestrate import vendor_annotations
 from smsi.orchestrate.build import PYTHON_PARTS, interface_of
+from smsi.orchestrate.fmu_store import NO_GCC_MESSAGE
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -196,6 +197,7 @@ def test_declarations_are_importable_inside_the_fmus_without_numpy(fmu_dir, tmp_
 
 # ------------------------------------------------------------------------- the generator, any part
 
+@pytest.mark.needs_gcc
 @pytest.mark.parametrize("part", PYTHON_PARTS)
 def test_any_part_gets_a_c_model_description_and_vr_h_in_one_call(part, tmp_path):
     """What a native twin of the part will be built from: fmpy validates the description, and vr.h
@@ -357,6 +359,7 @@ def test_initial_unknowns_list_every_dependency(fmu_dir, fmu):
         assert all(not observed[o] for o in observed if o not in ("hub_angle", "tip_arc"))
 
 
+@pytest.mark.needs_gcc
 def test_plant_outputs_have_no_direct_feedthrough(fmu_dir):
     for fmu in ("plant", "plant_c"):
         p = Probe(fmu_dir, fmu)
@@ -374,6 +377,7 @@ def test_plant_outputs_have_no_direct_feedthrough(fmu_dir):
             p.free()
 
 
+@pytest.mark.needs_gcc
 def test_a_tool_connecting_by_value_reference_can_swap_python_and_c_plant(fmu_dir):
     """The same raw fmi2 calls, by the declared value references, on plant.fmu and plant_c.fmu."""
     runs = {}
@@ -407,6 +411,7 @@ def _md_variable(fmu_dir, fmu, name):
     return next(v for v in orchestrator_view(fmu_dir / f"{fmu}.fmu", fmu).modelVariables if v.name == name)
 
 
+@pytest.mark.needs_gcc
 def test_annotations_reader_reads_every_fmu_as_declared(fmu_dir):
     """orchestrate/vendor_annotations.py reads what the build wrote, for every FMU (C twins too)."""
     for fmu, part in PART_OF.items():
@@ -497,7 +502,7 @@ def test_cli_sets_choices_by_name_and_the_summary_records_names(fmu_dir, tmp_pat
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
     res = _smsi(fmu_dir, "run", "smsi", "--set", "shaper.type=zvdx", "--out", str(tmp_path / "c"))
     assert res.returncode == 2 and "Traceback" not in res.stderr
-    line = res.stderr.strip()
+    line = res.stderr.replace(NO_GCC_MESSAGE + "\n", "").strip()      # without gcc, that line comes first
     assert line.startswith("smsi: error: ") and "\n" not in line and "shaper.type" in line and "zvdd (" in line
 
 

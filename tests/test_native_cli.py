@@ -11,6 +11,8 @@ import zipfile
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 NATIVE_FMUS = {"plant_c.fmu", "controller_c.fmu", "shaper_c.fmu", "command_c.fmu"}
 
 

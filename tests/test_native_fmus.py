@@ -36,6 +36,8 @@ from smsi.fmus.command.profiles import ProfileError, parse_table
 from smsi.fmus.controller import design
 from smsi.orchestrate.build import ALL_PARTS
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
 
 

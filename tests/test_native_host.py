@@ -26,6 +26,8 @@ from fmpy.fmi2 import FMU2Slave
 
 from smsi.fmus.c_fmu import NATIVE_PARTS, fmi2_include_dir
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 HOST_C = Path(__file__).resolve().parent / "c" / "fmi_host.c"
 NATIVE = tuple(NATIVE_PARTS)
 LIBM_FLAGS = "-Wl,--no-as-needed -lm"           # the README's LDFLAGS for `fmpy compile`

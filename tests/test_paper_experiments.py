@@ -90,6 +90,7 @@ def test_pd_shapers_reduce_tip_vibration(runs):
     assert runs("pd-zvd2").summary["metrics"]["tip_residual_peak"] < pd
 
 
+@pytest.mark.needs_gcc
 def test_c_plant_swapped_in_gives_the_same_results(runs, fmu_dir):
     python = runs("smsi").data
     c = runs("smsi", replace={"plant": fmu_dir / "plant_c.fmu"}).data

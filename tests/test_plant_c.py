@@ -31,6 +31,8 @@ from smsi.fmus.c_fmu import NATIVE_PARTS, build_native
 from smsi.fmus.plant.interface import INTERFACE
 from smsi.fmus.plant.params import DEFAULTS, MAX_MODES, PhysicalParams
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 OUTPUTS = ("hub_angle", "hub_rate", "tip_deflection", "tip_arc") + tuple(f"q{i}" for i in range(1, 9))
 REAL_PARAMS = ("length", "width", "thickness", "youngs_modulus", "density", "hub_inertia", "tip_mass",
                "motor_gain", "hub_friction", "theta0") + tuple(f"zeta{i}" for i in range(1, 9))

@@ -79,6 +79,7 @@ def test_memcheck_sees_pythonfmus_exit_write_into_freed_memory_only_without_the_
     assert "__run_exit_handlers" in freed and "createInstance" in allocated and "fmi2Instantiate" in allocated, text
 
 
+@pytest.mark.needs_gcc
 def test_every_loaded_pythonfmu_library_is_found_after_simulate_fmu_deleted_its_folder(fmu_dir):
     """What an fmpy script calls (atexit) when fmpy's simulate_fmu held the library: it stays loaded after
     its instance is freed and its folder deleted; the C FMU's library is unloaded, and is no pythonfmu one."""

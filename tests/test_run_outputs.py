@@ -256,6 +256,7 @@ def test_cli_compare_and_run_parsers(tmp_path, capsys):
 
 # --- the project's own FMUs -------------------------------------------------------------------------
 
+@pytest.mark.needs_gcc
 def test_smsi_scenario_runs_with_python_and_c_plant(fmu_dir, tmp_path):
     from smsi.orchestrate.scenarios import scenario_path
     from smsi.orchestrate.ssd import read_ssd

@@ -51,6 +51,8 @@ from smsi.fmus.shaper.analysis import insensitivity, residual_vibration
 from smsi.fmus.shaper.interface import SHAPER_TYPE
 from smsi.fmus.shaper.online import MAX_HISTORY, HistoryError, OnlineShaper
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 digitise = importlib.import_module("smsi.fmus.shaper.digitise")   # the package re-exports a function of that name
 
 REPO = Path(__file__).resolve().parent.parent
