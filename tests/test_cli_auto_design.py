@@ -90,6 +90,7 @@ def test_default_plant_gives_the_papers_mode(cli, tmp_path):
     assert values["shaper.type"] == "zvd" and values["shaper.digitise_period"] == 0.005
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_the_ssv_is_applied_and_cuts_the_residual(cli, fmu_dir, tmp_path):
     """The written file, through smsi run --parameters, is what the shaper runs, and it changes the run:
@@ -118,6 +119,7 @@ PLANTS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 @pytest.mark.parametrize("sets", PLANTS, ids=["+".join(s.split(".")[1] for s in p) for p in PLANTS])
 def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
@@ -140,6 +142,7 @@ def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
     assert ratio >= 10, (sets, rec.modes, ratio)
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_modes_from_an_excitation_run_equal_the_model(fmu_dir):
     """--method simulation (what a third-party FMU gets) finds the sampled model's modes."""
@@ -171,6 +174,7 @@ def vendor_fmu(tmp_path_factory):
     return fmu
 
 
+@pytest.mark.slow
 def test_third_party_plant_fmu(cli, fmu_dir, vendor_fmu, tmp_path):
     """A vendor's plant FMU (not ours, no model here): the modes come from an excitation run, match the
     vendor's own linear model in our sampled loop, and the shaper cuts its residual tenfold."""
@@ -199,6 +203,7 @@ def test_third_party_plant_fmu(cli, fmu_dir, vendor_fmu, tmp_path):
                    "no linear model", "third-party")
 
 
+@pytest.mark.slow
 def test_plots(cli, tmp_path):
     code, out, _ = cli("design", "auto", "smsi", "--method", "simulation", "--plot", tmp_path / "p",
                        "--out", tmp_path / "d.ssv")
@@ -238,6 +243,7 @@ def unshaped_log(fmu_dir, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["results.mcap", "results.csv"])
 def test_identify_a_logged_run(cli, unshaped_log, name):
     code, out, _ = cli("identify", unshaped_log / name, "--signal", "plant.tip_deflection", "--json")
@@ -250,6 +256,7 @@ def test_identify_a_logged_run(cli, unshaped_log, name):
     assert report["modes"][1]["wn"] == pytest.approx(194.543, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_identify_a_measured_record_with_noise_and_quantisation(cli, unshaped_log, tmp_path):
     """The logged tip deflection as a camera would give it: 0.3 mm rms noise, 0.1 mm steps."""
     from smsi.orchestrate.plots import read_results
@@ -269,6 +276,7 @@ def test_identify_a_measured_record_with_noise_and_quantisation(cli, unshaped_lo
     assert abs(m["wn"] - ref.wn) <= 4 * m["wn_std"]
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_identify_shaper_ssv_runs(cli, fmu_dir, unshaped_log, tmp_path):
     code, out, _ = cli("identify", unshaped_log / "results.mcap", "--shaper", "ei", "--json",
@@ -285,6 +293,7 @@ def test_identify_shaper_ssv_runs(cli, fmu_dir, unshaped_log, tmp_path):
         assert (tmp_path / "p" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_identify_bad_input(cli, unshaped_log, tmp_path):
     log = unshaped_log / "results.csv"
     line = one_line_error(cli("identify", log, "--signal", "plant.tip"), "no signal 'plant.tip'", "known:")

@@ -145,6 +145,7 @@ def test_paths_that_cannot_even_be_looked_at(smsi, tmp_path):
     one_line(*smsi("run", "smsi", "--out", tmp_path / "dangling"), "is a link to nothing")
 
 
+@pytest.mark.slow
 def test_upper_case_suffixes_and_any_matplotlib_format(smsi, tmp_path):
     assert smsi("pack", "pd", "--out", tmp_path / "X.SSP")[0] == 0
     status, err = smsi("validate", tmp_path / "X.SSP")

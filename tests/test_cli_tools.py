@@ -7,6 +7,8 @@ import subprocess
 import sys
 import zipfile
 
+import pytest
+
 from smsi.orchestrate.build import validate_fmu
 
 
@@ -27,6 +29,7 @@ def test_main_job_writes_mcap_csv_plots_and_summary(fmu_dir, tmp_path):
     assert out.stderr == ""            # quiet when not on a terminal: no progress bar
 
 
+@pytest.mark.slow
 def test_pack_then_run_the_archive(fmu_dir, tmp_path):
     archive = tmp_path / "smsi.ssp"
     assert smsi(fmu_dir, "pack", "smsi", "--out", str(archive)).returncode == 0

@@ -65,6 +65,7 @@ def test_pair_reports_a_vector_it_fails(build, tmp_path):
     assert "bad_tag_bit: decoded bad_tag, expected ok" in done.stdout and "torque 10.5" in done.stdout
 
 
+@pytest.mark.slow
 def test_c_rig_runs_the_sliding_mode_loop_with_the_python_adapter(build, fmu_dir, tmp_path):
     """tests/c/hil_test_rig.c (the pair behind POSIX sockets, the rigid model eq. 20, sanitised) against
     `smsi run sm --realtime` with hil.fmu: the slew happens, nothing is dropped, and the hub follows

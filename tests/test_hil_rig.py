@@ -27,6 +27,8 @@ from mcap.reader import make_reader
 import hil_harness as h
 from smsi.fmus.hil import protocol as p
 
+pytestmark = pytest.mark.slow                   # every test runs in real time against a rig
+
 WATCHDOG = 0.05                 # s, the rig's default
 TICK = 0.001
 

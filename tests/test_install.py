@@ -44,6 +44,7 @@ def cached_dir(cache: Path) -> Path:
     return dirs[0]
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_path):
     cache = tmp_path / "cache"
@@ -80,6 +81,7 @@ def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_pat
     assert not (second / "build").exists() and not (third / "build").exists()
 
 
+@pytest.mark.slow
 def test_smsi_fmu_dir_still_overrides(tmp_path, fmu_dir):
     env = env_with(tmp_path / "cache")
     env["SMSI_FMU_DIR"] = str(fmu_dir)
@@ -106,6 +108,7 @@ def test_the_cache_key_is_the_content_of_the_sources(tmp_path, monkeypatch):
     assert fmu_store.source_key() != key
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_two_processes_building_at_once(tmp_path):
     """Both wait for the one lock, neither sees half an FMU, both end with every FMU valid."""
@@ -131,6 +134,7 @@ def test_two_processes_building_at_once(tmp_path):
     assert not [p for p in where.iterdir() if p.name.startswith(".build-")]
 
 
+@pytest.mark.slow
 def test_build_without_gcc(tmp_path):
     env = env_with(tmp_path / "cache", path_without_gcc(tmp_path))
     out = smsi(["build", "--out", str(tmp_path / "b")], tmp_path, env)

@@ -489,6 +489,7 @@ def _run(fmu_dir, out: Path, *args) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.slow
 def test_cli_sets_choices_by_name_and_the_summary_records_names(fmu_dir, tmp_path):
     s = _run(fmu_dir, tmp_path / "a", "smsi", "--set", "shaper.type=zvdd", "--set", "plant.formulation=rigid-eq20",
              "--set", "controller.law=continuous")
@@ -506,6 +507,7 @@ def test_cli_sets_choices_by_name_and_the_summary_records_names(fmu_dir, tmp_pat
     assert line.startswith("smsi: error: ") and "\n" not in line and "shaper.type" in line and "zvdd (" in line
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("element", ["Enumeration", "String"])
 def test_ssv_gives_a_choice_by_name(fmu_dir, tmp_path, element):
     ssv = tmp_path / "p.ssv"
@@ -536,6 +538,7 @@ def _make_scenarios(choices_as: str):
     return mod
 
 
+@pytest.mark.slow
 def test_ssd_choices_as_enumerations_run_as_the_bundled_integer_codes(fmu_dir, tmp_path):
     """make_scenarios' other representation (ssc:Enumeration + ssd:Enumerations + ssv:Enumeration by
     name): schema-valid, read, and the same run as the bundled SSD with Integer codes."""

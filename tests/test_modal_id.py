@@ -45,6 +45,7 @@ def check(ident, truth, wn_tol=0.005, zeta_tol=0.20):
         assert m.zeta == pytest.approx(zeta, rel=zeta_tol)
 
 
+@pytest.mark.slow
 def test_noise_free_record_is_exact():
     t = np.arange(0, 4.0, 1e-3)
     y = record(DEFAULT_LINK, t, RIGID, offset=1e-3)
@@ -63,6 +64,7 @@ def test_noise_free_record_is_exact():
 @pytest.mark.parametrize("seed", [1, 2])
 @pytest.mark.parametrize("noise, quantum", [(3e-4, 0.0), (0.0, 1e-4), (3e-4, 1e-4)],
                          ids=["noise", "quantised", "noise+quantised"])
+@pytest.mark.slow
 def test_default_link_with_noise_and_quantisation(seed, noise, quantum):
     """3e-4 m rms noise (1 % of the first mode), 0.1 mm quantisation: both modes within 0.5 % / 20 %."""
     rng = np.random.default_rng(seed)
@@ -74,6 +76,7 @@ def test_default_link_with_noise_and_quantisation(seed, noise, quantum):
 @pytest.mark.parametrize("seed", [1])
 @pytest.mark.parametrize("noise, quantum", [(0.0, 0.0), (2e-4, 0.0), (2e-4, 5e-5)],
                          ids=["clean", "noise", "noise+quantised"])
+@pytest.mark.slow
 def test_two_modes_closer_than_the_fourier_resolution(seed, noise, quantum):
     rng = np.random.default_rng(seed)
     t = np.arange(0, 4.0, 1e-3)
@@ -83,6 +86,7 @@ def test_two_modes_closer_than_the_fourier_resolution(seed, noise, quantum):
     check(identify_free_response(t, y, bootstrap=8), CLOSE)
 
 
+@pytest.mark.slow
 def test_uncertainty_matches_the_scatter_over_noise_realisations():
     """wn_std and zeta_std are one sigma: over 10 noise draws the scatter of the estimates agrees with
     the mean reported std within a factor 2, and the truth is within 3 sigma in at least 9 of 10.
@@ -106,6 +110,7 @@ def test_uncertainty_matches_the_scatter_over_noise_realisations():
     assert inside >= 9
 
 
+@pytest.mark.slow
 def test_same_record_same_numbers():
     t = np.arange(0, 2.0, 1e-3)
     y = measured(record(DEFAULT_LINK, t), np.random.default_rng(0), 2e-4)
@@ -115,6 +120,7 @@ def test_same_record_same_numbers():
         [(m.wn, m.zeta, m.wn_std, m.zeta_std) for m in b.modes]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_coloured_noise_gives_no_mode(seed):
     """Never a mode (let alone a shaper) built on noise: low-passed white noise passes the quietness

@@ -489,6 +489,7 @@ def test_pyrepr_every_power_of_two_as_python(pyrepr):
     assert pyrepr.py_repr_float(ctypes.create_string_buffer(32), 2.0 ** -24) == b"5.960464477539063e-08"
 
 
+@pytest.mark.slow
 def test_pyrepr_random_doubles_as_python(pyrepr):
     """100000 doubles of random bits (every exponent, subnormals included), 20000 short decimals, powers
     of ten and their neighbours: Python's repr character for character."""
@@ -554,6 +555,7 @@ def scenario_runs(fmu_dir, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_bundled_scenarios_agree(fmu_dir, scenario_runs, name, tmp_path):
     """The native set against the Python set: every signal to 1e-12 of its range, bit for bit where the

@@ -254,6 +254,7 @@ def test_every_bad_parameter_is_an_error_of_exit_initialization_naming_it(host, 
     assert "check bad: fmi2DoStep is refused" in res.stdout and "start values run 50 steps" in res.stdout
 
 
+@pytest.mark.slow
 def test_sanitizers_report_nothing(native, tmp_path):
     """Host and every FMU built from its shipped sources with ASan + UBSan (aborting on the first
     report); the same modes as above, fewer cycles (a sanitized cycle costs more)."""
@@ -308,6 +309,7 @@ def rebuilt(fmu_dir, tmp_path_factory) -> dict[str, Path]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NATIVE)
 def test_fmpy_compile_rebuilds_each_fmu_and_it_simulates_identically(host, native, rebuilt, tmp_path, name):
     from fmpy.validation import validate_fmu

@@ -643,6 +643,7 @@ def test_online_history_is_sized_from_duration_and_smallest_step(cmath):
         c.close()
 
 
+@pytest.mark.slow
 def test_online_history_bound_is_a_clear_error(cmath):
     """A 2 s shaper stepped every 1 us would need 2e6 points: the history stops at 2^20 entries with an
     error saying why (the history is unchanged), in C and in Python with the same message; a point
@@ -1000,6 +1001,7 @@ def test_fmu_reset_and_instances(c_fmu_path, tmp_path):
             f.free()
 
 
+@pytest.mark.slow
 def test_fmu_validates_and_fmpy_compile_rebuilds_it(c_fmu_path, tmp_path):
     """fmpy validate finds no problem; the source-only FMU, compiled by `fmpy compile` (fmpy's CMake
     project, all warnings as errors), gives the same bits as the FMU built here.  (fmpy compile links no
@@ -1027,6 +1029,7 @@ def test_fmu_validates_and_fmpy_compile_rebuilds_it(c_fmu_path, tmp_path):
 
 # -------------------------------------------------------------------------------------- scenarios
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["smsi", "pd-zvd", "pd-zvd2", "smsi-sampled"])
 def test_bundled_scenarios_with_shaper_c_agree(fmu_dir, tmp_path, scenario):
     """Every bundled scenario with a shaper, run with shaper_c in place of shaper.fmu: every recorded
