@@ -204,7 +204,7 @@ def test_shaper_fmu_bad_parameter_names_it(fmu_dir, parameter, value):
 @pytest.mark.parametrize("profile", ["step", "ramp", "smooth"])
 def test_command_fmu_matches_profile(fmu_dir, profile):
     from smsi.fmus.command.profiles import Profile
-    ref = Profile(profile, 1.5708, 0.1, 0.5)
+    ref = Profile(profile, math.pi / 2, 0.1, 0.5)          # the FMU's default amplitude: the paper's 90 degrees
     h = 0.01
     with driven_fmu(fmu_dir / "command.fmu", profile=profile, start_time=0.1, duration=0.5) as fmu:
         for k in range(100):
@@ -214,7 +214,7 @@ def test_command_fmu_matches_profile(fmu_dir, profile):
 
 def test_command_step_is_amplitude_from_its_time_on(fmu_dir):
     with driven_fmu(fmu_dir / "command.fmu", start_time=0.0) as fmu:
-        assert fmu.get("command") == 1.5708
+        assert fmu.get("command") == math.pi / 2
 
 
 def test_command_fmu_bad_table_names_it(fmu_dir):
