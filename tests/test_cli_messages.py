@@ -104,7 +104,7 @@ def test_a_truncated_mcap_gives_its_complete_chunks_and_says_so(tmp_path):
 
 def test_identify_on_a_truncated_mcap_warns_in_one_line(tmp_path, capsys):
     full = tmp_path / "full.mcap"
-    ringing_log(full)
+    ringing_log(full, points=1500)
     cut = tmp_path / "results.mcap"
     cut.write_bytes(full.read_bytes()[:full.stat().st_size * 7 // 10])
     assert main(["identify", str(cut)]) == 0
