@@ -325,6 +325,7 @@ def test_fmpy_compile_rebuilds_each_fmu_and_it_simulates_identically(host, nativ
     assert validate_fmu(str(archive)) == []
 
 
+@pytest.mark.slow
 def test_without_the_flag_fmpy_compile_links_no_libm(native, tmp_path, host):
     """Why the README gives LDFLAGS: fmpy's CMake project (fmpy 0.3) adds no -lm, so a binary using libm
     loads only where the host already has libm (Python does; our C host does not)."""

@@ -76,6 +76,7 @@ def test_shaped_torque_is_closer_to_symmetric_about_zero(runs):
     assert runs("smsi").summary["metrics"]["torque_max"] < 0.6 * runs("sm").summary["metrics"]["torque_max"]
 
 
+@pytest.mark.slow
 def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
     """A plain ZVD sampled by the 5 ms controller slips its impulses to the next sample; the digitised one
     (Murphy-Watanabe) keeps zero residual vibration at the design mode."""
@@ -84,12 +85,14 @@ def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
     assert digitised * 3 <= plain, (plain, digitised)
 
 
+@pytest.mark.slow
 def test_pd_shapers_reduce_tip_vibration(runs):
     pd = runs("pd").summary["metrics"]["tip_residual_peak"]
     assert runs("pd-zvd").summary["metrics"]["tip_residual_peak"] < pd
     assert runs("pd-zvd2").summary["metrics"]["tip_residual_peak"] < pd
 
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_c_plant_swapped_in_gives_the_same_results(runs, fmu_dir):
     python = runs("smsi").data

@@ -522,6 +522,7 @@ def test_python_linalg_is_linalg_c_bit_for_bit(c_unzipped):
     assert 8 < refused < len(matrices) // 2             # overflowing expm, singular solves: both sides
 
 
+@pytest.mark.slow
 def test_source_fmu_rebuilds_and_simulates_identically(c_unzipped, rebuilt_fmu, tmp_path):
     assert validate_fmu(str(rebuilt_fmu)) == []
     with zipfile.ZipFile(rebuilt_fmu) as zf:

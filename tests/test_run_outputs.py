@@ -225,6 +225,7 @@ def _synthetic_run(d: Path, scale: float):
     (d / "summary.json").write_text(json.dumps({"scenario": d.name, "parameters": {"plant.length": 0.5}}))
 
 
+@pytest.mark.slow
 def test_plot_run_and_compare(tmp_path):
     _synthetic_run(tmp_path / "sm", 10)
     _synthetic_run(tmp_path / "smsi", 1)
@@ -256,6 +257,7 @@ def test_cli_compare_and_run_parsers(tmp_path, capsys):
 
 # --- the project's own FMUs -------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_smsi_scenario_runs_with_python_and_c_plant(fmu_dir, tmp_path):
     from smsi.orchestrate.scenarios import scenario_path

@@ -403,6 +403,7 @@ json.dump({"designs": out, "on": sorted(k for k in ("X86_V4", "AVX512_ICL", "AVX
 """
 
 
+@pytest.mark.slow
 def test_python_designs_do_not_depend_on_numpys_cpu_features(cmath):
     """With numpy's AVX-512 code paths and OpenBLAS's optimised kernels off (NO_SIMD_ENV, a subprocess),
     the Python design gives the same bits as with them on (this process) and as the C, for every case

@@ -134,6 +134,7 @@ def test_ssp_run_leaves_no_extraction_folder_on_success_or_failure(toy_archive, 
     assert list(private_tmp.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_ssp_run_from_the_command_line_leaves_no_extraction_folder(toy_archive, tmp_path):
     tmp = tmp_path / "tmp"
     tmp.mkdir()

@@ -333,6 +333,7 @@ def _length_ssv(path: Path, definitions: str) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_plant_length_in_mm_runs_a_half_metre_link_or_fails_naming_both_units(fmu_dir, tmp_path):
     """`plant.length` = 500 mm used to run a 500 m link: now it is 0.5 m, or, with 'mm' undefined, one
     line naming the parameter and both units and exit 2."""

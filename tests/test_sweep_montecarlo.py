@@ -120,6 +120,7 @@ def _comparable(summary: dict) -> dict:
     return {k: v for k, v in summary.items() if k not in drop}
 
 
+@pytest.mark.slow
 def test_sample_metrics_equal_smsi_run(system, tmp_path):
     """Each run's metrics are the numbers `smsi run --set ...` writes to summary.json, bit for bit."""
     from smsi.orchestrate.run import run

@@ -83,6 +83,7 @@ def test_durations_are_the_last_impulse_times():
     assert sweep.summary()["duration_periods"] == pytest.approx({"zv": 0.5, "zvd": 1.0, "zvdd": 1.5, "ei": 1.0})
 
 
+@pytest.mark.slow
 def test_cli_json_table_and_plot(tmp_path):
     out = tmp_path / "sens"
     p = smsi("sweep", "shapers", "--types", "zv,zvd,zvdd,ei", "--freq-ratio", "0.5:1.5", "--points", "21",
@@ -135,6 +136,7 @@ def _readme_lines(prefix: str) -> list[str]:
     return [l.strip() for b in blocks for l in b.splitlines() if l.strip().startswith(prefix)]
 
 
+@pytest.mark.slow
 def test_readme_sweep_examples(tmp_path):
     """The README's `smsi sweep shapers` lines run as written (in a scratch folder); its
     `smsi sweep montecarlo` lines (minutes of simulation) at least parse."""
