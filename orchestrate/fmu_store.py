@@ -127,8 +127,14 @@ def build_into(directory: Path, parts: Sequence[str], validate: bool = True,
     return built
 
 
-def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Path:
-    """The folder holding the project's FMUs, building the parts missing there first.
+def building_message(directory: Path, parts: Sequence[str]) -> str:
+    """The one line a run that builds FMUs first prints (the build takes a while, once)."""
+    return f"smsi: building the FMUs once into {directory} ({', '.join(parts)}); later runs reuse them"
+
+
+def ensure_fmus(directory: Path | None = None, quiet: bool = False) -> Path:
+    """The folder holding the project's FMUs, building the parts missing there first (saying so in
+    one line on stderr, building_message, unless ``quiet``).
 
     In the cache a folder's FMUs are current by construction (its name is the source key); in
     $SMSI_FMU_DIR (or ``directory``) existing FMUs are used as they are. Without gcc, the C parts stay
@@ -140,10 +146,8 @@ def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Pat
     if len(buildable) < len(missing):
         _warn_no_gcc(directory)
     if buildable:
-        if quiet is None:
-            quiet = not sys.stderr.isatty()
         if not quiet:
-            print(f"building FMUs into {directory}: {', '.join(buildable)}", file=sys.stderr)
+            print(building_message(directory, buildable), file=sys.stderr, flush=True)
         build_into(directory, buildable, only_missing=True)
     return directory
 
@@ -207,27 +211,15 @@ def open_system(what, fmu_dirs: Sequence | None = None):
 def read_archive(archive: Path, folder: Path):
     """Extract ``archive`` into ``folder`` and read its system from there, and only from there.
 
-    Every FMU and parameter file the SSD names must be in the archive: a missing one (or a source
-    outside the archive) is a SystemDescriptionError naming the archive and the entry.
+    Every FMU and parameter file the SSD names must be in the archive: ``ssp_archive.open_ssp`` checks
+    that before it extracts them (and only them), and refuses a missing one, a source outside the
+    archive or an oversized entry with a SystemDescriptionError naming the archive and the entry.
     """
-    from .schema import display_path
-    from .ssd import parse_ssd, resolve_components, source_path
+    from .ssd import parse_ssd, resolve_components
     from .ssp_archive import open_ssp
 
-    shown = display_path(archive)
     with _archive_messages(archive, folder):
-        ssd = open_ssp(archive, folder)
-        parsed = parse_ssd(ssd)
-        root = folder.resolve()
-        for name, source in parsed.sources.items():
-            p = source_path(source, folder)
-            inside = p is not None and (p.resolve() == root or root in p.resolve().parents)
-            if not inside:
-                raise SystemDescriptionError(f"{shown}: component '{name}': FMU '{source}' is outside the "
-                                             f"archive (an .ssp must contain every file its SSD names)")
-            if not p.is_file():
-                raise SystemDescriptionError(f"{shown}: component '{name}': FMU '{source}' is not in the archive")
-        system = resolve_components(parsed, ())
+        system = resolve_components(parse_ssd(open_ssp(archive, folder)), ())
     system.source = archive
     system.archive_root = folder
     return system

@@ -26,6 +26,8 @@ from fmpy.fmi2 import FMU2Slave
 
 from smsi.fmus.c_fmu import NATIVE_PARTS, fmi2_include_dir
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 HOST_C = Path(__file__).resolve().parent / "c" / "fmi_host.c"
 NATIVE = tuple(NATIVE_PARTS)
 LIBM_FLAGS = "-Wl,--no-as-needed -lm"           # the README's LDFLAGS for `fmpy compile`
@@ -260,6 +262,7 @@ def test_every_bad_parameter_is_an_error_of_exit_initialization_naming_it(host, 
     assert "check bad: fmi2DoStep is refused" in res.stdout and "start values run 50 steps" in res.stdout
 
 
+@pytest.mark.slow
 def test_sanitizers_report_nothing(native, tmp_path):
     """Host and every FMU built from its shipped sources with ASan + UBSan (aborting on the first
     report); the same modes as above, fewer cycles (a sanitized cycle costs more)."""
@@ -314,6 +317,7 @@ def rebuilt(fmu_dir, tmp_path_factory) -> dict[str, Path]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NATIVE)
 def test_fmpy_compile_rebuilds_each_fmu_and_it_simulates_identically(host, native, rebuilt, tmp_path, name):
     from fmpy.validation import validate_fmu
@@ -329,6 +333,7 @@ def test_fmpy_compile_rebuilds_each_fmu_and_it_simulates_identically(host, nativ
     assert validate_fmu(str(archive)) == []
 
 
+@pytest.mark.slow
 def test_without_the_flag_fmpy_compile_links_no_libm(native, tmp_path, host):
     """Why the README gives LDFLAGS: fmpy's CMake project (fmpy 0.3) adds no -lm, so a binary using libm
     loads only where the host already has libm (Python does; our C host does not)."""

@@ -95,6 +95,7 @@ def test_boundary_layer_law_does_not_make_the_shaped_torque_symmetric(runs):
     assert 0.4 < smsi["torque_asymmetry"] < runs("smsi").summary["metrics"]["torque_asymmetry"] - 0.1
 
 
+@pytest.mark.slow
 def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
     """A plain ZVD sampled by the 5 ms controller slips its impulses to the next sample; the digitised one
     (Murphy-Watanabe) keeps zero residual vibration at the design mode."""
@@ -103,12 +104,15 @@ def test_digitised_zvd_removes_more_vibration_than_plain_zvd(runs):
     assert digitised * 3 <= plain, (plain, digitised)
 
 
+@pytest.mark.slow
 def test_pd_shapers_reduce_tip_vibration(runs):
     pd = runs("pd").summary["metrics"]["tip_residual_peak"]
     assert runs("pd-zvd").summary["metrics"]["tip_residual_peak"] < pd
     assert runs("pd-zvd2").summary["metrics"]["tip_residual_peak"] < pd
 
 
+@pytest.mark.slow
+@pytest.mark.needs_gcc
 def test_c_plant_swapped_in_gives_the_same_results(runs, fmu_dir):
     python = runs("smsi").data
     c = runs("smsi", replace={"plant": fmu_dir / "plant_c.fmu"}).data

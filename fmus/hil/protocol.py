@@ -2,7 +2,7 @@
 
 The layout is specified as tables in the README ("The rig link, byte by byte"); this module is that
 table in code, and fmus/hil/c/smsi_rig_link.c is the same table in C. Both are checked against the
-same bytes (vectors.txt). Everything is little-endian; Reals are IEEE 754 binary64.
+same bytes (tests/fixtures/hil_vectors.txt). Everything is little-endian; Reals are IEEE 754 binary64.
 
     header (36 bytes) | payload (payload_length bytes) | HMAC-SHA256 tag (32 bytes)
 
