@@ -93,7 +93,8 @@ def test_algebraic_loop_with_no_break(fmu_dir, tmp_path):
     ("plant.length=abc", "plant.length"),
     ("plant.n_modes=2.5", "plant.n_modes"),
     ("nobody.length=1", "nobody"),
-    ("plantlength", "plantlength"),
+    # an item without "=" is not echoed: it may be a key typed without its name (issue 19)
+    ("plantlength", "expected NAME=VALUE, got an item without"),
 ])
 def test_bad_set(fmu_dir, tmp_path, setting, needle):
     assert_one_line_error(smsi(fmu_dir, "run", "smsi", "--set", setting, "--out", str(tmp_path / "o")), needle)
