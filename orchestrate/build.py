@@ -1,5 +1,6 @@
-"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil) and the native set
-(their C twins, fmus/c_fmu.py NATIVE_PARTS: plant_c, controller_c, shaper_c, command_c) with gcc.
+"""Build the FMUs: the Python set with pythonfmu (plant, controller, shaper, command, hil, arm, arm_controller)
+and the native set (their C twins, fmus/c_fmu.py NATIVE_PARTS: plant_c, controller_c, shaper_c, command_c)
+with gcc.
 
 Each Python FMU bundles its part's pure-math modules and interface declaration under a private package
 name (smsi_<part>_lib, laid out as fmus/: fmu_support.py and interface.py beside <part>/), so the FMU
@@ -29,16 +30,20 @@ from .errors import SmsiError
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ROOT / "fmus"
-PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil")
+PYTHON_PARTS = ("plant", "controller", "shaper", "command", "hil", "arm", "arm_controller")
 # The native set: the C twins of fmus/c_fmu.py NATIVE_PARTS (one line there per twin), built by gcc.
 from smsi.fmus.c_fmu import NATIVE_PARTS  # noqa: E402  (stdlib only: cheap to import)
 C_PARTS = tuple(NATIVE_PARTS)
 ALL_PARTS = PYTHON_PARTS + C_PARTS
 
 # Modules of fmus/<part>/ that are design-time only and stay out of the FMU.
-_NOT_BUNDLED = {"__init__.py", "build_c.py", "calibrate.py", "report.py"}
+_NOT_BUNDLED = {"__init__.py", "calibrate.py", "report.py", "closed_loop.py"}
 # Modules of fmus/ itself that every Python FMU bundles (stdlib and pythonfmu only).
 _SHARED = ("fmu_support.py", "interface.py")
+# Modules of other parts a part's modules import (relative imports, bundled at the same relative path).
+_ALSO_BUNDLED = {"arm": ("plant/params.py",),
+                 "arm_controller": ("arm/params.py", "arm/rigid.py", "plant/params.py", "controller/laws.py",
+                                    "controller/design.py")}
 
 
 def interface_of(part: str):
@@ -57,6 +62,13 @@ def _bundle(part: str, dest: Path) -> Path:
     for module in sorted((FMUS / part).glob("*.py")):
         if module.name not in _NOT_BUNDLED and not module.name.endswith("_fmu.py"):
             shutil.copy2(module, sub / module.name)
+    for relative in _ALSO_BUNDLED.get(part, ()):
+        target = lib / relative
+        if not target.parent.is_dir():
+            target.parent.mkdir(parents=True)
+            (target.parent / "__init__.py").write_text(f'"""Private copy of fmus/{target.parent.name} '
+                                                       f'modules bundled into the {part} FMU."""\n')
+        shutil.copy2(FMUS / relative, target)
     return lib
 
 

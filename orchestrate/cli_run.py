@@ -14,14 +14,17 @@ from pathlib import Path
 from .cli_types import live_address, positive_float
 from .errors import SmsiError
 from .outputs import output_file, output_folder, plot_suffixes
+from .cli_types import positive_seconds
+from .scenarios import DEFAULT_SCENARIO
 
 
 def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "run", help="run a system (scenario name, .ssd, folder or .ssp) and write results into a folder",
         description="Run a co-simulation: DIR/results.mcap, results.csv, summary.json, panels.png.")
-    p.add_argument("system", nargs="?", default="smsi",
-                   help="bundled scenario name (default: smsi), .ssd file, folder with SystemStructure.ssd, or .ssp")
+    p.add_argument("system", nargs="?", default=DEFAULT_SCENARIO,
+                   help=f"bundled scenario name (default: {DEFAULT_SCENARIO}), .ssd file, folder with "
+                        f"SystemStructure.ssd, or .ssp")
     p.add_argument("--out", type=output_folder, required=True, metavar="DIR", help="output folder")
     p.add_argument("--replace", action="append", default=[], metavar="C=F.fmu",
                    help="run component C with another FMU (same connectors); repeatable")
@@ -33,8 +36,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
                         "(a later one for the same variable wins)")
     p.add_argument("--parameters", type=Path, metavar="F.ssv",
                    help="parameter set applied over the SSD bindings (names COMPONENT.VARIABLE)")
-    p.add_argument("--stop-time", type=float, metavar="S")
-    p.add_argument("--step", type=float, metavar="H", help="base communication step (s)")
+    p.add_argument("--stop-time", type=positive_seconds, metavar="S")
+    p.add_argument("--step", type=positive_seconds, metavar="H", help="base communication step (s)")
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
     p.add_argument("--loop", choices=("auto", "python", "c"), default="auto",
                    help="which tick loop runs: c (compiled, every FMU native), python, or auto (c when it "
@@ -126,14 +129,21 @@ def cmd_run(args) -> int:
     if m:
         keys = ("hub_final", "hub_overshoot", "settling_time", "tip_peak", "tip_residual_peak",
                 "torque_min", "torque_max", "torque_asymmetry")
-        print("  " + ", ".join(f"{k}={m[k]:.4g}" if isinstance(m.get(k), float) else f"{k}={m.get(k)}"
-                               for k in keys if k in m))
+        print("  " + ", ".join(f"{k}={metric_text(k, m[k])}" for k in keys if k in m))
     if "timing" in s:
         t = s["timing"]
         print(f"  real time x{t['factor']:g}: lateness p50 {t['lateness_p50'] * 1e6:.0f} us, p99 "
               f"{t['lateness_p99'] * 1e6:.0f} us, max {t['lateness_max'] * 1e3:.3g} ms, {t['overruns']} overruns")
     print(f"  results in {args.out}")
     return 0
+
+
+def metric_text(name: str, value) -> str:
+    """A metric as the run's summary line shows it: 4 significant digits; a settling time of None (the
+    hub is outside the band at the end of the run) as 'not settled'."""
+    if value is None and name == "settling_time":
+        return "not settled"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def cmd_compare(args) -> int:

@@ -16,6 +16,8 @@ from pathlib import Path
 
 from .errors import SmsiError
 from .outputs import output_folder
+from .cli_types import positive_seconds
+from .scenarios import DEFAULT_SCENARIO
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -42,8 +44,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     m = sub.add_parser("montecarlo", help="full co-simulations with perturbed parameters, on dask",
                        description="Monte Carlo co-simulation: DIR/samples.csv (every run), summary.json "
                                    "(percentiles per shaper, failures), distributions.png.")
-    m.add_argument("system", nargs="?", default="smsi",
-                   help="bundled scenario name (default: smsi), .ssd file, folder or .ssp")
+    m.add_argument("system", nargs="?", default=DEFAULT_SCENARIO,
+                   help=f"bundled scenario name (default: {DEFAULT_SCENARIO}), .ssd file, folder or .ssp")
     m.add_argument("--samples", type=int, required=True, metavar="N")
     m.add_argument("--vary", action="append", default=[], metavar="C.V=SPEC",
                    help="a varied Real parameter: C.V=+-P%% (uniform about the configured value), "
@@ -65,8 +67,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     m.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
                    help="a fixed override for every run; repeatable")
     m.add_argument("--parameters", type=Path, metavar="F.ssv")
-    m.add_argument("--stop-time", type=float, metavar="S")
-    m.add_argument("--step", type=float, metavar="H")
+    m.add_argument("--stop-time", type=positive_seconds, metavar="S")
+    m.add_argument("--step", type=positive_seconds, metavar="H")
     m.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
     m.set_defaults(handler=cmd_montecarlo)
     return p

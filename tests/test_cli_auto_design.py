@@ -90,6 +90,22 @@ def test_default_plant_gives_the_papers_mode(cli, tmp_path):
     assert values["shaper.type"] == "zvd" and values["shaper.digitise_period"] == 0.005
 
 
+def test_boundary_layer_law_is_modelled_by_its_linear_law_inside_the_layer(cli, tmp_path):
+    """controller.law=boundary_layer is eq. 22's continuous law about the set point (inside its layer),
+    so the model method finds the continuous law's modes exactly."""
+    found = {}
+    for law in ("continuous", "boundary_layer"):
+        code, out, err = cli("design", "auto", "smsi", "--method", "model", "--json", "--set", f"controller.law={law}",
+                             "--out", tmp_path / f"{law}.ssv")
+        assert code == 0, err
+        report = json.loads(out)
+        assert report["method"] == "model"
+        found[law] = report["found_modes"]
+    assert found["boundary_layer"] == found["continuous"]
+
+
+@pytest.mark.slow
+@pytest.mark.needs_gcc
 def test_the_ssv_is_applied_and_cuts_the_residual(cli, fmu_dir, tmp_path):
     """The written file, through smsi run --parameters, is what the shaper runs, and it changes the run:
     residual vibration 0.12 mm against the bundled smsi's 1.5 mm and the unshaped 36 mm."""
@@ -117,6 +133,8 @@ PLANTS = [
 ]
 
 
+@pytest.mark.slow
+@pytest.mark.needs_gcc
 @pytest.mark.parametrize("sets", PLANTS, ids=["+".join(s.split(".")[1] for s in p) for p in PLANTS])
 def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
     """Any plant a user sets: the recommended shaper cuts tip_residual_peak at least tenfold."""
@@ -138,6 +156,8 @@ def test_other_plants_cut_the_residual_tenfold(fmu_dir, tmp_path, sets):
     assert ratio >= 10, (sets, rec.modes, ratio)
 
 
+@pytest.mark.slow
+@pytest.mark.needs_gcc
 def test_modes_from_an_excitation_run_equal_the_model(fmu_dir):
     """--method simulation (what a third-party FMU gets) finds the sampled model's modes."""
     from smsi.orchestrate.design.recommend import recommend
@@ -168,6 +188,7 @@ def vendor_fmu(tmp_path_factory):
     return fmu
 
 
+@pytest.mark.slow
 def test_third_party_plant_fmu(cli, fmu_dir, vendor_fmu, tmp_path):
     """A vendor's plant FMU (not ours, no model here): the modes come from an excitation run, match the
     vendor's own linear model in our sampled loop, and the shaper cuts its residual tenfold."""
@@ -196,6 +217,7 @@ def test_third_party_plant_fmu(cli, fmu_dir, vendor_fmu, tmp_path):
                    "no linear model", "third-party")
 
 
+@pytest.mark.slow
 def test_plots(cli, tmp_path):
     code, out, _ = cli("design", "auto", "smsi", "--method", "simulation", "--plot", tmp_path / "p",
                        "--out", tmp_path / "d.ssv")
@@ -235,6 +257,7 @@ def unshaped_log(fmu_dir, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["results.mcap", "results.csv"])
 def test_identify_a_logged_run(cli, unshaped_log, name):
     code, out, _ = cli("identify", unshaped_log / name, "--signal", "plant.tip_deflection", "--json")
@@ -247,6 +270,7 @@ def test_identify_a_logged_run(cli, unshaped_log, name):
     assert report["modes"][1]["wn"] == pytest.approx(194.543, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_identify_a_measured_record_with_noise_and_quantisation(cli, unshaped_log, tmp_path):
     """The logged tip deflection as a camera would give it: 0.3 mm rms noise, 0.1 mm steps."""
     from smsi.orchestrate.plots import read_results
@@ -266,6 +290,8 @@ def test_identify_a_measured_record_with_noise_and_quantisation(cli, unshaped_lo
     assert abs(m["wn"] - ref.wn) <= 4 * m["wn_std"]
 
 
+@pytest.mark.slow
+@pytest.mark.needs_gcc
 def test_identify_shaper_ssv_runs(cli, fmu_dir, unshaped_log, tmp_path):
     code, out, _ = cli("identify", unshaped_log / "results.mcap", "--shaper", "ei", "--json",
                        "--out", tmp_path / "e.ssv", "--plot", tmp_path / "p")
@@ -281,6 +307,7 @@ def test_identify_shaper_ssv_runs(cli, fmu_dir, unshaped_log, tmp_path):
         assert (tmp_path / "p" / name).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_identify_bad_input(cli, unshaped_log, tmp_path):
     log = unshaped_log / "results.csv"
     line = one_line_error(cli("identify", log, "--signal", "plant.tip"), "no signal 'plant.tip'", "known:")

@@ -74,7 +74,7 @@ def test_an_output_under_a_file_or_where_nothing_can_be_made(smsi, afile):
 
 def test_argument_errors_are_one_line(smsi):
     one_line(*smsi("run", "smsi", "--out", "r", "--stop-time", "abc"), "run: argument --stop-time",
-             "invalid float value: 'abc'")
+             "'abc' is not a number")
     one_line(*smsi("run", "smsi", "--algorithm", "foo", "--out", "r"), "run: argument --algorithm")
     one_line(*smsi("run", "smsi"), "run: the following arguments are required: --out")
     one_line(*smsi("design", "shaper", "--type", "zvd", "--mode", "-5:0.01"),
@@ -90,6 +90,7 @@ def test_a_step_too_small_for_exact_ticks(smsi, tmp_path):
              "base steps of 1e-300 s: at most 2^53")
 
 
+@pytest.mark.needs_gcc
 def test_two_fmus_for_one_component_is_an_error(smsi, fmu_dir, tmp_path):
     """(A later --set of the same variable wins, as scripts that append overrides expect.)"""
     one_line(*smsi("run", "smsi", "--no-log", "--out", tmp_path / "r", "--stop-time", "0.01",
@@ -144,6 +145,7 @@ def test_paths_that_cannot_even_be_looked_at(smsi, tmp_path):
     one_line(*smsi("run", "smsi", "--out", tmp_path / "dangling"), "is a link to nothing")
 
 
+@pytest.mark.slow
 def test_upper_case_suffixes_and_any_matplotlib_format(smsi, tmp_path):
     assert smsi("pack", "pd", "--out", tmp_path / "X.SSP")[0] == 0
     status, err = smsi("validate", tmp_path / "X.SSP")

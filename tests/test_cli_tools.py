@@ -7,6 +7,8 @@ import subprocess
 import sys
 import zipfile
 
+import pytest
+
 from smsi.orchestrate.build import validate_fmu
 
 
@@ -27,6 +29,7 @@ def test_main_job_writes_mcap_csv_plots_and_summary(fmu_dir, tmp_path):
     assert out.stderr == ""            # quiet when not on a terminal: no progress bar
 
 
+@pytest.mark.slow
 def test_pack_then_run_the_archive(fmu_dir, tmp_path):
     archive = tmp_path / "smsi.ssp"
     assert smsi(fmu_dir, "pack", "smsi", "--out", str(archive)).returncode == 0
@@ -54,7 +57,7 @@ def test_build_one_part(fmu_dir, tmp_path):
     assert unknown.returncode == 2 and "gearbox" in unknown.stderr and "plant_c" in unknown.stderr
 
 
-def test_scenarios_lists_the_six_experiments(fmu_dir):
+def test_scenarios_lists_the_six_experiments_and_the_arm(fmu_dir):
     out = smsi(fmu_dir, "scenarios")
     names = [line.split()[0] for line in out.stdout.splitlines()]
-    assert names == ["pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled"]
+    assert names == ["arm-sm", "arm-smsi", "pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled"]

@@ -1,0 +1,153 @@
+/*
+ * model.c -- the FMI side of the C arm controller `arm_controller_c`: sampling and the computed outputs;
+ * get/set and start values are the shared table's (fmus/c/fmu_variables.c).  The law is arm_smc.c.
+ *
+ * Sampling, as the single-link controller_c and the Python twins (fmus/controller/laws.py SampleHold):
+ *   - a sample is due when k(t) > last_k (always in initialization mode);
+ *   - reading an output while a sample is due and an input has been set since the last fmi2DoStep
+ *     computes the law from the current inputs (not latched); otherwise the read returns the held value
+ *     (the last sample's; 0 before the first);
+ *   - fmi2DoStep(t, h) first latches (if a sample is due: held = law(current inputs), last_k = k(t)),
+ *     then the time becomes t + h.  fmi2ExitInitializationMode designs the law and does not latch;
+ *   - after a failure a read gives the last value it gave (0 before any), computing nothing.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2_layer.h"
+#include "fmu_variables.h"
+#include "pyrepr.h"
+
+#define SAMPLE_TOLERANCE 1e-9
+#define MESSAGE_SIZE 512
+
+static const char *const OUTPUT_NAMES[4] = {"torque1", "torque2", "sigma1", "sigma2"};
+
+void model_set_start_values(ModelInstance *comp)
+{
+    fmu_set_start_values(comp);   /* the table: every input and parameter (fmu_variables.c) */
+    comp->data.last_k = -1.0;     /* no sample latched yet */
+}
+
+/* a new input: the next read at a due sample computes the law from the inputs (the Python twin's on_input) */
+void model_on_set(ModelInstance *comp, fmi2ValueReference vr, const FmuVariable *v)
+{
+    (void)vr;
+    if (v->causality == FMU_INPUT) {
+        comp->data.inputs_set = 1;
+    }
+}
+
+fmi2Status model_exit_initialization(ModelInstance *comp)
+{
+    ModelData *m = &comp->data;
+    char msg[MESSAGE_SIZE];
+
+    m->built = 0;
+    if (arm_design(m->v, m->law_code, &m->law, msg, sizeof msg) != 0) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", msg);
+        return fmi2Error;
+    }
+    m->built = 1;
+    m->last_k = -1.0;
+    return fmi2OK;
+}
+
+static double sample_index(const ModelInstance *comp, double t)
+{
+    return floor((t - comp->start_time) / comp->data.v[vr_sample_time] + SAMPLE_TOLERANCE);
+}
+
+static int sample_due(const ModelInstance *comp)
+{
+    if (fmu_initializing(comp)) {
+        return 1;
+    }
+    return comp->data.built && sample_index(comp, comp->time) > comp->data.last_k;
+}
+
+static void inputs(const ModelData *m, double in[6])
+{
+    in[0] = m->v[vr_reference1];
+    in[1] = m->v[vr_reference2];
+    in[2] = m->v[vr_hub_angle1];
+    in[3] = m->v[vr_hub_angle2];
+    in[4] = m->v[vr_hub_rate1];
+    in[5] = m->v[vr_hub_rate2];
+}
+
+fmi2Status model_do_step(ModelInstance *comp, double h)
+{
+    ModelData *m = &comp->data;
+    const double t = comp->time;
+    double k;
+
+    (void)h;
+    if (!m->built) {
+        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "doStep: the law is not designed");
+        return fmi2Error;
+    }
+    k = sample_index(comp, t);
+    if (k > m->last_k) {
+        double in[6], out[4];
+        char v[PY_REPR_SIZE], at[PY_REPR_SIZE];
+        int i;
+        inputs(m, in);
+        arm_evaluate(&m->law, in, out);
+        for (i = 0; i < 4; i++) {
+            if (!isfinite(out[i])) {
+                fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAMES[i],
+                        py_repr_float(v, out[i]), py_repr_float(at, t));
+                return fmi2Error;
+            }
+        }
+        memcpy(m->held, out, sizeof m->held);
+        m->last_k = k;
+    }
+    m->inputs_set = 0;
+    return fmi2OK;
+}
+
+/* output `which` (0..3: torque1, torque2, sigma1, sigma2) at the current time, by the rules above */
+static fmi2Status output(ModelInstance *comp, int which, fmi2Real *value)
+{
+    ModelData *m = &comp->data;
+    double in[6], out[4];
+
+    if (comp->failed) {
+        *value = m->given[which];
+        return fmi2OK;
+    }
+    if (!(m->inputs_set && sample_due(comp))) {
+        *value = m->given[which] = m->held[which];
+        return fmi2OK;
+    }
+    inputs(m, in);
+    if (m->built) {
+        arm_evaluate(&m->law, in, out);
+    } else {
+        /* initialization mode: the law of the parameters as they are now (they may still change) */
+        ArmLaw law;
+        char msg[MESSAGE_SIZE];
+        if (arm_design(m->v, m->law_code, &law, msg, sizeof msg) != 0) {
+            fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", msg);
+            return fmi2Error;
+        }
+        arm_evaluate(&law, in, out);
+    }
+    if (!isfinite(out[which])) {
+        char v[PY_REPR_SIZE], at[PY_REPR_SIZE];
+        *value = m->given[which];
+        fmu_fail(comp, "output '%s' is not finite (%s) at t=%s", OUTPUT_NAMES[which], py_repr_float(v, out[which]),
+                 py_repr_float(at, comp->time));
+        return fmi2Error;
+    }
+    *value = m->given[which] = out[which];
+    return fmi2OK;
+}
+
+fmi2Status model_get_output(ModelInstance *comp, fmi2ValueReference vr, fmi2Real *value)
+{
+    return output(comp, (int)(vr - vr_torque1), value);
+}
