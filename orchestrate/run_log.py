@@ -4,9 +4,10 @@
     log.data["plant.tip_deflection"], log.parameters.get("shaper.digitise_period")
 
 results.csv: column ``time``, then one column per output (see sinks/csv_sink.py); the parameters come
-from the summary.json beside it, when there is one. results.mcap: one JSON channel per component (topic
-= component name, log_time = simulation time in ns, see sinks/mcap_sink.py) and the metadata record
-"parameters" (values as Python repr). A log from a failed run holds the points up to the failure.
+from the summary.json beside it, when there is one. results.mcap: one channel per component (topic =
+component name, log_time = simulation time in ns, CDR with an OMG IDL schema or JSON: see
+sinks/mcap_sink.py; /log's foxglove.Log messages are not signals and are skipped) and the metadata
+record "parameters" (values as Python repr). A log from a failed run holds the points up to the failure.
 """
 from __future__ import annotations
 
@@ -81,10 +82,13 @@ def _read_mcap(path: Path) -> RunLog:
     """Read the records in file order (mcap's stream reader), so that a log whose run was killed
     (SIGKILL: no summary, no footer, a chunk cut short) gives the points of its complete chunks and a
     note saying it is truncated, instead of the mcap library's error about the record it cut."""
-    from mcap.records import Channel, Footer, Message, Metadata
+    from mcap.records import Channel, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
+    from .sinks.channels import LOG_SCHEMA_NAME, cdr_decoder
 
+    schemas: dict[int, Schema] = {}
     topics: dict[int, str] = {}
+    decoders: dict[int, object] = {}
     columns: dict[str, dict[str, list]] = {}
     times: dict[str, list[int]] = {}
     params: dict = {}
@@ -94,11 +98,20 @@ def _read_mcap(path: Path) -> RunLog:
         with open(path, "rb") as f:
             try:
                 for record in StreamReader(f).records:
-                    if isinstance(record, Channel):
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        schema = schemas.get(record.schema_id)
+                        if schema is not None and schema.name == LOG_SCHEMA_NAME:
+                            continue                        # a fault's text, not a signal
                         topics[record.id] = record.topic
+                        decoders[record.id] = (cdr_decoder(schema.data.decode()) if record.message_encoding == "cdr"
+                                               and schema is not None and schema.encoding == "omgidl" else json.loads)
                     elif isinstance(record, Message):
+                        if record.channel_id not in topics:
+                            continue
                         comp = topics[record.channel_id]
-                        values = json.loads(record.data)
+                        values = decoders[record.channel_id](record.data)
                         times.setdefault(comp, []).append(record.log_time)
                         cols = columns.setdefault(comp, {})
                         for k, v in values.items():

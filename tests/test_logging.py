@@ -139,3 +139,29 @@ def test_no_log_still_computes_the_metrics_and_no_plots_skips_the_figure(fmu_dir
                                  "time"]                      # without files only what the summary reads
     assert sorted(p.name for p in (tmp_path / "bare").iterdir()) == ["summary.json"]
     assert sorted(p.name for p in (tmp_path / "logged").iterdir()) == ["results.csv", "results.mcap", "summary.json"]
+
+
+def test_the_mcap_reads_back_as_the_csv(fmu_dir, tmp_path):
+    """run_log (smsi identify, compare) reads results.mcap's CDR channels through their IDL: the same
+    columns and bits as results.csv; a failed run's /log is a fault's text, not a signal."""
+    from smsi.orchestrate.errors import SimulationError
+    from smsi.orchestrate.run_log import read_log
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "fixtures"))
+    from toyfmus import toy_system
+
+    out = tmp_path / "native"
+    run("smsi", out, fmu_dirs=[fmu_dir], replace=with_native("smsi", fmu_dir=fmu_dir), stop_time=0.5,
+        plots=False, progress=False)
+    mcap, csv = read_log(out / "results.mcap").data, read_log(out / "results.csv").data
+    assert list(mcap) == list(csv) and len(mcap["time"]) == 501
+    assert np.array_equal(np.rint(mcap["time"] * 1e9), np.rint(csv["time"] * 1e9))    # the MCAP keeps ns
+    for name in list(csv)[1:]:
+        assert mcap[name].tobytes() == csv[name].tobytes(), name
+    failed = tmp_path / "failed"
+    with pytest.raises(SimulationError):
+        run(toy_system("delay", src__count=3, src__fail_at=0.5, step=0.1, stop_time=1.0), failed, plots=False)
+    mcap, csv = read_log(failed / "results.mcap").data, read_log(failed / "results.csv").data
+    assert list(mcap) == list(csv) and not any(n.startswith("/log") for n in mcap)
+    assert np.array_equal(np.rint(mcap["time"] * 1e9), np.rint(csv["time"] * 1e9))    # the MCAP keeps ns
+    for name in list(csv)[1:]:
+        assert mcap[name].tobytes() == csv[name].tobytes(), name

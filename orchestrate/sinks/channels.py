@@ -99,6 +99,28 @@ def idl_schema(struct: str, names, types, units, descriptions) -> str:
     return "\n".join(lines)
 
 
+_IDL_FIELD = re.compile(r'^\s*(?:@unit\("(?:[^"\\]|\\.)*"\)\s+)?(double|long)\s+(\w+);')
+
+
+def cdr_decoder(idl: str):
+    """bytes -> {field: value} for a message of one of our IDL channels (idl_schema's text: plain
+    little-endian CDR, the 4-byte header, a double aligned to 8 and a long to 4 after it); what reads
+    results.mcap back (run_log.py)."""
+    import struct
+    fmt, names, at = "<4x", [], 0
+    for line in idl.splitlines():
+        m = _IDL_FIELD.match(line)
+        if not m:
+            continue
+        size = 8 if m.group(1) == "double" else 4
+        pad = (-at) % size
+        fmt += ("x" * pad) + ("d" if size == 8 else "i")
+        at += pad + size
+        names.append(m.group(2))
+    unpack = struct.Struct(fmt).unpack_from
+    return lambda data: dict(zip(names, unpack(data)))
+
+
 def _idl_fits(names, types) -> bool:
     return (all(map(idl_name, names)) and len({n.lower() for n in names}) == len(names)   # IDL ignores case
             and all(t in ("Real", "Integer", "Boolean") for t in types))
