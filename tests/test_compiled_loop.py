@@ -38,9 +38,16 @@ def test_there_are_bundled_scenarios():
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("scenario", [pytest.param(s, marks=pytest.mark.slow) if s.startswith("arm-") else s
+                                      for s in SCENARIOS])           # the arm's Python plant: ~25 s a run
 def test_bundled_scenario_results_are_bit_identical_in_c_and_python(fmu_dir, tmp_path, scenario, algorithm):
-    replace = with_native(scenario, fmu_dir=fmu_dir)
+    """On the native set; a scenario with a Python FMU that has no C twin (the arm plant) as it is, the
+    compiled loop forced over it (loop c runs any FMI 2 FMU)."""
+    try:
+        replace = with_native(scenario, fmu_dir=fmu_dir)
+    except SmsiError as e:
+        assert "has no native twin" in str(e)
+        replace = None
     out = {}
     for loop in ("c", "python"):
         result = run(scenario, tmp_path / loop, fmu_dirs=[fmu_dir], replace=replace, algorithm=algorithm,
@@ -50,7 +57,8 @@ def test_bundled_scenario_results_are_bit_identical_in_c_and_python(fmu_dir, tmp
     for name in ("results.csv", "results.mcap"):
         assert (out["c"] / name).read_bytes() == (out["python"] / name).read_bytes(), name
     c, py = (json.loads((out[k] / "summary.json").read_text()) for k in ("c", "python"))
-    assert c["metrics"] == py["metrics"] and c["steps"] == py["steps"] and c["metrics"]
+    assert c["metrics"] == py["metrics"] and c["steps"] == py["steps"]
+    assert c["metrics"] or scenario.startswith("arm-")      # the two-link arm has no single-link metrics
 
 
 def test_auto_runs_the_c_loop_for_the_native_set(fmu_dir, tmp_path):
