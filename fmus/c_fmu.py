@@ -37,6 +37,7 @@ from .interface import Interface
 from .plant.interface import INTERFACE as _plant_interface
 from .shaper.interface import INTERFACE as _shaper_interface
 from .arm_controller.interface import INTERFACE as _arm_controller_interface
+from .arm.interface import INTERFACE as _arm_interface
 from .model_description import model_description_xml, variables_header, vr_header, write_c_interface
 
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99",
@@ -84,6 +85,9 @@ _CONTROLLER_PARAMETERS = ("mode", "law", "sample_time", "lambda1", "eps1", "iner
 # the arm controller keeps its Reals in one array by value reference (arm_smc.c reads v[vr_<name>])
 _ARM_CONTROLLER_FIELDS = {v.name: ("law_code" if v.name == "law" else f"v[{v.value_reference}]")
                           for v in _arm_controller_interface.variables if v.causality != "output"}
+# the arm plant likewise (arm_c's model.c gathers them into arm_model.c's ArmParameters), n_modes1/2 in n_modes[]
+_ARM_FIELDS = {v.name: f"v[{v.value_reference}]" for v in _arm_interface.variables
+               if v.causality != "output" and not v.name.startswith("n_modes")}
 
 #: Every native FMU, by model identifier (= FMU name): adding a C twin is one line here.
 NATIVE_PARTS: dict[str, NativePart] = {
@@ -104,6 +108,9 @@ NATIVE_PARTS: dict[str, NativePart] = {
     "arm_controller_c": NativePart("arm_controller", ("model.c", "arm_smc.c"), ("config.h", "arm_smc.h"),
                                    ("fmi2_layer", "fmu_variables", "pyrepr"),
                                    "C implementation of the smsi arm controller", _ARM_CONTROLLER_FIELDS),
+    "arm_c": NativePart("arm", ("model.c", "arm_model.c"), ("config.h", "arm_model.h"),
+                        ("fmi2_layer", "fmu_variables", "linalg", "pyrepr"), "C implementation of the smsi arm plant",
+                        {**_ARM_FIELDS, **elements("n_modes", 2)}),
 }
 
 
