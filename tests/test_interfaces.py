@@ -38,7 +38,7 @@ REPO = Path(__file__).resolve().parent.parent
 LOOP_PARTS = ("plant", "controller", "shaper", "command")
 #: (Python FMU, its C twin): the native set, fmus/c_fmu.py NATIVE_PARTS.
 TWINS = [("plant", "plant_c"), ("controller", "controller_c"), ("command", "command_c"), ("shaper", "shaper_c"),
-         ("arm_controller", "arm_controller_c")]
+         ("arm_controller", "arm_controller_c"), ("arm", "arm_c")]
 #: FMU -> the part whose declaration it implements.
 PART_OF = {**{p: p for p in PYTHON_PARTS}, **{c: p for p, c in TWINS}}
 #: Real variables declared without a unit, and why.

@@ -35,9 +35,10 @@ LIBM_FLAGS = "-Wl,--no-as-needed -lm"           # the README's LDFLAGS for `fmpy
 #: Real inputs and their amplitudes (each input is AMPLITUDE * r, r the host's sequence in [-1, 1)).
 AMPLITUDES = {"torque": 200.0, "reference": 1.6, "hub_angle": 1.6, "hub_rate": 5.0, "command": 1.6,
               "reference1": 1.6, "reference2": 1.6, "hub_angle1": 1.6, "hub_angle2": 1.6, "hub_rate1": 5.0,
-              "hub_rate2": 5.0}
+              "hub_rate2": 5.0, "torque1": 200.0, "torque2": 200.0}
 #: Per FMU: host step and run cases (parameter name -> value, as the FMU holds it).
-EXPERIMENT = {"plant_c": 1e-3, "controller_c": 5e-3, "shaper_c": 1e-3, "command_c": 1e-3, "arm_controller_c": 5e-3}
+EXPERIMENT = {"plant_c": 1e-3, "controller_c": 5e-3, "shaper_c": 1e-3, "command_c": 1e-3, "arm_controller_c": 5e-3,
+              "arm_c": 1e-3}
 CASES = {
     "plant_c": [{}, {"formulation": 2}, {"n_modes": 4, "tip_mass": 0.1}],
     "controller_c": [{}, {"law": 2}, {"mode": 2, "torque_limit": 50.0},
@@ -48,6 +49,8 @@ CASES = {
                   {"profile": 4, "interpolation": 2, "table": "0:0; 0.1:1.5, 0.2:-0.5; 0.3:1_000e-3"}],
     "arm_controller_c": [{}, {"law": 2, "boundary_layer1": 0.5}, {"torque_limit1": 300.0, "torque_limit2": 60.0,
                                                                  "sample_time": 0.01}],
+    "arm_c": [{}, {"n_modes1": 0, "n_modes2": 4, "payload_mass": 0.1},
+              {"n_modes1": 4, "n_modes2": 1, "theta2_0": 1.0, "zeta1_1": 0.01, "hub_friction2": 0.0}],
 }
 #: Bad parameters: (FMU, other parameters, the bad one, its value); the message must name it.
 NAN, INF = float("nan"), float("inf")
@@ -75,6 +78,11 @@ BAD_REALS = [
     ("arm_controller_c", {}, "eps1", NAN), ("arm_controller_c", {"law": 2}, "boundary_layer2", 0.0),
     ("arm_controller_c", {}, "torque_limit1", INF), ("arm_controller_c", {}, "length1", 0.0),
     ("arm_controller_c", {}, "motor_gain1", NAN), ("arm_controller_c", {}, "payload_mass", -1.0),
+    ("arm_c", {}, "length1", 0.0), ("arm_c", {}, "thickness2", NAN), ("arm_c", {}, "youngs_modulus1", INF),
+    ("arm_c", {}, "hub_inertia1", -1.0), ("arm_c", {}, "hub_friction1", NAN), ("arm_c", {}, "motor_gain1", NAN),
+    ("arm_c", {}, "motor_gain2", 0.0), ("arm_c", {}, "payload_mass", -1.0), ("arm_c", {}, "theta2_0", INF),
+    ("arm_c", {}, "n_modes1", 5), ("arm_c", {}, "n_modes2", -1), ("arm_c", {}, "zeta2_2", 1.0),
+    ("arm_c", {"n_modes1": 4}, "zeta1_4", NAN),
 ]
 
 

@@ -42,6 +42,12 @@ class arm(Fmi2Slave):
 
     def _params(self) -> ArmParams:
         values = {name: getattr(self, name) for name in _PLAIN}
+        # ArmParams fills a NaN motor_gain1 or hub_friction1 with its eq. (20) default: a NaN set here is an
+        # error (as in the arm controller and the C twin), never silently replaced
+        if math.isnan(values["hub_friction1"]):
+            raise ArmParameterError("parameter 'hub_friction1' must be non-negative and finite, got nan")
+        if math.isnan(values["motor_gain1"]):
+            raise ArmParameterError("parameter 'motor_gain1' must be finite and non-zero, got nan")
         zetas = {i: tuple(getattr(self, f"zeta{i}_{k}") for k in range(1, MAX_MODES_PER_LINK + 1)) for i in (1, 2)}
         return ArmParams(zetas1=zetas[1], zetas2=zetas[2], **values)
 

@@ -237,6 +237,13 @@ static int validate(const ArmParameters *p, char *msg, size_t size)
     char name[32];
     int i, k;
 
+    /* the wrapper's (smsi_arm_fmu.py _params): ArmParams would fill a NaN with its eq. (20) default */
+    if (isnan(p->hub_friction[0])) {
+        return bad(msg, size, "hub_friction1", "non-negative and finite", p->hub_friction[0]);
+    }
+    if (isnan(p->motor_gain[0])) {
+        return bad(msg, size, "motor_gain1", "finite and non-zero", p->motor_gain[0]);
+    }
     for (i = 0; i < 2; i++) {
         for (k = 0; k < 5; k++) {
             const double x = pos[k][i];
