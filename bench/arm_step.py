@@ -1,10 +1,13 @@
-"""Cost of one doStep of the Python arm (arm.fmu) beside the Python single-link plant (plant.fmu), from fmpy.
+"""Cost of one doStep of the arm plant, Python (arm.fmu) and C (arm_c.fmu), beside the Python single-link
+plant (plant.fmu), from fmpy; and the real-time factor of the arm-smsi scenario, Python and --native.
 
-Both FMUs are driven through the raw fmi2SetReal/fmi2DoStep/fmi2GetReal function pointers on
+The FMUs are driven through the raw fmi2SetReal/fmi2DoStep/fmi2GetReal function pointers on
 preallocated ctypes arrays (as bench/plant_step.py and the orchestrator's hot path), 1 ms host steps, in
 alternating rounds in one process; the ratio is taken per round (this machine is shared and noisy).
 The arm's pure-math step (fmus/arm/model.py GL2Stepper, no FMI) is timed in the same rounds, so the
-FMI wrapper's share shows. Usage: python bench/arm_step.py [--steps N] [--rounds N] [--fmu-dir DIR]
+FMI wrapper's share shows. The scenario (5 s, 1 ms base step, no logging) runs once per round, Python
+FMUs and the native set (`smsi run arm-smsi --native`: arm_c, arm_controller_c, shaper_c, command_c)
+interleaved. Usage: python bench/arm_step.py [--steps N] [--rounds N] [--scenario-rounds N] [--fmu-dir DIR]
 """
 from __future__ import annotations
 
@@ -88,26 +91,30 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1000, help="steps per round")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--scenario-rounds", type=int, default=1, help="runs of arm-smsi each way (0: none)")
     parser.add_argument("--fmu-dir", type=Path, help="take arm.fmu and plant.fmu from here, as they are "
                                                      "(default: the project's FMU folder, built first)")
     args = parser.parse_args(argv)
     fmu_dir = args.fmu_dir or ensure_fmus()
-    arm = Raw(fmu_dir / "arm.fmu", ("torque1", "torque2"),
-              ("hub_angle1", "hub_angle2", "hub_rate1", "hub_rate2", "tip_deflection1", "tip_deflection2",
-               "tip_x", "tip_y", "energy"))
+    arm_outputs = ("hub_angle1", "hub_angle2", "hub_rate1", "hub_rate2", "tip_deflection1", "tip_deflection2",
+                   "tip_x", "tip_y", "energy")
+    arm = Raw(fmu_dir / "arm.fmu", ("torque1", "torque2"), arm_outputs)
+    arm_c = Raw(fmu_dir / "arm_c.fmu", ("torque1", "torque2"), arm_outputs)
     plant = Raw(fmu_dir / "plant.fmu", ("torque",), ("hub_angle", "hub_rate", "tip_deflection", "tip_arc"))
     math_only = PureMath()
-    for x in (arm, plant, math_only):
+    for x in (arm, plant, math_only, arm_c):
         x.steps(100)                       # warm up
     rows = []
     for _ in range(args.rounds):
-        rows.append((arm.steps(args.steps), plant.steps(args.steps), math_only.steps(args.steps)))
-    arm.close(), plant.close()
+        rows.append((arm.steps(args.steps), plant.steps(args.steps), math_only.steps(args.steps),
+                     arm_c.steps(args.steps)))
+    arm.close(), plant.close(), arm_c.close()
     print(f"one doStep at H = 1 ms (+ setReal inputs, getReal outputs), median of {args.rounds} rounds x "
           f"{args.steps} steps; default parameters (2 + 2 modes, one Gauss-Legendre sub-step per step);")
     print("wall time, and the process's CPU time (what the step costs on a core of its own: this machine is shared)")
     print(f"{'':<36}{'wall (us)':>10}{'CPU (us)':>10}")
-    names = ("arm.fmu (pythonfmu)", "plant.fmu (pythonfmu, single link)", "arm math alone (model.GL2Stepper)")
+    names = ("arm.fmu (pythonfmu)", "plant.fmu (pythonfmu, single link)", "arm math alone (model.GL2Stepper)",
+             "arm_c.fmu (C twin)")
     for i, name in enumerate(names):
         wall = statistics.median(r[i][0] for r in rows)
         cpu = statistics.median(r[i][1] for r in rows)
@@ -119,7 +126,46 @@ def main(argv=None) -> int:
     print(f"{'math share of the arm doStep (CPU)':<36}{statistics.median(share) * 100:10.0f} %")
     cpu_arm = statistics.median(r[0][1] for r in rows)
     print(f"{'arm real-time factor on a free core':<36}{1e-3 / cpu_arm:10.2f} x")
+    speed = [r[0][1] / r[3][1] for r in rows]
+    print(f"{'ratio arm.fmu / arm_c.fmu (CPU)':<36}{statistics.median(speed):10.1f} x  (per round "
+          f"{min(speed):.1f} .. {max(speed):.1f})")
+    cpu_c = statistics.median(r[3][1] for r in rows)
+    print(f"{'arm_c real-time factor on a free core':<36}{1e-3 / cpu_c:10.1f} x")
+    if args.scenario_rounds > 0:
+        scenario(fmu_dir, args.scenario_rounds)
     return 0
+
+
+def scenario(fmu_dir: Path, rounds: int) -> None:
+    """arm-smsi (5 s simulated), Python FMUs and --native, interleaved; wall and CPU time of the run."""
+    import tempfile
+
+    from smsi.orchestrate.fmu_store import load_system
+    from smsi.orchestrate.native import native_replacements
+    from smsi.orchestrate.run import run
+
+    def once(native: bool) -> tuple[float, float]:
+        system = load_system("arm-smsi")
+        replace = native_replacements(system, fmu_dir) if native else None
+        with tempfile.TemporaryDirectory(prefix="smsi_bench_") as out:
+            cpu = time.process_time()
+            result = run(system, Path(out), replace=replace, log=False, progress=False)
+            cpu = time.process_time() - cpu
+        stops.append(result.summary["stop_time"])
+        return result.summary["wall_time_s"], cpu
+
+    stops: list[float] = []
+    times = {False: [], True: []}
+    for _ in range(rounds):
+        for native in (True, False):
+            times[native].append(once(native))
+    stop = stops[0]
+    print(f"arm-smsi, {stop:g} s simulated at a 1 ms base step, no logging, median of {rounds} run(s):")
+    print(f"{'':<36}{'wall (s)':>10}{'CPU (s)':>10}{'RTF wall':>10}{'RTF CPU':>10}")
+    for native, name in ((False, "Python FMUs"), (True, "--native (C twins)")):
+        wall = statistics.median(t[0] for t in times[native])
+        cpu = statistics.median(t[1] for t in times[native])
+        print(f"{name:<36}{wall:10.2f}{cpu:10.2f}{stop / wall:9.1f}x{stop / cpu:9.1f}x")
 
 
 if __name__ == "__main__":
