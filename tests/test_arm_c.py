@@ -5,7 +5,7 @@ What was chosen: not bit for bit. arm_c (fmus/arm/c/arm_model.c) repeats fmus/ar
 in its order, with the same sub-step rule, the same simplified-Newton start, iteration limit and
 tolerances; numpy's matrix products, LAPACK's solves and eigenvalues become plain loops, LU (linalg.c)
 and Jacobi rotations, so the twins differ by rounding only: measured 1.5e-15 of the range (tip
-deflections) on arm-sm and arm-smsi, 4e-14 (tip_x) on the 10 s undamped free response below.
+deflections) on arm-sm, 4.6e-15 on arm-smsi --native, 4e-14 (tip_x) on the 10 s undamped free response below.
 Tests of the physics itself are tests/test_arm_plant.py's (on the Python model); here the C twin is
 checked against it and on the same energy balance.
 """
@@ -60,7 +60,8 @@ def assert_agree(a, b, names, tol=AGREE):
 def test_twins_agree_on_the_bundled_arm_scenarios(fmu_dir, tmp_path, scenario, native):
     """arm-sm with only the plant replaced by arm_c (`--replace plant=arm_c.fmu`), arm-smsi fully native
     (`--native`: arm_c, arm_controller_c, shaper_c, command_c; the other twins are bit-identical): every
-    logged signal within 1e-10 of its range of the Python run (measured 1.5e-15)."""
+    logged signal within 1e-10 of its range of the Python run (measured 1.5e-15 and 4.6e-15,
+    tip_deflection2)."""
     py = smsi(fmu_dir, "run", scenario, "--out", str(tmp_path / "py"))
     assert py.returncode == 0, py.stderr
     args = ["--native"] if native else ["--replace", f"plant={fmu_dir / 'arm_c.fmu'}"]
