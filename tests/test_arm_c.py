@@ -16,6 +16,7 @@ import math
 import os
 import subprocess
 import sys
+import zipfile
 
 import numpy as np
 import pytest
@@ -167,3 +168,33 @@ def test_bad_parameter_gives_the_python_twins_message(fmu_dir, params):
             lines = [m.splitlines()[-1] for m in f.messages]
             messages.append([s for s in lines if s.startswith("parameter '") or s.startswith("the mass matrix")])
     assert messages[0] and messages[1] and messages[1][0] == messages[0][0], messages
+
+
+# ----------------------------------------------------------------------- the native archive elsewhere
+
+@pytest.mark.slow
+def test_pack_native_arm_archive_holds_the_c_twins_and_runs_in_libcosim(fmu_dir, tmp_path):
+    """`smsi pack arm-smsi --native`: only C FMUs (arm_c, arm_controller_c, shaper_c, command_c); libcosim
+    (Jacobi transfers: every connection one step late) runs it to the same slew as our master: hub angles
+    within 1e-3 of their range (measured 3.2e-4), the residual tip vibration after 3 s within 20 % of ours
+    (measured 0.75 / 0.69 mm link 1, 1.57 / 1.58 mm link 2)."""
+    from test_third_party_libcosim import run_in_libcosim
+
+    archive = tmp_path / "arm-smsi-native.ssp"
+    out = smsi(fmu_dir, "pack", "arm-smsi", "--native", "--out", str(archive))
+    assert out.returncode == 0, out.stderr
+    with zipfile.ZipFile(archive) as zf:
+        fmus = {n.removeprefix("resources/") for n in zf.namelist() if n.endswith(".fmu")}
+    assert fmus == {"arm_c.fmu", "arm_controller_c.fmu", "shaper_c.fmu", "command_c.fmu"}
+    ours = smsi(fmu_dir, "run", str(archive), "--out", str(tmp_path / "ours"))
+    assert ours.returncode == 0, ours.stderr
+    a = read_csv(tmp_path / "ours" / "results.csv")
+    names = ("hub_angle1", "hub_angle2", "tip_deflection1", "tip_deflection2")
+    s = run_in_libcosim(archive, 5.0, signals=[("plant", n) for n in names])
+    assert len(s["time"]) == len(a)
+    for n in names[:2]:
+        assert np.max(np.abs(s[f"plant.{n}"] - a[f"plant{n}"])) <= 1e-3 * np.ptp(a[f"plant{n}"]), n
+    late = a["time"] > 3.0
+    for n in names[2:]:
+        theirs, mine = np.max(np.abs(s[f"plant.{n}"][late])), np.max(np.abs(a[f"plant{n}"][late]))
+        assert abs(theirs - mine) <= 0.2 * mine, (n, theirs, mine)

@@ -56,7 +56,7 @@ def test_native_refuses_a_python_fmu_without_twin(fmu_dir):
     with pytest.raises(SmsiError) as error:
         native_replacements(system)
     assert str(error.value) == ("--native: component 'plant' runs the Python FMU 'hil', which has no native twin "
-                                "(native: command_c, controller_c, plant_c, shaper_c)")
+                                "(native: arm_c, arm_controller_c, command_c, controller_c, plant_c, shaper_c)")
 
 
 @pytest.fixture(scope="module")

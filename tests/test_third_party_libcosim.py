@@ -25,8 +25,9 @@ SIGNALS = (("command", "command"), ("plant", "hub_angle"), ("plant", "tip_deflec
 README_PD_OVERSHOOT = 0.972          # the README's `pd` row (our master): 97.2 %
 
 
-def run_in_libcosim(ssp, seconds: float, step: float = 0.001) -> dict[str, np.ndarray]:
-    """Run an archive in libcosim; every point's time and the SIGNALS, as compute_metrics takes them."""
+def run_in_libcosim(ssp, seconds: float, step: float = 0.001, signals=SIGNALS) -> dict[str, np.ndarray]:
+    """Run an archive in libcosim; every point's time and the signals (default SIGNALS, as compute_metrics
+    takes them)."""
     import libcosimpy.CosimExecution as ce
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -37,7 +38,7 @@ def run_in_libcosim(ssp, seconds: float, step: float = 0.001) -> dict[str, np.nd
     observer = CosimObserver.create_time_series()
     execution.add_observer(observer)
     refs = {}
-    for comp, var in SIGNALS:
+    for comp, var in signals:
         index = execution.slave_index_from_instance_name(comp)
         ref = {v.name.decode(): v.reference for v in execution.slave_variables(index)}[var]
         observer.start_time_series(index, ref, CosimVariableType.REAL)
