@@ -118,6 +118,27 @@ def test_arm_c_conserves_energy_with_any_number_of_modes(fmu_dir, n1, n2):
 
 # ------------------------------------------------------------------------------------------ the FMU
 
+def test_arm_c_results_do_not_depend_on_the_host_step_and_repeat_bit_for_bit(fmu_dir):
+    """As the Python twin's test (test_arm_plant.py): host steps of 0.5, 1 and 2.5 ms, constant torques,
+    every output at the common times within 2e-6 of its range of the 0.5 ms run (the method's error at
+    the sub-step); the same run twice gives the same bits."""
+    from fmpy import simulate_fmu
+
+    signal = np.array([(0.0, 0.5, -0.3), (1.0, 0.5, -0.3)],
+                      dtype=[("time", float), ("torque1", float), ("torque2", float)])
+    runs = {}
+    for H in (0.0005, 0.001, 0.0025, 0.001):
+        r = simulate_fmu(str(fmu_dir / "arm_c.fmu"), stop_time=1.0, step_size=H, output_interval=H, input=signal,
+                         output=OUTPUTS, start_values={"theta2_0": 0.6})
+        keep = np.isclose(np.round(r["time"] / 0.01) * 0.01, r["time"], rtol=0, atol=1e-9)
+        if H in runs:
+            assert all(np.array_equal(runs[H][name], r[keep][name]) for name in OUTPUTS)
+        runs[H] = r[keep]
+    for H, r in runs.items():
+        assert len(r) == 101
+        assert_agree(runs[0.0005], r, OUTPUTS, tol=2e-6)
+
+
 def test_arm_c_passes_fmpy_validate(fmu_dir):
     from smsi.orchestrate.build import validate_fmu
 
