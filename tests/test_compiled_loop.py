@@ -38,16 +38,9 @@ def test_there_are_bundled_scenarios():
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("scenario", [pytest.param(s, marks=pytest.mark.slow) if s.startswith("arm-") else s
-                                      for s in SCENARIOS])           # the arm's Python plant: ~25 s a run
+@pytest.mark.parametrize("scenario", SCENARIOS)
 def test_bundled_scenario_results_are_bit_identical_in_c_and_python(fmu_dir, tmp_path, scenario, algorithm):
-    """On the native set; a scenario with a Python FMU that has no C twin (the arm plant) as it is, the
-    compiled loop forced over it (loop c runs any FMI 2 FMU)."""
-    try:
-        replace = with_native(scenario, fmu_dir=fmu_dir)
-    except SmsiError as e:
-        assert "has no native twin" in str(e)
-        replace = None
+    replace = with_native(scenario, fmu_dir=fmu_dir)
     out = {}
     for loop in ("c", "python"):
         result = run(scenario, tmp_path / loop, fmu_dirs=[fmu_dir], replace=replace, algorithm=algorithm,
