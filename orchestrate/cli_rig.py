@@ -48,7 +48,9 @@ def add_rig_parser(sub) -> None:
                         "of a 1 ms step; shorter than the watchdog)")
     p.add_argument("--latch-file", type=Path, default=None, metavar="F",
                    help="where a latched fault persists across restarts of the rig (default "
-                        "$XDG_STATE_HOME/smsi/rig-HOST-PORT.latch, ~/.local/state when unset)")
+                        "$XDG_STATE_HOME/smsi/rig-HOST-PORT.latch, ~/.local/state when unset; with --port 0 "
+                        "none: a rig on a port the system chooses is a new rig each time, its latch lasts "
+                        "while it runs)")
     p.add_argument("--ideal", action="store_true",
                    help="ideal sensors and actuator: no quantisation, noise, latency, saturation or limit switch")
     p.add_argument("--counts-per-rev", type=int, default=None, metavar="N",
@@ -110,8 +112,11 @@ def plant_values(sets) -> dict:
     return out
 
 
-def default_latch_file(host: str, port: int) -> Path:
-    """Where a rig at HOST:PORT keeps its latched fault unless --latch-file says otherwise."""
+def default_latch_file(host: str, port: int) -> Path | None:
+    """Where a rig at HOST:PORT keeps its latched fault unless --latch-file says otherwise; None for port 0:
+    every rig on a system-chosen port would otherwise share (and inherit) one file named for port 0."""
+    if port == 0:
+        return None
     state = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
     safe = "".join(c if c.isalnum() or c in ".-" else "_" for c in host)
     return Path(state) / "smsi" / f"rig-{safe}-{port}.latch"
@@ -190,8 +195,8 @@ def _serve(args, config, server) -> int:
         f"encoder {s.counts_per_rev or 'ideal'} counts/rev, tachometer noise {s.tach_noise:g} rad/s, "
         f"tip latency {s.tip_latency:g} s, torque limit {s.torque_limit:g}, limit angle {s.limit_angle:g} rad")
     print(f"smsi rig: listening on {host}:{port} ({config.rate:g} Hz, watchdog {config.watchdog * 1000:g} ms, "
-          f"max age {config.max_age * 1000:g} ms, {'key' if config.key else 'NO KEY (unauthenticated)'}; {what})",
-          flush=True)
+          f"max age {config.max_age * 1000:g} ms, {'key' if config.key else 'NO KEY (unauthenticated)'}, "
+          f"latch {rig.latch_file or 'in memory only'}; {what})", flush=True)
     if view is not None:
         from .cli_run import live_banner
         live_banner(server, "rig")

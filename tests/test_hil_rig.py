@@ -26,6 +26,7 @@ import pytest
 from mcap.reader import make_reader
 
 import hil_harness as h
+from mcap_messages import decode
 from smsi.fmus.hil import protocol as p
 
 pytestmark = pytest.mark.slow                   # every test runs in real time against a rig
@@ -282,8 +283,8 @@ def test_unsigned_traffic_is_refused_and_only_loopback_goes_without_a_key(fmu_di
     assert h.summary(tmp_path / "hil")["timing"]["datagrams"]["plant"]["authenticated"] is False
     assert [e for e in rig.events() if e["event"] == "listening"][0]["authenticated"] is False
     with open(tmp_path / "hil" / "results.mcap", "rb") as f:
-        flags = [json.loads(m.data)["link_authenticated"]
-                 for _, _, m in make_reader(f).iter_messages(topics=["plant"])]
+        flags = [decode(schema, channel, m.data)["link_authenticated"]
+                 for schema, channel, m in make_reader(f).iter_messages(topics=["plant"])]
     assert flags and not any(flags)
 
 
@@ -369,3 +370,20 @@ def test_the_limit_switch_cuts_the_motor_and_ends_the_run(fmu_dir, tmp_path):
     trace = rig.trace()
     cut = np.flatnonzero(np.abs(trace["hub_angle"]) > 2.0)[0]
     assert np.all(trace["torque_applied"][cut + 1:] == 0.0)
+
+
+def test_a_rig_on_a_system_chosen_port_keeps_its_latch_in_memory_only(tmp_path):
+    """--port 0 without --latch-file writes no latch file: every such rig would otherwise share the file
+    named for port 0 and inherit an earlier rig's fault (a test rig's latched watchdog stopped the next)."""
+    import os
+    import subprocess
+    import sys
+    env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state")}
+    done = subprocess.run([sys.executable, "-m", "smsi.orchestrate.cli", "rig", "--port", "0", "--key", h.KEY,
+                           "--duration", "0.2"], capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "latch in memory only" in done.stdout.splitlines()[0]
+    assert not (tmp_path / "state").exists()
+    from smsi.orchestrate.cli_rig import default_latch_file
+    assert default_latch_file("127.0.0.1", 0) is None
+    assert default_latch_file("127.0.0.1", 5555).name == "rig-127.0.0.1-5555.latch"   # a fixed port keeps one
