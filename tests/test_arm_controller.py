@@ -309,6 +309,7 @@ def _residual(result, signal: str) -> float:
     return float(np.max(x[t >= 0.5 * (t[0] + t[-1])]))
 
 
+@pytest.mark.slow   # two 5 s runs of the Python arm
 def test_arm_shaper_is_the_zvd_of_the_sampled_loop_at_the_mid_pose(arm_runs):
     """arm-smsi's two shapers (one per joint) are two-mode ZVDs at the mid pose's closed-loop modes,
     recomputed here (fmus/arm_controller/closed_loop.py), as ssp/make_scenarios.py rounds them."""
@@ -324,6 +325,7 @@ def test_arm_shaper_is_the_zvd_of_the_sampled_loop_at_the_mid_pose(arm_runs):
     assert modes[0][0] == pytest.approx(13.93, abs=0.01) and modes[1][0] == pytest.approx(32.23, abs=0.01)
 
 
+@pytest.mark.slow   # two 5 s runs of the Python arm
 def test_arm_smsi_cuts_residual_tip_vibration_tenfold(arm_runs):
     """The issue's goal on the default arm: SM-SI's residual tip vibration at least 10x below SM's on
     either link (measured: link 1 92.0 -> 0.84 mm, 109x; link 2 161.3 -> 1.64 mm, 98x), and both slews

@@ -142,6 +142,7 @@ def test_velocity_terms_are_the_christoffel_symbols_of_the_mass_matrix():
         assert np.max(np.abs(model.velocity_terms(q, qd) - h)) <= 1e-7 * np.max(np.abs(h))
 
 
+@pytest.mark.slow   # 10 s of the Python arm each
 def test_undamped_free_arm_conserves_energy_and_angular_momentum_over_10_s():
     """Zero torque, damping and friction, an initial deflection of both links and initial rates: the
     energy output and the angular momentum about the base (summed over mass elements) stay constant to
@@ -243,6 +244,7 @@ def test_link2_on_a_locked_rigid_link1_steps_like_the_single_link_plant():
 
 # ------------------------------------------------------------------------- frequencies vs identification
 
+@pytest.mark.slow   # 10 s of the Python arm each
 @pytest.mark.parametrize("deg", [0, 45, 90, 135])
 def test_linearised_frequencies_are_what_smsi_identify_finds_in_a_free_response(arm_fmu, deg):
     """At theta2 = deg, each flexible mode of the model's linearisation at rest is found by `smsi identify`

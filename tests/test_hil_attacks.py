@@ -325,6 +325,7 @@ def test_a_delaying_proxy_never_gets_a_command_older_than_max_age_applied(fmu_di
 
 # ---- keys -----------------------------------------------------------------------------------------
 
+@pytest.mark.slow   # real-time HIL runs
 def test_a_keyless_link_is_refused_unless_both_ends_ask_for_it(fmu_dir, tmp_path, c_rig_exe):
     env = h.env_for(fmu_dir)
     done = h.run_smsi(["rig", "--port", 0], env)

@@ -3,6 +3,8 @@ a HIL run drives it. Its /rig messages are the rig's --trace rows at the same ti
 counters move with the session; a watchdog fault (the run killed mid-session) is a /log message."""
 from __future__ import annotations
 
+import pytest
+
 import csv
 import json
 import signal
@@ -50,6 +52,7 @@ def wait_for(predicate, timeout=60.0, what="condition"):
         time.sleep(0.01)
 
 
+@pytest.mark.slow   # a real-time HIL run
 def test_rig_live_view_mirrors_the_trace_and_reports_a_watchdog_fault(fmu_dir, tmp_path):
     proc, trace_path, udp_port, ws_port = start_rig(tmp_path)
     run = None
