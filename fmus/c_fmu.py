@@ -16,6 +16,15 @@
 * zips it all, deterministically ordered.
 
 The model's config.h includes vr.h and guid.h. Build-time only.
+
+One model.c, two standards (``fmi=2`` or ``fmi=3``, a ``Standard`` below): the model's files and
+``fmu_model`` (the standard-neutral instance, fmus/c/fmu_model.h) are the same; the standard picks the
+layer (``fmi2_layer`` or ``fmi3_layer``), the model-description generator (fmus/model_description.py or
+fmus/model_description3.py), the binaries folder (``linux64`` or ``x86_64-linux``) and, for FMI 3, the
+extra sources: the generated ``fmi3_types.h`` and ``buildDescription.xml`` (FMI 3.0 lists the sources
+there, not in the model description), and the two FMI 2 type headers the model interface is
+written in (fmi2TypesPlatform.h, fmi2FunctionTypes.h, copied from fmpy), so the sources compile
+against the FMI 3 headers alone.
 """
 from __future__ import annotations
 
@@ -36,7 +45,31 @@ from .model_description import model_description_xml, vr_header, write_c_interfa
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99"]
 GENERATED_HEADERS = ("vr.h", "guid.h")
 SHARED_C_DIR = Path(__file__).resolve().parent / "c"      # fmus/c: the layer every C model uses unchanged
-SHARED_UNITS = ("fmi2_layer", "linalg", "pyrepr")           # what fmus/c holds (name.c + name.h each)
+SHARED_UNITS = ("fmi2_layer", "fmi3_layer", "fmu_model", "linalg", "pyrepr")   # fmus/c (name.c + name.h each)
+LAYERS = ("fmi2_layer", "fmi3_layer")
+
+
+@dataclass(frozen=True)
+class Standard:
+    """What differs between an FMI 2.0 and an FMI 3.0 build of one model (see the module docstring)."""
+    fmi: int
+    layer: str                       # the shared unit with the fmiN* functions
+    platform: str                    # binaries/<platform>
+    copied_headers: tuple[str, ...]  # from fmpy's c-code into sources/
+    generated_headers: tuple[str, ...]
+
+
+STANDARDS = {
+    2: Standard(2, "fmi2_layer", "linux64", (), ()),
+    3: Standard(3, "fmi3_layer", "x86_64-linux", ("fmi2TypesPlatform.h", "fmi2FunctionTypes.h"), ("fmi3_types.h",)),
+}
+
+
+def standard(fmi) -> Standard:
+    try:
+        return STANDARDS[int(fmi)]
+    except (KeyError, ValueError, TypeError):
+        raise ValueError(f"FMI version must be one of {', '.join(map(str, STANDARDS))}, got {fmi!r}") from None
 
 
 @dataclass(frozen=True)
@@ -68,15 +101,17 @@ NATIVE_PARTS: dict[str, NativePart] = {
 }
 
 
-def build_native(name: str, out_path: Path, with_binary: bool = True) -> Path:
-    """Build the native FMU ``name`` (a key of NATIVE_PARTS) at ``out_path`` (.fmu file or directory)."""
+def build_native(name: str, out_path: Path, with_binary: bool = True, fmi: int = 2) -> Path:
+    """Build the native FMU ``name`` (a key of NATIVE_PARTS) at ``out_path`` (.fmu file or directory), as
+    an FMI ``fmi`` (2 or 3) co-simulation FMU."""
     import importlib
 
     native = NATIVE_PARTS[name]
     interface = importlib.import_module(f"smsi.fmus.{native.part}.interface").INTERFACE
     return build_c_fmu(interface, out_path, model_identifier=name, c_dir=native.c_dir, c_sources=native.sources,
                        c_headers=native.headers, shared=native.shared,
-                       description=f"{interface.description}; {native.implementation}", with_binary=with_binary)
+                       description=f"{interface.description}; {native.implementation}", with_binary=with_binary,
+                       fmi=fmi)
 
 
 def fmi2_include_dir() -> Path:
@@ -106,18 +141,21 @@ def compile_binary(sources_dir: Path, c_sources: Sequence[str], out_so: Path, mo
 
 
 def c_files(c_dir: Path, c_sources: Sequence[str], c_headers: Sequence[str],
-            shared: Sequence[str]) -> tuple[list[str], dict[str, Path]]:
+            shared: Sequence[str], fmi: int = 2) -> tuple[list[str], dict[str, Path]]:
     """The compiled sources (model's first, then the shared units') and every file to ship, name -> path.
-    A name given twice (a model file shadowing a shared one) is an error: sources/ is flat."""
+    A name given twice (a model file shadowing a shared one) is an error: sources/ is flat. The FMI 2
+    layer named in ``shared`` stands for the layer of the standard ``fmi``, with fmu_model beside it."""
+    std = standard(fmi)
     unknown = [u for u in shared if u not in SHARED_UNITS]
     if unknown or "fmi2_layer" not in shared:
         raise ValueError(f"shared C units must include fmi2_layer and be among {', '.join(SHARED_UNITS)}; "
                          f"got {', '.join(shared)}")
+    shared = [std.layer, "fmu_model"] + [u for u in shared if u not in LAYERS and u != "fmu_model"]
     sources = list(c_sources) + [f"{u}.c" for u in shared]
     files: dict[str, Path] = {}
     for name, path in ([(n, Path(c_dir) / n) for n in (*c_sources, *c_headers)]
                        + [(f"{u}{ext}", SHARED_C_DIR / f"{u}{ext}") for u in shared for ext in (".c", ".h")]):
-        if name in files or name in GENERATED_HEADERS:
+        if name in files or name in GENERATED_HEADERS + std.generated_headers + std.copied_headers:
             raise ValueError(f"C file {name!r} given twice ({files.get(name, 'generated')} and {path})")
         files[name] = path
     return sources, files
@@ -125,7 +163,8 @@ def c_files(c_dir: Path, c_sources: Sequence[str], c_headers: Sequence[str],
 
 def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, c_dir: Path,
                 c_sources: Sequence[str], c_headers: Sequence[str], description: str,
-                shared: Sequence[str] = ("fmi2_layer",), with_binary: bool = True, **capabilities: bool) -> Path:
+                shared: Sequence[str] = ("fmi2_layer",), with_binary: bool = True, fmi: int = 2,
+                **capabilities: bool) -> Path:
     """Build <model_identifier>.fmu at ``out_path`` (a .fmu file, or a directory to put it in).
 
     ``c_sources``/``c_headers``: the model's own files in ``c_dir`` (``model.c``, ``config.h``);
@@ -135,14 +174,24 @@ def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, 
     if out_path.suffix.lower() != ".fmu":
         out_path = out_path / f"{model_identifier}.fmu"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    c_sources, files = c_files(Path(c_dir), c_sources, c_headers, shared)
+    std = standard(fmi)
+    c_sources, files = c_files(Path(c_dir), c_sources, c_headers, shared, fmi=std.fmi)
+    files.update({name: fmi2_include_dir() / name for name in std.copied_headers})
     generation_tool = "smsi fmus/c_fmu.py"
+    md_xml = model_description_xml
+    if std.fmi == 3:
+        from .model_description3 import build_description3_xml, fmi3_types_header, model_description3_xml as md_xml
+        files_text = {"fmi3_types.h": fmi3_types_header(interface),
+                      "buildDescription.xml": build_description3_xml(model_identifier, c_sources)}
+    else:
+        files_text = {}
 
     header = vr_header(interface)
-    unsigned = model_description_xml(interface, model_identifier=model_identifier, guid="", description=description,
-                                     generation_tool=generation_tool, source_files=c_sources, **capabilities)
+    unsigned = md_xml(interface, model_identifier=model_identifier, guid="", description=description,
+                      generation_tool=generation_tool, source_files=c_sources, **capabilities)
     guid = guid_of(model_identifier, [header.encode(), unsigned.encode()]
-                   + [n.encode() + b"\0" + path.read_bytes() for n, path in files.items()])
+                   + [n.encode() + b"\0" + path.read_bytes() for n, path in files.items()]
+                   + [n.encode() + b"\0" + text.encode() for n, text in files_text.items()])
 
     with tempfile.TemporaryDirectory(prefix=f"{model_identifier}_") as tmp:
         stage = Path(tmp) / "fmu"
@@ -152,10 +201,16 @@ def build_c_fmu(interface: Interface, out_path: Path, *, model_identifier: str, 
             shutil.copy2(path, src / name)
         (src / "guid.h").write_text(
             f"/* guid.h -- GENERATED by fmus/c_fmu.py; do not edit. */\n#define MODEL_GUID \"{guid}\"\n")
+        for name, text in files_text.items():
+            (src / name).write_text(text)
         write_c_interface(interface, stage, model_identifier=model_identifier, guid=guid, description=description,
                           generation_tool=generation_tool, source_files=c_sources, **capabilities)
+        if std.fmi == 3:
+            (stage / "modelDescription.xml").write_text(
+                md_xml(interface, model_identifier=model_identifier, guid=guid, description=description,
+                       generation_tool=generation_tool, source_files=c_sources, **capabilities), encoding="utf-8")
         if with_binary:
-            bindir = stage / "binaries" / "linux64"
+            bindir = stage / "binaries" / std.platform
             bindir.mkdir(parents=True)
             compile_binary(src, c_sources, bindir / f"{model_identifier}.so", model_identifier)
         tmp_fmu = Path(tmp) / out_path.name

@@ -61,6 +61,8 @@ def parse(xml: bytes | str, where: str) -> Annotations:
     except ET.ParseError as e:
         raise SystemDescriptionError(f"{where}: modelDescription.xml is not well-formed XML: {e}") from None
     tool = next((t for t in root.findall("VendorAnnotations/Tool") if t.get("name") == SMSI_TOOL), None)
+    if tool is None:     # FMI 3.0: <Annotations><Annotation type="smsi"> (fmus/model_description3.py)
+        tool = next((t for t in root.findall("Annotations/Annotation") if t.get("type") == SMSI_TOOL), None)
     ours = None if tool is None else tool.find(_q("Annotations"))
     if ours is None:
         return NONE

@@ -1,10 +1,11 @@
 /*
  * fmi2_layer.c -- the FMI 2.0 co-simulation functions, written once for every C model of this project.
  *
- * The model supplies config.h (MODEL_GUID, ModelData) and model.c (model_* functions, see fmi2_layer.h).
- * This file holds no model knowledge: life cycle, state machine, argument checks and logging only.
+ * The model supplies config.h (MODEL_GUID, ModelData) and model.c (model_* functions, see fmu_model.h).
+ * This file holds no model knowledge: the FMI 2 signatures, argument checks and logger only; the
+ * instance, its state machine and the life-cycle rules are fmu_model.c's, shared with fmi3_layer.c.
  *
- * Rules:
+ * Rules (fmu_model.c):
  *  - an error caused by the model (bad parameters in fmi2ExitInitializationMode, a non-finite state in
  *    fmi2DoStep, a non-finite output found by fmi2Get*: fmu_fail) returns fmi2Error and puts the instance
  *    into the error state: only fmi2Get*, fmi2Reset and fmi2FreeInstance are accepted afterwards, and every
@@ -23,12 +24,8 @@
 
 #include "fmi2_layer.h"
 
-static const char *const CATEGORY_NAMES[LOG_N_CATEGORIES] = {"logEvents", "logStatusWarning", "logStatusError"};
-
-#define MASK_ANY (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR | FMU_FATAL)
 #define MASK_GET (FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR)
 #define MASK_SET (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE)
-#define MASK_RESET (FMU_INSTANTIATED | FMU_INITIALIZATION_MODE | FMU_STEP_COMPLETE | FMU_TERMINATED | FMU_ERROR)
 
 /* ------------------------------------------------------------------------------------------------ */
 /* logging and helpers                                                                              */
@@ -54,211 +51,13 @@ static void vlog_message(fmi2CallbackLogger logger, fmi2ComponentEnvironment env
     logger(env, instance_name != NULL ? instance_name : "", status, category, escaped);
 }
 
-static void copy_message(char *dst, const char *src)
+/* the instance's FmuLogMessage: to the fmi2CallbackLogger it was instantiated with */
+static void log_message(const ModelInstance *comp, fmi2Status status, const char *category, const char *message)
 {
-    size_t n = strlen(src);
-
-    if (n >= FMU_MESSAGE_SIZE) {
-        n = FMU_MESSAGE_SIZE - 1;
-    }
-    memcpy(dst, src, n);
-    dst[n] = '\0';
+    vlog_message((fmi2CallbackLogger)comp->logger, comp->environment, comp->instance_name, status, category,
+                 message);
 }
 
-static void vfmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const char *fmt, va_list ap)
-{
-    char buf[FMU_MESSAGE_SIZE];
-
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    if (status >= fmi2Error && comp->call_error[0] == '\0') {
-        copy_message(comp->call_error, buf);    /* what a failing model call reports as the cause */
-    }
-    if (comp->logger == NULL) {
-        return;
-    }
-    if (status < fmi2Warning && !(comp->logging_on && comp->log_category_on[category])) {
-        return;
-    }
-    vlog_message(comp->logger, comp->environment, comp->instance_name, status, CATEGORY_NAMES[category], buf);
-}
-
-void fmu_log(ModelInstance *comp, fmi2Status status, LogCategory category, const char *fmt, ...)
-{
-    va_list ap;
-
-    if (comp == NULL || (int)category < 0 || category >= LOG_N_CATEGORIES) {
-        return;
-    }
-    va_start(ap, fmt);
-    vfmu_log(comp, status, category, fmt, ap);
-    va_end(ap);
-}
-
-void fmu_fail(ModelInstance *comp, const char *fmt, ...)
-{
-    char buf[FMU_MESSAGE_SIZE];
-    va_list ap;
-
-    if (comp == NULL) {
-        return;
-    }
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s", buf);
-    if (comp->first_error[0] == '\0') {
-        copy_message(comp->first_error, buf);
-    }
-    comp->failed = 1;
-}
-
-/* the instance enters the error state after a failed model call: remember why (the call's first error) */
-static void enter_error_state(ModelInstance *comp, const char *function)
-{
-    if (comp->first_error[0] == '\0') {
-        if (comp->call_error[0] != '\0') {
-            copy_message(comp->first_error, comp->call_error);
-        } else {
-            snprintf(comp->first_error, sizeof comp->first_error, "%s failed", function);
-        }
-    }
-    comp->failed = 1;
-    comp->state = FMU_ERROR;
-}
-
-int fmu_initializing(const ModelInstance *comp)
-{
-    return comp != NULL && comp->state == FMU_INITIALIZATION_MODE;
-}
-
-/* ------------------------------------------------------------------------------------------------ */
-/* instance memory                                                                                  */
-/* ------------------------------------------------------------------------------------------------ */
-
-void *fmu_alloc(ModelInstance *comp, size_t size)
-{
-    FmuBlock *b;
-
-    if (comp == NULL || size > (size_t)-1 - sizeof(FmuBlock)) {
-        return NULL;
-    }
-    b = (FmuBlock *)comp->allocate_memory(1, sizeof(FmuBlock) + size);
-    if (b == NULL) {
-        return NULL;
-    }
-    memset(b, 0, sizeof(FmuBlock) + size);
-    b->next = comp->blocks.next;
-    b->prev = &comp->blocks;
-    comp->blocks.next->prev = b;
-    comp->blocks.next = b;
-    return (void *)((char *)b + sizeof(FmuBlock));
-}
-
-void fmu_free(ModelInstance *comp, void *p)
-{
-    FmuBlock *b;
-
-    if (comp == NULL || p == NULL) {
-        return;
-    }
-    b = (FmuBlock *)(void *)((char *)p - sizeof(FmuBlock));
-    b->prev->next = b->next;
-    b->next->prev = b->prev;
-    comp->free_memory(b);
-}
-
-char *fmu_strdup(ModelInstance *comp, const char *s)
-{
-    size_t n = strlen(s);
-    char *copy = (char *)fmu_alloc(comp, n + 1);
-
-    if (copy != NULL) {
-        memcpy(copy, s, n + 1);
-    }
-    return copy;
-}
-
-static void free_all_blocks(ModelInstance *comp)
-{
-    while (comp->blocks.next != &comp->blocks) {
-        fmu_free(comp, (char *)comp->blocks.next + sizeof(FmuBlock));
-    }
-}
-
-int fmu_parameters_settable(const ModelInstance *comp)
-{
-    return comp != NULL && (comp->state == FMU_INSTANTIATED || comp->state == FMU_INITIALIZATION_MODE);
-}
-
-fmi2Status fmu_unknown_vr(ModelInstance *comp, const char *type, fmi2ValueReference vr)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "unknown %s value reference %u", type, (unsigned)vr);
-    return fmi2Error;
-}
-
-fmi2Status fmu_check_settable(ModelInstance *comp, const char *name)
-{
-    if (fmu_parameters_settable(comp)) {
-        return fmi2OK;
-    }
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-            "parameter '%s' is fixed: it can only be set before fmi2ExitInitializationMode", name);
-    return fmi2Error;
-}
-
-fmi2Status fmu_set_string_parameter(ModelInstance *comp, const char *name, char **slot, fmi2String value)
-{
-    char *copy;
-
-    if (fmu_check_settable(comp, name) != fmi2OK) {
-        return fmi2Error;
-    }
-    if (value == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s' must be a string, got NULL", name);
-        return fmi2Error;
-    }
-    copy = fmu_strdup(comp, value);
-    if (copy == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "parameter '%s': out of memory", name);
-        return fmi2Error;
-    }
-    fmu_free(comp, *slot);
-    *slot = copy;
-    return fmi2OK;
-}
-
-static const char *state_name(FmuState state)
-{
-    switch (state) {
-    case FMU_INSTANTIATED: return "instantiated";
-    case FMU_INITIALIZATION_MODE: return "initialization mode";
-    case FMU_STEP_COMPLETE: return "step complete";
-    case FMU_TERMINATED: return "terminated";
-    case FMU_ERROR: return "error";
-    case FMU_FATAL: return "fatal";
-    }
-    return "unknown";
-}
-
-/* non-zero if `c` is a usable instance in one of the states of `mask`, else logs and returns 0 */
-static int check_state(ModelInstance *comp, const char *function, int mask)
-{
-    if (comp == NULL) {
-        return 0;
-    }
-    if (((int)comp->state & mask) == 0) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s: not allowed in state '%s'.", function,
-                state_name(comp->state));
-        return 0;
-    }
-    return 1;
-}
-
-static fmi2Status not_supported(ModelInstance *comp, const char *function)
-{
-    fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "%s: not supported by this FMU.", function);
-    return fmi2Error;
-}
 
 #define CHECK_ARRAYS(comp, function, vr, nvr, value)                                                   \
     do {                                                                                               \
@@ -286,37 +85,7 @@ const char *fmi2GetVersion(void)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    ModelInstance *comp = (ModelInstance *)c;
-    fmi2Status status = fmi2OK;
-    size_t i;
-    int k;
-
-    if (!check_state(comp, "fmi2SetDebugLogging", MASK_ANY)) {
-        return fmi2Error;
-    }
-    comp->logging_on = loggingOn;
-    for (k = 0; k < LOG_N_CATEGORIES; k++) {
-        comp->log_category_on[k] = (nCategories == 0);
-    }
-    if (nCategories > 0 && categories == NULL) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "fmi2SetDebugLogging: categories must not be NULL.");
-        return fmi2Error;
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < LOG_N_CATEGORIES; k++) {
-            if (categories[i] != NULL && strcmp(categories[i], CATEGORY_NAMES[k]) == 0) {
-                comp->log_category_on[k] = 1;
-                found = 1;
-            }
-        }
-        if (!found) {
-            fmu_log(comp, fmi2Warning, LOG_STATUS_WARNING, "fmi2SetDebugLogging: unknown log category '%s'.",
-                    categories[i] != NULL ? categories[i] : "(null)");
-            status = fmi2Warning;
-        }
-    }
-    return status;
+    return fmu_set_debug_logging((ModelInstance *)c, "fmi2SetDebugLogging", loggingOn, nCategories, categories);
 }
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -336,7 +105,7 @@ static void log_callback(const fmi2CallbackFunctions *functions, fmi2String inst
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
     vlog_message(functions->logger, functions->componentEnvironment, instanceName, status,
-                 CATEGORY_NAMES[LOG_STATUS_ERROR], buf);
+                 fmu_category_name(LOG_STATUS_ERROR), buf);
 }
 
 static void *default_allocate(size_t n, size_t size)
@@ -356,8 +125,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     ModelInstance *comp;
     fmi2CallbackAllocateMemory allocate_memory;
     fmi2CallbackFreeMemory free_memory;
-    size_t len;
-    int k;
 
     (void)fmuResourceLocation; /* no resources */
     (void)visible;             /* no user interface */
@@ -383,33 +150,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     allocate_memory = functions->allocateMemory != NULL ? functions->allocateMemory : default_allocate;
     free_memory = functions->freeMemory != NULL ? functions->freeMemory : default_free;
 
-    comp = (ModelInstance *)allocate_memory(1, sizeof(ModelInstance));
+    comp = fmu_new_instance("fmi2", instanceName, log_message, (void (*)(void))functions->logger,
+                            functions->componentEnvironment, allocate_memory, free_memory, loggingOn);
     if (comp == NULL) {
         log_callback(functions, instanceName, fmi2Error, "fmi2Instantiate: out of memory.");
         return NULL;
     }
-    memset(comp, 0, sizeof *comp);
-    comp->blocks.next = comp->blocks.prev = &comp->blocks;
-    len = strlen(instanceName);
-    comp->instance_name = (char *)allocate_memory(len + 1, 1);
-    if (comp->instance_name == NULL) {
-        free_memory(comp);
-        log_callback(functions, instanceName, fmi2Error, "fmi2Instantiate: out of memory.");
-        return NULL;
-    }
-    memcpy(comp->instance_name, instanceName, len + 1);
-    comp->logger = functions->logger;
-    comp->allocate_memory = allocate_memory;
-    comp->free_memory = free_memory;
-    comp->environment = functions->componentEnvironment;
-    comp->logging_on = loggingOn;
-    for (k = 0; k < LOG_N_CATEGORIES; k++) {
-        comp->log_category_on[k] = 1;
-    }
-    comp->state = FMU_INSTANTIATED;
-    comp->start_time = 0.0;
-    comp->time = 0.0;
-    model_set_start_values(comp);
     fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Instantiate: instance '%s' of %s created.", instanceName,
             MODEL_IDENTIFIER_STRING);
     return (fmi2Component)comp;
@@ -418,16 +164,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c)
 {
     ModelInstance *comp = (ModelInstance *)c;
-    fmi2CallbackFreeMemory free_memory;
 
     if (comp == NULL) {
         return;
     }
     fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2FreeInstance");
-    free_all_blocks(comp);
-    free_memory = comp->free_memory;
-    free_memory(comp->instance_name);
-    free_memory(comp);
+    fmu_free_instance(comp);
 }
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -441,7 +183,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
     (void)toleranceDefined; /* exact discretisation: no tolerance */
     (void)tolerance;
-    if (!check_state(comp, "fmi2SetupExperiment", FMU_INSTANTIATED)) {
+    if (!fmu_check_state(comp, "fmi2SetupExperiment", FMU_INSTANTIATED)) {
         return fmi2Error;
     }
     if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime))) {
@@ -457,63 +199,22 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    ModelInstance *comp = (ModelInstance *)c;
-
-    if (!check_state(comp, "fmi2EnterInitializationMode", FMU_INSTANTIATED)) {
-        return fmi2Error;
-    }
-    comp->state = FMU_INITIALIZATION_MODE;
-    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2EnterInitializationMode");
-    return fmi2OK;
+    return fmu_enter_initialization((ModelInstance *)c, "fmi2EnterInitializationMode");
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    ModelInstance *comp = (ModelInstance *)c;
-    fmi2Status status;
-
-    if (!check_state(comp, "fmi2ExitInitializationMode", FMU_INITIALIZATION_MODE)) {
-        return fmi2Error;
-    }
-    comp->call_error[0] = '\0';
-    status = model_exit_initialization(comp);
-    if (status >= fmi2Error) {
-        enter_error_state(comp, "fmi2ExitInitializationMode");
-        return status;
-    }
-    comp->state = FMU_STEP_COMPLETE;
-    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2ExitInitializationMode");
-    return status;
+    return fmu_exit_initialization((ModelInstance *)c, "fmi2ExitInitializationMode");
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    ModelInstance *comp = (ModelInstance *)c;
-
-    if (!check_state(comp, "fmi2Terminate", FMU_STEP_COMPLETE)) {
-        return fmi2Error;
-    }
-    comp->state = FMU_TERMINATED;
-    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Terminate at t = %g", comp->time);
-    return fmi2OK;
+    return fmu_terminate((ModelInstance *)c, "fmi2Terminate");
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    ModelInstance *comp = (ModelInstance *)c;
-
-    if (!check_state(comp, "fmi2Reset", MASK_RESET)) {
-        return fmi2Error;
-    }
-    comp->state = FMU_INSTANTIATED;
-    comp->start_time = 0.0;
-    comp->time = 0.0;
-    comp->failed = 0;
-    comp->first_error[0] = '\0';
-    free_all_blocks(comp);
-    model_set_start_values(comp);
-    fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2Reset");
-    return fmi2OK;
+    return fmu_reset((ModelInstance *)c, "fmi2Reset");
 }
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -526,7 +227,7 @@ fmi2Status fmi2Reset(fmi2Component c)
         ModelInstance *comp = (ModelInstance *)c;                                                       \
         fmi2Status status = fmi2OK;                                                                     \
         size_t i;                                                                                       \
-        if (!check_state(comp, #fname, MASK_GET)) {                                                     \
+        if (!fmu_check_state(comp, #fname, MASK_GET)) {                                                     \
             return fmi2Error;                                                                           \
         }                                                                                               \
         CHECK_ARRAYS(comp, #fname, vr, nvr, value);                                                     \
@@ -548,7 +249,7 @@ fmi2Status fmi2Reset(fmi2Component c)
         ModelInstance *comp = (ModelInstance *)c;                                                       \
         fmi2Status status = fmi2OK;                                                                     \
         size_t i;                                                                                       \
-        if (!check_state(comp, #fname, MASK_SET)) {                                                     \
+        if (!fmu_check_state(comp, #fname, MASK_SET)) {                                                     \
             return fmi2Error;                                                                           \
         }                                                                                               \
         CHECK_ARRAYS(comp, #fname, vr, nvr, value);                                                     \
@@ -580,26 +281,26 @@ SETTER(fmi2SetString, fmi2String, model_set_string)
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     (void)FMUstate;
-    return not_supported((ModelInstance *)c, "fmi2GetFMUstate");
+    return fmu_not_supported((ModelInstance *)c, "fmi2GetFMUstate");
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     (void)FMUstate;
-    return not_supported((ModelInstance *)c, "fmi2SetFMUstate");
+    return fmu_not_supported((ModelInstance *)c, "fmi2SetFMUstate");
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     (void)FMUstate;
-    return not_supported((ModelInstance *)c, "fmi2FreeFMUstate");
+    return fmu_not_supported((ModelInstance *)c, "fmi2FreeFMUstate");
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     (void)FMUstate;
     (void)size;
-    return not_supported((ModelInstance *)c, "fmi2SerializedFMUstateSize");
+    return fmu_not_supported((ModelInstance *)c, "fmi2SerializedFMUstateSize");
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
@@ -608,7 +309,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     (void)FMUstate;
     (void)serializedState;
     (void)size;
-    return not_supported((ModelInstance *)c, "fmi2SerializeFMUstate");
+    return fmu_not_supported((ModelInstance *)c, "fmi2SerializeFMUstate");
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
@@ -617,7 +318,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     (void)serializedState;
     (void)size;
     (void)FMUstate;
-    return not_supported((ModelInstance *)c, "fmi2DeSerializeFMUstate");
+    return fmu_not_supported((ModelInstance *)c, "fmi2DeSerializeFMUstate");
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
@@ -630,7 +331,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     (void)nKnown;
     (void)dvKnown;
     (void)dvUnknown;
-    return not_supported((ModelInstance *)c, "fmi2GetDirectionalDerivative");
+    return fmu_not_supported((ModelInstance *)c, "fmi2GetDirectionalDerivative");
 }
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -644,7 +345,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     (void)nvr;
     (void)order;
     (void)value;
-    return not_supported((ModelInstance *)c, "fmi2SetRealInputDerivatives (canInterpolateInputs=\"false\")");
+    return fmu_not_supported((ModelInstance *)c, "fmi2SetRealInputDerivatives (canInterpolateInputs=\"false\")");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -654,100 +355,66 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     (void)nvr;
     (void)order;
     (void)value;
-    return not_supported((ModelInstance *)c, "fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder=\"0\")");
+    return fmu_not_supported((ModelInstance *)c, "fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder=\"0\")");
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    ModelInstance *comp = (ModelInstance *)c;
-    fmi2Status status;
-    double previous_time;
-
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (comp != NULL && (comp->state == FMU_ERROR || (comp->state == FMU_STEP_COMPLETE && comp->failed))) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR, "fmi2DoStep: refused: the instance failed earlier: %s",
-                comp->first_error[0] != '\0' ? comp->first_error : "(no message)");
-        comp->state = FMU_ERROR;
-        return fmi2Error;
-    }
-    if (!check_state(comp, "fmi2DoStep", FMU_STEP_COMPLETE)) {
-        return fmi2Error;
-    }
-    if (!isfinite(currentCommunicationPoint) || !isfinite(communicationStepSize) || !(communicationStepSize > 0.0)) {
-        fmu_log(comp, fmi2Error, LOG_STATUS_ERROR,
-                "fmi2DoStep: bad communication point %g or step size %g (must be finite and > 0).",
-                currentCommunicationPoint, communicationStepSize);
-        return fmi2Error;
-    }
-    if (fabs(currentCommunicationPoint - comp->time) > 1e-9 * (1.0 + fabs(comp->time))) {
-        fmu_log(comp, fmi2OK, LOG_EVENTS, "fmi2DoStep: communication point %.17g differs from the FMU time %.17g.",
-                currentCommunicationPoint, comp->time);
-    }
-    previous_time = comp->time;
-    comp->time = currentCommunicationPoint;
-    comp->call_error[0] = '\0';
-    status = model_do_step(comp, communicationStepSize);
-    if (status >= fmi2Error) {
-        comp->time = previous_time;      /* a failed step leaves the time where the last good one ended
-                                            (fmi2LastSuccessfulTime) */
-        enter_error_state(comp, "fmi2DoStep");
-        return status;
-    }
-    comp->time = currentCommunicationPoint + communicationStepSize;
-    return status;
+    return fmu_do_step((ModelInstance *)c, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    return not_supported((ModelInstance *)c, "fmi2CancelStep (fmi2DoStep never returns fmi2Pending)");
+    return fmu_not_supported((ModelInstance *)c, "fmi2CancelStep (fmi2DoStep never returns fmi2Pending)");
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
     (void)s;
     (void)value;
-    return not_supported((ModelInstance *)c, "fmi2GetStatus (fmi2DoStep never returns fmi2Pending)");
+    return fmu_not_supported((ModelInstance *)c, "fmi2GetStatus (fmi2DoStep never returns fmi2Pending)");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
-    if (!check_state(comp, "fmi2GetRealStatus", MASK_GET)) {
+    if (!fmu_check_state(comp, "fmi2GetRealStatus", MASK_GET)) {
         return fmi2Error;
     }
     if (s == fmi2LastSuccessfulTime && value != NULL) {
         *value = comp->time;
         return fmi2OK;
     }
-    return not_supported(comp, "fmi2GetRealStatus (only fmi2LastSuccessfulTime)");
+    return fmu_not_supported(comp, "fmi2GetRealStatus (only fmi2LastSuccessfulTime)");
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
     (void)s;
     (void)value;
-    return not_supported((ModelInstance *)c, "fmi2GetIntegerStatus");
+    return fmu_not_supported((ModelInstance *)c, "fmi2GetIntegerStatus");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
     ModelInstance *comp = (ModelInstance *)c;
 
-    if (!check_state(comp, "fmi2GetBooleanStatus", MASK_GET)) {
+    if (!fmu_check_state(comp, "fmi2GetBooleanStatus", MASK_GET)) {
         return fmi2Error;
     }
     if (s == fmi2Terminated && value != NULL) {
         *value = fmi2False; /* the FMU never asks to stop the simulation */
         return fmi2OK;
     }
-    return not_supported(comp, "fmi2GetBooleanStatus (only fmi2Terminated)");
+    return fmu_not_supported(comp, "fmi2GetBooleanStatus (only fmi2Terminated)");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
     (void)s;
     (void)value;
-    return not_supported((ModelInstance *)c, "fmi2GetStringStatus");
+    return fmu_not_supported((ModelInstance *)c, "fmi2GetStringStatus");
 }

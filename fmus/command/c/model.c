@@ -8,7 +8,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_model.h"
 #include "pyrepr.h"
 
 void model_set_start_values(ModelInstance *comp)

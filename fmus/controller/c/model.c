@@ -17,7 +17,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_model.h"
 #include "pyrepr.h"
 
 #define SAMPLE_TOLERANCE 1e-9

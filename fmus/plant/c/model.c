@@ -36,7 +36,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_model.h"
 #include "linalg.h"
 #include "pyrepr.h"
 

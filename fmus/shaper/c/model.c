@@ -18,7 +18,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_model.h"
 #include "pyrepr.h"
 
 #define PI 3.14159265358979323846 /* math.pi */
