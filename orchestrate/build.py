@@ -132,15 +132,35 @@ def build_python_fmu(part: str, out: Path) -> Path:
     return out
 
 
-def build_all(out_dir, parts=ALL_PARTS, validate: bool = True) -> dict[str, Path]:
-    """Build every FMU into out_dir/<part>.fmu and (by default) check each with fmpy's validator."""
+FMI_VERSIONS = (2, 3)
+#: The FMI 3.0 set (the native parts only: pythonfmu 0.7 writes FMI 2.0) lives in this subfolder of an FMU
+#: folder, under the same names and model identifiers as the FMI 2.0 set (fmu_store.set_dir).
+FMI3_SUBDIR = "fmi3"
+
+
+def check_fmi(fmi, parts=C_PARTS) -> int:
+    """The FMI version ``fmi`` (2 or 3) as an int; SmsiError for another, or for FMI 3 with a Python part."""
+    if fmi not in FMI_VERSIONS and str(fmi) not in map(str, FMI_VERSIONS):
+        raise SmsiError(f"--fmi {fmi}: unknown FMI version; known: {', '.join(map(str, FMI_VERSIONS))}")
+    fmi = int(fmi)
+    python = [p for p in parts if p not in NATIVE_PARTS]
+    if fmi == 3 and python:
+        raise SmsiError(f"FMI 3.0 is built for the native set only ({', '.join(C_PARTS)}): {', '.join(python)} "
+                        f"is a Python FMU, and pythonfmu writes FMI 2.0")
+    return fmi
+
+
+def build_all(out_dir, parts=ALL_PARTS, validate: bool = True, fmi: int = 2) -> dict[str, Path]:
+    """Build every FMU into out_dir/<part>.fmu and (by default) check each with fmpy's validator.
+    ``fmi``: 2, or 3 for the native parts (as FMI 3.0 co-simulation FMUs, same names)."""
     out_dir = Path(out_dir)
+    fmi = check_fmi(fmi, parts)
     built = {}
     for part in parts:
         target = out_dir / f"{part}.fmu"
         if part in NATIVE_PARTS:
             from smsi.fmus.c_fmu import build_native
-            build_native(part, target)
+            build_native(part, target, fmi=fmi)
         elif part in PYTHON_PARTS:
             build_python_fmu(part, target)
         else:

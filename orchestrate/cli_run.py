@@ -1,6 +1,6 @@
 """`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
 
-    smsi run [NAME|PATH] --out DIR [--native] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
+    smsi run [NAME|PATH] --out DIR [--native [--fmi 2|3]] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
              [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
              [--realtime [FACTOR]] [--strict SECONDS]
     smsi compare DIR1 DIR2 ... --out FILE.png
@@ -27,6 +27,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--native", action="store_true",
                    help="run the native set: every project Python FMU replaced by its C twin (plant_c, "
                         "controller_c, shaper_c, command_c); --replace entries win")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
+                   help="with --native: the FMI version of the native set (default 2; 3: the FMI 3.0 builds)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
                    help="set a parameter or input start value, parsed per its declared type; repeatable "
                         "(a later one for the same variable wins)")
@@ -66,9 +68,11 @@ def cmd_run(args) -> int:
     pacer = RealtimePacer(args.realtime, strict=args.strict) if args.realtime is not None else SignalStop()
     with pacer.signals():
         replace = args.replace or None
+        if args.fmi is not None and not args.native:
+            raise SmsiError(f"--fmi {args.fmi} needs --native (the Python FMUs are FMI 2.0 only)")
         if args.native:
             from .native import with_native
-            replace = with_native(args.system, args.replace)
+            replace = with_native(args.system, args.replace, fmi=args.fmi or 2)
         result = run(args.system, args.out, replace=replace, sets=args.sets,
                      parameters=args.parameters, stop_time=args.stop_time, step=args.step,
                      algorithm=args.algorithm, log=not args.no_log, pacer=pacer)

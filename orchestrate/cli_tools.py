@@ -16,6 +16,8 @@ def add_build_parser(sub) -> None:
                    help="output folder (default: $SMSI_FMU_DIR, else the per-user cache the runs use)")
     p.add_argument("--part", action="append", help="build only this FMU (repeatable)")
     p.add_argument("--no-validate", action="store_true", help="skip fmpy validate")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version (default 2); 3 builds the native set as FMI 3.0 into the folder's fmi3/")
     p.set_defaults(handler=_build)
 
 
@@ -26,6 +28,8 @@ def add_pack_parser(sub) -> None:
                    help="pack component C with another FMU (same connectors and units); repeatable")
     p.add_argument("--native", action="store_true",
                    help="pack the native set: every project Python FMU replaced by its C twin (plant_c, ...)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
+                   help="with --native: the FMI version of the native set (default 2)")
     p.add_argument("--out", type=output_file(".ssp"), required=True, help="the .ssp file to write")
     p.set_defaults(handler=_pack)
 
@@ -43,16 +47,18 @@ def add_validate_parser(sub) -> None:
 
 def _build(args) -> int:
     from .build import ALL_PARTS
-    from .fmu_store import C_PARTS, NO_GCC_MESSAGE, build_into, c_compiler, fmu_dir
+    from .fmu_store import C_PARTS, NO_GCC_MESSAGE, build_into, c_compiler, fmu_dir, set_dir
 
-    out = args.out or fmu_dir()
-    parts = tuple(args.part) if args.part else ALL_PARTS
+    out = set_dir(args.out or fmu_dir(), args.fmi)
+    known = ALL_PARTS if args.fmi == 2 else C_PARTS
+    parts = tuple(args.part) if args.part else known
     for part in parts:
-        if part not in ALL_PARTS:
-            raise SmsiError(f"--part {part!r}: unknown FMU; known: {', '.join(ALL_PARTS)}")
-    if args.part and c_compiler() is None and set(parts) & set(C_PARTS):
+        if part not in known:
+            raise SmsiError(f"--part {part!r}: unknown FMU{' for --fmi 3' if args.fmi == 3 else ''}; "
+                            f"known: {', '.join(known)}")
+    if (args.part or args.fmi == 3) and c_compiler() is None and set(parts) & set(C_PARTS):
         raise SmsiError(NO_GCC_MESSAGE.removeprefix("smsi: "))
-    for part, path in build_into(out, parts, validate=not args.no_validate).items():
+    for part, path in build_into(out, parts, validate=not args.no_validate, fmi=args.fmi).items():
         print(f"{part:<11} {path}")
     return 0
 
@@ -65,10 +71,12 @@ def _pack(args) -> int:
 
     with open_system(args.system) as system:
         replace = args.replace
+        if args.fmi is not None and not args.native:
+            raise SmsiError(f"--fmi {args.fmi} needs --native (the Python FMUs are FMI 2.0 only)")
         if args.native:
             from .configure import parse_replacements
             from .native import native_replacements
-            replace = {**native_replacements(system), **parse_replacements(args.replace)}
+            replace = {**native_replacements(system, fmi=args.fmi or 2), **parse_replacements(args.replace)}
         apply_replacements(system, replace, allow_dropping=False)   # the SSD is packed as written
         ssd = system.archive_root / SSD_FILE_NAME if system.archive_root else system.source
         out = pack(ssd, {c.name: c.source for c in system.components.values()}, args.out)

@@ -1,4 +1,5 @@
-"""One FMI 2.0 co-simulation FMU instance, driven through fmpy's low-level API with no per-call waste.
+"""One FMI 2.0 or FMI 3.0 co-simulation FMU instance, driven through fmpy's low-level API with no per-call
+waste.
 
 fmpy's `FMU2Slave.getReal(vrs)` builds two ctypes arrays and a list on every call, and its `fmi2GetReal`
 method wraps the C function in a status check that raises. The hot path here instead calls the C
@@ -21,6 +22,14 @@ addition: a choice is type "Enumeration" with its items in ``declaredType``, whe
 as an FMI Enumeration or, as ours do, as an FMI Integer with its items in our VendorAnnotations
 (orchestrate/vendor_annotations.py). So every value check and the run summary take and show item names,
 whichever way the FMU declares the choice; the value travels as the item's code (fmi2SetInteger).
+
+FMI 3.0 (fmpy's FMU3Slave, co-simulation without event mode): ``read_model_description`` gives its
+variables the orchestrator's type names (Float64 -> "Real", Int32 -> "Integer"; an Enumeration stays
+"Enumeration" and travels as fmi3Int64; Boolean as a C bool), so everything above the instance sees one
+vocabulary; ``Api`` holds the function names, buffer types and status names of each standard, and
+``FmuInstance.api`` the one of its FMU. The plan's direct calls for FMI 3 are plan.py's Node3. The other
+FMI 3 types (Float32, Int8..UInt64, Binary, Clock) cannot be connected, logged or set: an error names the
+variable.
 """
 from __future__ import annotations
 
@@ -44,6 +53,7 @@ from .errors import SimulationError, SmsiError, SystemDescriptionError
 from .system import Connector
 
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+STATUS_NAMES3 = ("fmi3OK", "fmi3Warning", "fmi3Discard", "fmi3Error", "fmi3Fatal")
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 
 # Model-description type -> (SSP connector type, ctypes element type of a value buffer)
@@ -54,6 +64,35 @@ _GETTER = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Enumeration": "f
 _SETTER = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Enumeration": "fmi2SetInteger",
            "Boolean": "fmi2SetBoolean", "String": "fmi2SetString"}
 SETTABLE_CAUSALITIES = ("parameter", "input")
+
+# FMI 3.0 variable types -> the orchestrator's (read_model_description), and what each travels as
+_FMI3_TYPE_NAMES = {"Float64": "Real", "Int32": "Integer"}
+_CTYPE3 = {"Real": ctypes.c_double, "Integer": ctypes.c_int32, "Enumeration": ctypes.c_int64,
+           "Boolean": ctypes.c_bool}
+_GETTER3 = {"Real": "fmi3GetFloat64", "Integer": "fmi3GetInt32", "Enumeration": "fmi3GetInt64",
+            "Boolean": "fmi3GetBoolean", "String": "fmi3GetString"}
+_SETTER3 = {"Real": "fmi3SetFloat64", "Integer": "fmi3SetInt32", "Enumeration": "fmi3SetInt64",
+            "Boolean": "fmi3SetBoolean", "String": "fmi3SetString"}
+CONNECTABLE_TYPES = ("Real", "Integer", "Enumeration", "Boolean")
+
+
+class Api:
+    """The names and C types one FMI standard uses for what the orchestrator does (see the module docstring)."""
+    __slots__ = ("fmi", "getter", "setter", "ctype", "status_names", "prefix")
+
+    def __init__(self, fmi, getter, setter, ctype, status_names, prefix):
+        self.fmi, self.getter, self.setter, self.ctype = fmi, getter, setter, ctype
+        self.status_names, self.prefix = status_names, prefix
+
+
+API2 = Api(2, _GETTER, _SETTER, _CTYPE, STATUS_NAMES, "fmi2")
+API3 = Api(3, _GETTER3, _SETTER3, _CTYPE3, STATUS_NAMES3, "fmi3")
+# model description -> the names of its choices declared as FMI Integers with our annotations
+_INTEGER_CHOICES: "weakref.WeakKeyDictionary[Any, frozenset]" = weakref.WeakKeyDictionary()
+
+
+def api_of(md) -> Api:
+    return API3 if md.fmiVersion.startswith("3.") else API2
 
 # A direct call's signature: fmi2Status back, no argtypes (see the module docstring); fmi2True for doStep.
 _DIRECT_CALL = ctypes.CFUNCTYPE(ctypes.c_int)
@@ -66,6 +105,23 @@ FMI2_TRUE = ctypes.c_int(1)
 # per instance): a library may call a logger after the instance that registered it is gone.
 _BY_INSTANCE_NAME: "weakref.WeakValueDictionary[str, FmuInstance]" = weakref.WeakValueDictionary()
 _CALLBACKS_KEPT: list = []
+
+
+def _make_logger3(owner: "FmuInstance"):
+    """An FMI 3 logMessage callback: FMI 3 passes no instance name, each instance has its own callback."""
+    ref = weakref.ref(owner)
+
+    def log_message(env, status, category, message):
+        try:
+            target = ref()
+            if target is not None:
+                target.messages.append((int(status), category.decode("utf-8", "replace") if category else "",
+                                        message.decode("utf-8", "replace") if message else ""))
+                if status >= ERROR:
+                    target.errors_logged += 1
+        except Exception:  # never let an exception cross the C boundary
+            pass
+    return log_message
 
 
 def _make_logger(owner: "FmuInstance"):
@@ -204,10 +260,15 @@ def read_model_description(path: Path, what: str):
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as e:  # fmpy raises plain Exceptions for broken archives and XML
         raise SystemDescriptionError(f"{what}: cannot read {path}: {_one_line(str(e))}") from None
-    if not md.fmiVersion or not md.fmiVersion.startswith("2."):
-        raise SystemDescriptionError(f"{what}: {path} is FMI {md.fmiVersion}, only FMI 2.0 is supported")
+    if not md.fmiVersion or not md.fmiVersion.startswith(("2.", "3.")):
+        raise SystemDescriptionError(f"{what}: {path} is FMI {md.fmiVersion}, only FMI 2.0 and 3.0 are supported")
     if md.coSimulation is None:
         raise SystemDescriptionError(f"{what}: {path} has no co-simulation interface")
+    if md.fmiVersion.startswith("3."):
+        for v in md.modelVariables:
+            v.type = _FMI3_TYPE_NAMES.get(v.type, v.type)
+            if v.type == "Enumeration" and v.declaredType is not None and v.declaredType.type != "Enumeration":
+                v.declaredType.type = "Enumeration"
     _declare_choices(md, path, what)
     return md
 
@@ -218,6 +279,7 @@ def _declare_choices(md, path: Path, what: str) -> None:
     from . import vendor_annotations
 
     choices = vendor_annotations.read(path).choices
+    _INTEGER_CHOICES[md] = frozenset(choices)   # these travel as Integer (FMI 3: Int32), not as Int64
     variables = {v.name: v for v in md.modelVariables}
     for name, choice in choices.items():
         v = variables.get(name)
@@ -304,25 +366,27 @@ class PortGroup:
     `fn(component, vrs, count, buf)`, every argument a ctypes object of the C parameter's type."""
     __slots__ = ("type", "names", "n", "count", "vrs", "buf", "fname", "fn")
 
-    def __init__(self, type_: str, names: Sequence[str], vrs: Sequence[int], fname: str):
+    def __init__(self, type_: str, names: Sequence[str], vrs: Sequence[int], fname: str, ctype=None):
         self.type = type_
         self.names = list(names)
         self.n = len(names)
         self.count = ctypes.c_size_t(self.n)             # nvr, a size_t
         self.vrs = (ctypes.c_uint * self.n)(*vrs)        # const fmi2ValueReference[]
-        self.buf = (_CTYPE[type_] * self.n)()            # fmi2Real[] / fmi2Integer[] / fmi2Boolean[]
+        self.buf = ((ctype or _CTYPE[type_]) * self.n)()  # fmi2Real[] / fmi2Integer[] / fmi2Boolean[] (fmi3...)
         self.fname = fname      # fmi2GetReal, fmi2SetBoolean, ...
         self.fn = None          # the direct function, bound once the FMU is loaded (bind())
 
 
 class FmuInstance:
-    """An FMU2Slave with preallocated ports, collected log messages and checked status codes."""
+    """An FMU2Slave (or FMU3Slave) with preallocated ports, collected log messages and checked status codes."""
 
     def __init__(self, name: str, path: Path, md=None, log_size: int = 200):
         self.name = name
         self.path = Path(path)
         self.md = md if md is not None else read_model_description(self.path, f"component '{name}'")
         self.variables = {v.name: v for v in self.md.modelVariables}
+        self.api = api_of(self.md)
+        self.start_time = 0.0      # FMI 3: given to fmi3EnterInitializationMode (FMI 2: fmi2SetupExperiment)
         self.messages: deque = deque(maxlen=log_size)
         self.fmu: FMU2Slave | None = None
         self.component = None
@@ -359,22 +423,34 @@ class FmuInstance:
                 result |= {d.name for d in u.dependencies if d.name in inputs}
         return result
 
+    def transport(self, name: str) -> str:
+        """The type a variable's value travels as (its port group): a choice as an Integer, except a
+        variable the FMU declares as an FMI 3 Enumeration (Int64)."""
+        t = self.variables[name].type
+        if t == "Enumeration" and (self.api.fmi == 2 or name in _INTEGER_CHOICES.get(self.md, ())):
+            return "Integer"
+        return t
+
     def port_group_list(self, names: Sequence[str], setter: bool) -> list[PortGroup]:
         """Group variables by type (declared order kept within a type) into PortGroups."""
+        api = self.api
         by_type: dict[str, list[str]] = {}
         for n in names:
-            t = self.variables[n].type
-            t = "Integer" if t == "Enumeration" else t
+            t = self.transport(n)
             if t == "String":
                 raise SystemDescriptionError(
                     f"component '{self.name}': String variable '{n}' cannot be connected or logged")
+            if t not in CONNECTABLE_TYPES:
+                raise SystemDescriptionError(
+                    f"component '{self.name}': variable '{n}' is of FMI type {t}, which smsi cannot connect or log "
+                    f"(it connects and logs {', '.join(CONNECTABLE_TYPES)})")
             by_type.setdefault(t, []).append(n)
         groups = []
-        for t in ("Real", "Integer", "Boolean"):
+        for t in CONNECTABLE_TYPES:
             if t in by_type:
-                fname = _SETTER[t] if setter else _GETTER[t]
+                fname = api.setter[t] if setter else api.getter[t]
                 groups.append(PortGroup(t, by_type[t], [self.variables[n].valueReference for n in by_type[t]],
-                                        fname))
+                                        fname, api.ctype[t]))
         return groups
 
     # -- lifecycle ---------------------------------------------------------------------------------
@@ -409,6 +485,8 @@ class FmuInstance:
         return f
 
     def instantiate(self, logging_on: bool = True) -> None:
+        if self.api.fmi == 3:
+            return self._instantiate3(logging_on)
         from fmpy import calloc, free
         self.unzipdir = fmpy.extract(str(self.path))
         try:
@@ -437,8 +515,26 @@ class FmuInstance:
             release_pythonfmu_state(self.fmu.dll)     # see there: else the process may abort at exit
         self.component = ctypes.c_void_p(self.fmu.component)
 
+    def _instantiate3(self, logging_on: bool) -> None:
+        """fmi3InstantiateCoSimulation without event mode or early return (our FMI 3 FMUs have neither)."""
+        from fmpy.fmi3 import FMU3Slave
+        self.unzipdir = fmpy.extract(str(self.path))
+        try:
+            self.fmu = FMU3Slave(guid=self.md.instantiationToken, unzipDirectory=self.unzipdir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        except Exception as e:
+            raise SimulationError(f"component '{self.name}': cannot load {self.path}: {_one_line(e)}") from None
+        self._callbacks = _make_logger3(self)       # FMU3Slave keeps the ctypes callback made of it
+        try:
+            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._callbacks)
+        except Exception:
+            raise SimulationError(self.failure("instantiate", None)) from None
+        _CALLBACKS_KEPT.append(self.fmu.logMessage)  # a library may log after its instance is gone
+        self.component = ctypes.c_void_p(self.fmu.component)
+
     def failure(self, call: str, t: float | None, status: int | None = None) -> str:
-        label = STATUS_NAMES[status] if status is not None and 0 <= status < len(STATUS_NAMES) else "an error"
+        names = self.api.status_names
+        label = names[status] if status is not None and 0 <= status < len(names) else "an error"
         at = f" at t={fmt_time(t)} s" if t is not None else ""
         msg = self.last_message()
         return f"component '{self.name}' returned {label} in {call}{at}" + (f": {msg}" if msg else "")
@@ -450,6 +546,10 @@ class FmuInstance:
             raise SimulationError(self.failure(call, t, status))
 
     def setup_experiment(self, start_time: float) -> None:
+        """fmi2SetupExperiment; FMI 3 gives the start time to fmi3EnterInitializationMode instead."""
+        self.start_time = float(start_time)
+        if self.api.fmi == 3:
+            return
         f = self.raw("fmi2SetupExperiment")
         self.check(f(self.component, 0, 0.0, float(start_time), 0, 0.0), "setupExperiment")
 
@@ -457,33 +557,45 @@ class FmuInstance:
         """Set one (already type-checked) value by name, outside the hot path."""
         v = self.variables[name]
         t = type_name(v)
+        api = self.api
         vr = (ctypes.c_uint * 1)(v.valueReference)
         if t == "Real":
             buf = (ctypes.c_double * 1)(float(value))
         elif t == "Enumeration":
-            buf = (ctypes.c_int * 1)(enumeration_code(v, _enumeration_item(v, value, f"{self.name}.{name}")))
+            buf = (api.ctype[self.transport(name)] * 1)(enumeration_code(v, _enumeration_item(v, value,
+                                                                                          f"{self.name}.{name}")))
         elif t in ("Integer", "Boolean"):
-            buf = (ctypes.c_int * 1)(int(value))
-        else:
+            buf = (api.ctype[t] * 1)(int(value))
+        elif t == "String":
             buf = (ctypes.c_char_p * 1)(str(value).encode("utf-8"))
-        self.check(self.raw(_SETTER[v.type])(self.component, vr, 1, buf), f"set {name}")
+        else:
+            raise SmsiError(f"'{self.name}.{name}' is of FMI type {t}, which smsi cannot set")
+        if api.fmi == 3:
+            status = self.raw(api.setter[self.transport(name)])(self.component, vr, 1, buf, 1)
+        else:
+            status = self.raw(_SETTER[v.type])(self.component, vr, 1, buf)
+        self.check(status, f"set {name}")
 
     def reset(self) -> None:
         """fmi2Reset: back to the instantiated state with start values, for another run of the same
         instance (a study reuses one instance set per process). The old run's messages are dropped."""
-        self.check(self.raw("fmi2Reset")(self.component), "reset")
+        self.check(self.raw(f"{self.api.prefix}Reset")(self.component), "reset")
         self.initialized = False
         self.messages.clear()
 
     def enter_initialization_mode(self) -> None:
-        self.check(self.raw("fmi2EnterInitializationMode")(self.component), "enterInitializationMode")
+        if self.api.fmi == 3:
+            status = self.raw("fmi3EnterInitializationMode")(self.component, False, 0.0, self.start_time, False, 0.0)
+        else:
+            status = self.raw("fmi2EnterInitializationMode")(self.component)
+        self.check(status, "enterInitializationMode")
         self.initialized = True
 
     def exit_initialization_mode(self) -> None:
         """Also fails when the FMU logged an error but returned fmi2OK (a Python FMU that logs its
         errors, as the hil adapter does: pythonfmu cannot return fmi2Error, see fmus/fmu_support.py)."""
         before = self.errors_logged
-        self.check(self.raw("fmi2ExitInitializationMode")(self.component), "exitInitializationMode")
+        self.check(self.raw(f"{self.api.prefix}ExitInitializationMode")(self.component), "exitInitializationMode")
         if self.errors_logged > before:
             raise SimulationError(f"component '{self.name}' logged an error in exitInitializationMode: "
                                   f"{self.last_message()}")
@@ -493,7 +605,7 @@ class FmuInstance:
         if self.fmu is not None and self.component is not None and self.initialized and not self.fatal:
             self.initialized = False
             try:
-                self.raw("fmi2Terminate")(self.component)
+                self.raw(f"{self.api.prefix}Terminate")(self.component)
             except Exception:
                 pass
 

@@ -17,6 +17,9 @@ $SMSI_FMU_DIR   use this folder instead of the cache: its FMUs are used as they 
                 there are built into it; `smsi build` rebuilds them)
 $SMSI_FMU_DIRS  more folders (os.pathsep-separated) searched after it, for the bundled scenarios
 
+The FMI 3.0 set (the native parts, same names and model identifiers) lives in the subfolder ``fmi3/`` of
+each of those folders (``set_dir``), so both sets of one source version sit side by side.
+
 FMUs are looked up on that search path only for the bundled scenarios (``ssp/<name>/``, whose SSDs name
 ``resources/<part>.fmu``). A user's .ssd or folder must name FMUs that exist relative to it (or be given
 ``fmu_dirs`` explicitly, by a library caller), and an .ssp archive must contain every file its SSD
@@ -34,7 +37,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator, Sequence
 
-from .build import ALL_PARTS, C_PARTS, FMUS, build_all
+from .build import ALL_PARTS, C_PARTS, FMI3_SUBDIR, FMUS, build_all, check_fmi
 from .errors import SmsiError, SystemDescriptionError
 
 NO_GCC_MESSAGE = (f"smsi: the native FMUs ({', '.join(C_PARTS)}) cannot be built: no C compiler (gcc) "
@@ -79,6 +82,11 @@ def search_dirs() -> list[Path]:
     return [fmu_dir()] + extra
 
 
+def set_dir(directory: Path, fmi: int = 2) -> Path:
+    """The folder of the FMI ``fmi`` set in an FMU folder: the folder itself for FMI 2, its fmi3/ for FMI 3."""
+    return Path(directory) / FMI3_SUBDIR if int(fmi) == 3 else Path(directory)
+
+
 def c_compiler() -> str | None:
     return shutil.which("gcc")
 
@@ -105,13 +113,14 @@ def missing_parts(directory: Path, parts: Sequence[str] = ALL_PARTS) -> list[str
 
 
 def build_into(directory: Path, parts: Sequence[str], validate: bool = True,
-               only_missing: bool = False) -> dict[str, Path]:
+               only_missing: bool = False, fmi: int = 2) -> dict[str, Path]:
     """Build ``parts`` into ``directory``, each to a temporary file renamed into place, under the lock.
 
     ``only_missing``: skip the parts another process built while this one waited for the lock. A C part
     without gcc is skipped with NO_GCC_MESSAGE on stderr (the others are built). Returns the parts
     built, with their paths.
     """
+    fmi = check_fmi(fmi, parts)
     directory = Path(directory)
     built = {}
     with _lock(directory):
@@ -121,21 +130,22 @@ def build_into(directory: Path, parts: Sequence[str], validate: bool = True,
             todo = [p for p in todo if p not in C_PARTS]
         for part in todo:
             with tempfile.TemporaryDirectory(prefix=f".build-{part}-", dir=directory) as tmp:
-                fmu = build_all(tmp, parts=(part,), validate=validate)[part]
+                fmu = build_all(tmp, parts=(part,), validate=validate, fmi=fmi)[part]
                 os.replace(fmu, directory / f"{part}.fmu")
             built[part] = directory / f"{part}.fmu"
     return built
 
 
-def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Path:
+def ensure_fmus(directory: Path | None = None, quiet: bool | None = None, fmi: int = 2) -> Path:
     """The folder holding the project's FMUs, building the parts missing there first.
 
     In the cache a folder's FMUs are current by construction (its name is the source key); in
     $SMSI_FMU_DIR (or ``directory``) existing FMUs are used as they are. Without gcc, the C parts stay
-    missing (NO_GCC_MESSAGE on stderr, once per folder and process).
+    missing (NO_GCC_MESSAGE on stderr, once per folder and process). ``fmi=3``: the FMI 3.0 native set,
+    in the folder's fmi3/ (returned).
     """
-    directory = Path(directory) if directory is not None else fmu_dir()
-    missing = missing_parts(directory)
+    directory = set_dir(Path(directory) if directory is not None else fmu_dir(), fmi)
+    missing = missing_parts(directory, ALL_PARTS if int(fmi) == 2 else C_PARTS)
     buildable = [p for p in missing if p not in C_PARTS or c_compiler() is not None]
     if len(buildable) < len(missing):
         _warn_no_gcc(directory)
@@ -144,7 +154,7 @@ def ensure_fmus(directory: Path | None = None, quiet: bool | None = None) -> Pat
             quiet = not sys.stderr.isatty()
         if not quiet:
             print(f"building FMUs into {directory}: {', '.join(buildable)}", file=sys.stderr)
-        build_into(directory, buildable, only_missing=True)
+        build_into(directory, buildable, only_missing=True, fmi=fmi)
     return directory
 
 

@@ -7,6 +7,10 @@ twin (fmus/c_fmu.py NATIVE_PARTS: plant -> plant_c, ...) from the project's FMU 
 needed). A component already on a native FMU, or on a third-party FMU, is left as it is. A project
 Python FMU without a native twin (the hil adapter) is an error: --native promises a run without Python
 in any FMU. Explicit ``--replace`` entries win over --native for their component.
+
+``--fmi 3`` (``fmi=3``): the twins are the FMI 3.0 builds (the fmi3/ subfolder of the FMU folder,
+fmu_store.set_dir), and a component already on a project native FMU of the other FMI version is
+replaced by its build of the version asked for, so the run is all FMI 3 (or all FMI 2) natively.
 """
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ def twins() -> dict[str, str]:
     return {interface_of(NATIVE_PARTS[name].part).model_identifier: name for name in C_PARTS}
 
 
-def native_replacements(system, fmu_dir=None) -> dict[str, Path]:
+def native_replacements(system, fmu_dir=None, fmi: int = 2) -> dict[str, Path]:
     """{component: native FMU} for every component of ``system`` that runs a project Python FMU.
 
     The native FMUs come from ``fmu_dir`` if given (as they are), else from the project's FMU folder
@@ -33,15 +37,20 @@ def native_replacements(system, fmu_dir=None) -> dict[str, Path]:
     """
     from .build import PYTHON_PARTS
     from .fmu_instance import read_model_description
-    from .fmu_store import C_PARTS, NO_GCC_MESSAGE, ensure_fmus
+    from .build import check_fmi
+    from .fmu_store import C_PARTS, NO_GCC_MESSAGE, ensure_fmus, set_dir
 
+    fmi = check_fmi(fmi)
     by_model = twins()
     replace: dict[str, str] = {}
     already = []
     for name, comp in system.components.items():
         md = read_model_description(comp.source, f"--native: component '{name}'")
         if md.modelName in C_PARTS:
-            already.append(name)
+            if md.fmiVersion.startswith(f"{fmi}."):
+                already.append(name)
+            else:
+                replace[name] = md.modelName     # the same twin, in the FMI version asked for
         elif md.author == "smsi" and md.modelName in PYTHON_PARTS:
             if md.modelName not in by_model:
                 raise SmsiError(f"--native: component '{name}' runs the Python FMU '{md.modelName}', which has "
@@ -50,7 +59,7 @@ def native_replacements(system, fmu_dir=None) -> dict[str, Path]:
     if not replace and not already:
         raise SmsiError(f"--native: no component of system '{system.name}' runs one of the project's FMUs "
                         f"({', '.join(sorted(by_model))})")
-    directory = Path(fmu_dir) if fmu_dir is not None else ensure_fmus()
+    directory = set_dir(fmu_dir, fmi) if fmu_dir is not None else ensure_fmus(fmi=fmi)
     out = {}
     for name, native in replace.items():
         path = Path(directory) / f"{native}.fmu"
@@ -61,13 +70,14 @@ def native_replacements(system, fmu_dir=None) -> dict[str, Path]:
     return out
 
 
-def with_native(what, replace=None, fmu_dir=None) -> dict[str, Path]:
+def with_native(what, replace=None, fmu_dir=None, fmi: int = 2) -> dict[str, Path]:
     """The replacements of a --native run of ``what`` (scenario, .ssd, folder, .ssp or System): the native
     twins, overridden by the explicit ``replace`` entries (mapping or 'C=F.fmu' strings). ``fmu_dir``:
-    the folder of the project's FMUs (both sets) to use instead of the default (library callers, tests)."""
+    the folder of the project's FMUs (both sets) to use instead of the default (library callers, tests);
+    ``fmi``: the FMI version of the native set (2 or 3)."""
     from .configure import parse_replacements
     from .fmu_store import open_system
 
     with open_system(what, None if fmu_dir is None else [fmu_dir]) as system:
-        native = native_replacements(system, fmu_dir)
+        native = native_replacements(system, fmu_dir, fmi)
     return {**native, **parse_replacements(replace)}

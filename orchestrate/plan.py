@@ -13,7 +13,7 @@ The semantics the phases implement are described in master.py.
 """
 from __future__ import annotations
 
-from ctypes import c_double
+from ctypes import byref, c_bool, c_double
 from typing import Iterable, Mapping, Sequence
 
 from .errors import SimulationError, SystemDescriptionError
@@ -50,7 +50,7 @@ class Node:
     def bind(self) -> None:
         """Take the direct functions of the instantiated FMU."""
         self.c = self.inst.component
-        self.dostep = self.inst.direct("fmi2DoStep")
+        self.dostep = self.inst.direct(f"{self.inst.api.prefix}DoStep")
         self.h_arg = c_double(self.h)
         self.inst.bind(self.outs + self.ins)
 
@@ -100,6 +100,45 @@ class Node:
         for g in self.outs:
             out.extend(g.buf[:])
         return out
+
+
+class Node3(Node):
+    """A Node on an FMI 3.0 FMU: the same loop, FMI 3's direct calls (the get/set functions take nValues
+    after the array, fmi3DoStep its four output arguments). Kept apart so the FMI 2 Node's calls stay as
+    they are; fmi3DoStep's terminateSimulation is an error (our master does not stop early), and
+    eventHandlingNeeded and earlyReturn cannot be set (instantiated without event mode or early return)."""
+    __slots__ = ("flags", "step_tail")
+
+    def bind(self) -> None:
+        Node.bind(self)
+        self.flags = (c_bool(), c_bool(), c_bool(), c_double())   # event, terminate, early, last time
+        self.step_tail = (c_bool(True),) + tuple(byref(f) for f in self.flags)
+
+    def read(self, t: float) -> None:
+        c = self.c
+        for g in self.outs:
+            status = g.fn(c, g.vrs, g.count, g.buf, g.count)
+            if status > 1:
+                self.inst.check(status, f"get outputs ({', '.join(g.names)})", t)
+            if g.type == "Real":
+                s = sum(g.buf[:])
+                if s - s != 0.0:
+                    self._non_finite(g, t)
+
+    def set_inputs(self, t: float) -> None:
+        c = self.c
+        for g in self.ins:
+            status = g.fn(c, g.vrs, g.count, g.buf, g.count)
+            if status > 1:
+                self.inst.check(status, f"set inputs ({', '.join(g.names)})", t)
+
+    def step(self, t: float) -> None:
+        status = self.dostep(self.c, c_double(t), self.h_arg, *self.step_tail)
+        if status:
+            self.inst.check(status, "doStep", t)
+        if self.flags[1].value:
+            raise SimulationError(f"component '{self.name}' asked to terminate the simulation in doStep at "
+                                  f"t={fmt_time(t)} s (fmi3DoStep terminateSimulation)")
 
 
 class Phase:
@@ -189,8 +228,10 @@ class Plan:
 def _build_nodes(system: System, mds) -> tuple[list[Node], dict[str, set[str]]]:
     """Nodes in SSD order with their port groups and transfers; the connected inputs with feedthrough."""
     where = str(system.source)
-    nodes = {name: Node(name, FmuInstance(name, comp.source, md=mds[name]))
-             for name, comp in system.components.items()}
+    nodes = {}
+    for name, comp in system.components.items():
+        inst = FmuInstance(name, comp.source, md=mds[name])
+        nodes[name] = (Node3 if inst.api.fmi == 3 else Node)(name, inst)
     outputs: dict[str, list[str]] = {}
     for name, comp in system.components.items():
         inst = nodes[name].inst
