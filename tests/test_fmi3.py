@@ -412,3 +412,30 @@ def test_smsi_run_and_pack_native_fmi3(fmu_dir, fmu3_dir, scenario_sets, tmp_pat
     assert back.returncode == 0, back.stderr
     fmus2 = json.loads((tmp_path / "back2" / "summary.json").read_text())["fmus"]
     assert {Path(r["path"]).parent for r in fmus2.values()} == {fmu_dir}
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_fmpy_compile_rebuilds_each_fmi3_fmu_from_its_build_description(hosts, extracted, tmp_path, name):
+    """`fmpy compile` (its CMake project reads sources/buildDescription.xml for FMI 3.0; all warnings as
+    errors, the README's LDFLAGS for libm) rebuilds the FMU from its sources alone; the rebuilt binary
+    gives our build's results in the plain C host, and the archive still validates."""
+    import shutil
+    from fmpy.validation import validate_fmu
+    from test_native_host import LIBM_FLAGS
+
+    folder = tmp_path / "src"
+    shutil.copytree(extracted[name, 3], folder)
+    shutil.rmtree(folder / "binaries")
+    fmu = tmp_path / f"{name}.fmu"
+    shutil.make_archive(str(fmu.with_suffix("")), "zip", folder)
+    os.replace(fmu.with_suffix(".zip"), fmu)
+    res = subprocess.run([sys.executable, "-m", "fmpy", "compile", "--all-warnings", "--warning-as-error", str(fmu)],
+                         capture_output=True, text=True, env=dict(os.environ, LDFLAGS=LIBM_FLAGS))
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    rebuilt = _extract(fmu, tmp_path / "rebuilt")
+    assert (rebuilt / "binaries" / "x86_64-linux" / f"{name}.so").is_file()
+    ours = run_host(hosts[3], Spec3(name, extracted[name, 3]), tmp_path, CASES[name][-1], "run")
+    theirs = run_host(hosts[3], Spec3(name, rebuilt), tmp_path, CASES[name][-1], "run")
+    assert ours.returncode == 0 and theirs.returncode == 0, ours.stderr + theirs.stderr
+    assert theirs.stdout == ours.stdout
+    assert validate_fmu(str(fmu)) == []
