@@ -73,8 +73,7 @@ def _variable(v: Variable) -> ET.Element:
         if value is not None:
             attrs[key] = format_value(value)
     if v.start is not None and kind != "String":
-        attrs["start"] = format_value(v.enumeration.name_of(v.start_code) if kind == "Enumeration"
-                                      else v.start_code)
+        attrs["start"] = format_value(v.start_code)          # an Enumeration's start is its item's code
     element = ET.Element(kind, attrs)
     if v.start is not None and kind == "String":
         ET.SubElement(element, "Start", {"value": v.start})

@@ -439,3 +439,31 @@ def test_fmpy_compile_rebuilds_each_fmi3_fmu_from_its_build_description(hosts, e
     assert ours.returncode == 0 and theirs.returncode == 0, ours.stderr + theirs.stderr
     assert theirs.stdout == ours.stdout
     assert validate_fmu(str(fmu)) == []
+
+
+def test_choices_declared_as_fmi3_enumerations_travel_as_int64(fmu_dir, fmu3_dir, tmp_path, monkeypatch):
+    """Under CHOICES_AS "enumeration" a choice is an FMI 3 <Enumeration> of an <EnumerationType>, carried as
+    fmi3Int64 (FMI3_IS_ENUMERATION in fmi3_types.h): the FMU validates, our master sets and reads it as
+    Int64, and the pd scenario gives the bits of the Int32 build."""
+    import smsi.fmus.model_description as model_description
+    from smsi.fmus.c_fmu import build_native
+    from smsi.orchestrate.fmu_instance import FmuInstance
+    from smsi.orchestrate.native import with_native
+    from smsi.orchestrate.run import run
+
+    monkeypatch.setattr(model_description, "CHOICES_AS", "enumeration")
+    fmu = build_native("controller_c", tmp_path / "enum", fmi=3)
+    monkeypatch.undo()
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    assert {v.name: v.type for v in md.modelVariables if v.name in ("mode", "law")} == \
+        {"mode": "Enumeration", "law": "Enumeration"}
+    inst = FmuInstance("controller", fmu)
+    assert inst.transport("mode") == "Enumeration" and inst.port_group_list(["mode"], setter=True)[0].fname == \
+        "fmi3SetInt64"
+    replace = with_native("pd", fmu_dir=fmu_dir, fmi=3)
+    int32 = run("pd", tmp_path / "int32", replace=replace, plots=False, fmu_dirs=[fmu_dir])
+    int64 = run("pd", tmp_path / "int64", replace={**replace, "controller": fmu}, plots=False, fmu_dirs=[fmu_dir])
+    assert all(_same_bits(int64.data[k], int32.data[k]) for k in int32.data)
+    assert int32.summary["metrics"]["hub_overshoot"] > 0.5        # the PD law ran (pd's 97 % overshoot)
