@@ -467,3 +467,18 @@ def test_choices_declared_as_fmi3_enumerations_travel_as_int64(fmu_dir, fmu3_dir
     int64 = run("pd", tmp_path / "int64", replace={**replace, "controller": fmu}, plots=False, fmu_dirs=[fmu_dir])
     assert all(_same_bits(int64.data[k], int32.data[k]) for k in int32.data)
     assert int32.summary["metrics"]["hub_overshoot"] > 0.5        # the PD law ran (pd's 97 % overshoot)
+
+
+def test_a_bad_parameter_fails_the_fmi3_run_with_the_fmi2_message(fmu_dir, fmu3_dir, tmp_path):
+    from smsi.orchestrate.errors import SmsiError
+    from smsi.orchestrate.native import with_native
+    from smsi.orchestrate.run import run
+
+    messages = {}
+    for fmi in (2, 3):
+        with pytest.raises(SmsiError) as error:
+            run("smsi", tmp_path / f"fmi{fmi}", replace=with_native("smsi", fmu_dir=fmu_dir, fmi=fmi), plots=False,
+                sets=["controller.sample_time=-1"], fmu_dirs=[fmu_dir])
+        messages[fmi] = str(error.value)
+    assert "parameter 'sample_time' must be positive and finite, got -1.0" in messages[3]
+    assert messages[3] == messages[2].replace("fmi2Error", "fmi3Error")
