@@ -304,7 +304,8 @@ def test_archive_layout(c_fmu, source_fmu):
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     from smsi.fmus.c_fmu import c_files
     compiled, shipped = c_files(build_c.C_DIR, build_c.C_SOURCES, build_c.C_HEADERS, build_c.SHARED)
-    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "linalg.c", "pyrepr.c"])
+    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "fmu_model.c", "linalg.c",
+                                                         "pyrepr.c"])
     with zipfile.ZipFile(c_fmu) as zf:
         names = set(zf.namelist())
     expected_sources = {f"sources/{n}" for n in (*shipped, "vr.h", "guid.h")}

@@ -33,7 +33,8 @@ def _ecos_loads() -> str | None:
     return f"ecospy cannot be loaded ({last}); pip install ecospy, apt-get install libtbb12"
 
 
-pytestmark = pytest.mark.skipif(_ecos_loads() is not None, reason=str(_ecos_loads()))
+_WHY_NOT = _ecos_loads()
+pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=str(_WHY_NOT))
 
 
 def smsi(fmu_dir, *args):
