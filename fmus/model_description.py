@@ -31,9 +31,9 @@ from __future__ import annotations
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Mapping
 
-from .interface import Interface, Variable
+from .interface import Interface, InterfaceError, Variable
 
 #: How a model description writes a choice (a declared parameter with items; its value is the item's
 #: integer code either way). One switch for every FMU, Python or C, as ssp/make_scenarios.py CHOICES_AS
@@ -244,13 +244,16 @@ def to_xml_text(root: ET.Element) -> str:
 
 def model_description_xml(interface: Interface, *, model_identifier: str, guid: str, description: str,
                           generation_tool: str, source_files: Iterable[str] = (),
-                          log_categories=DEFAULT_LOG_CATEGORIES, **capabilities: bool) -> str:
+                          log_categories=DEFAULT_LOG_CATEGORIES, metadata: Mapping[str, str] | None = None,
+                          **capabilities: bool) -> str:
     """A complete FMI 2.0 co-simulation modelDescription.xml for a C FMU of the part.
 
-    ``capabilities`` override CoSimulation flags (canHandleVariableCommunicationStepSize=True, ...)."""
+    ``metadata``: further fmiModelDescription attributes (version, author, license,
+    generationDateAndTime: fmus/fmu_metadata.py). ``capabilities`` override CoSimulation flags
+    (canHandleVariableCommunicationStepSize=True, ...)."""
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": model_identifier, "guid": guid, "description": description,
-        "generationTool": generation_tool, "variableNamingConvention": "flat",
+        "generationTool": generation_tool, **dict(metadata or {}), "variableNamingConvention": "flat",
         "numberOfEventIndicators": "0"})
     flags = {"needsExecutionTool": False, "canHandleVariableCommunicationStepSize": True,
              "canInterpolateInputs": False, "canRunAsynchronuously": False,
@@ -309,6 +312,10 @@ def vr_header(interface: Interface, *, guard: str | None = None, prefix: str = "
         lines.append(f"    {prefix}{c_identifier(v.name)} = {v.value_reference}{comma} "
                      f"/* {v.causality} {v.type} {v.name} */")
     lines += ["} ValueReference;", "", f"#define N_VARIABLES {len(vs)}", ""]
+    if interface.sizes:
+        lines.append("/* sizes */")
+        lines += [f"#define {c_identifier(name)} {int(value)}" for name, value in interface.sizes]
+        lines.append("")
     for e in interface.enumerations():
         t = c_identifier(e.name)
         lines.append(f"/* Enumeration {e.name}: {e.description} */")
@@ -331,7 +338,8 @@ def vr_header(interface: Interface, *, guard: str | None = None, prefix: str = "
 
 def write_c_interface(interface: Interface, stage: Path, *, model_identifier: str, guid: str,
                       description: str, generation_tool: str, source_files: Iterable[str] = (),
-                      sources_dir: str = "sources", **capabilities: bool) -> tuple[Path, Path]:
+                      sources_dir: str = "sources", metadata: Mapping[str, str] | None = None,
+                      **capabilities: bool) -> tuple[Path, Path]:
     """Write <stage>/modelDescription.xml and <stage>/<sources_dir>/vr.h for a C FMU of the part."""
     stage = Path(stage)
     header = stage / sources_dir / "vr.h"
@@ -340,5 +348,88 @@ def write_c_interface(interface: Interface, stage: Path, *, model_identifier: st
     md = stage / "modelDescription.xml"
     md.write_text(model_description_xml(interface, model_identifier=model_identifier, guid=guid,
                                         description=description, generation_tool=generation_tool,
-                                        source_files=source_files, **capabilities), encoding="utf-8")
+                                        source_files=source_files, metadata=metadata, **capabilities),
+                  encoding="utf-8")
     return md, header
+
+
+# ------------------------------------------------------------------------------------- variables.h
+
+C_TYPES = {"Real": "fmi2Real", "Integer": "fmi2Integer", "Boolean": "fmi2Boolean", "String": "char *"}
+_C_ENUM = {"Real": "FMU_REAL", "Integer": "FMU_INTEGER", "Boolean": "FMU_BOOLEAN", "String": "FMU_STRING"}
+
+
+def c_fields(interface: Interface, fields: Mapping[str, str] | None = None) -> dict[str, str | None]:
+    """name -> the ModelData member (a C member designator: ``length``, ``zeta[0]``, ``p.kp``) each
+    variable maps to: ``fields`` where given, else the variable's own name; None for an output that
+    ``fields`` does not name (the model computes it: model_get_output)."""
+    fields = dict(fields or {})
+    unknown = sorted(set(fields) - set(interface.names()))
+    if unknown:
+        raise InterfaceError(f"C fields of {interface.part}: no variables {unknown}")
+    out: dict[str, str | None] = {}
+    for v in interface.variables:
+        field = fields.get(v.name, None if v.causality == "output" else v.name)
+        if field is not None and not re.fullmatch(r"[A-Za-z_]\w*(\[\d+\]|\.[A-Za-z_]\w*)*", field):
+            raise InterfaceError(f"C field of {interface.part} variable {v.name!r}: {field!r} is not a member "
+                                 f"designator")
+        if v.causality == "output" and field is None and v.fmi_type != "Real":
+            raise InterfaceError(f"{interface.part} output {v.name!r}: a computed output must be Real (give "
+                                 f"a {v.fmi_type} output a ModelData field)")
+        if v.causality == "input" and v.fmi_type == "String":
+            raise InterfaceError(f"{interface.part} input {v.name!r}: the shared C layer has no String inputs")
+        out[v.name] = field
+    return out
+
+
+def _c_real(value: float) -> str:
+    r = repr(float(value))
+    return r if any(c in r for c in ".eEn") else r + ".0"
+
+
+def variables_header(interface: Interface, fields: Mapping[str, str] | None = None) -> str:
+    """variables.h of a C FMU of the part: the table fmus/c/fmu_variables.c reads and writes the
+    variables through (name, type, causality, variability, ModelData offset, start, range), one row
+    per value reference.  Each offset carries a compile-time check of the member's C type and, for an
+    array element, of the array's length, so a ModelData that disagrees with the declaration does not
+    compile.  Included once, by fmu_variables.c, after config.h."""
+    interface.check(resolve=True)
+    mapped = c_fields(interface, fields)
+    lines = [f"/* variables.h -- GENERATED by fmus/model_description.py from fmus/{interface.part}/interface.py; "
+             f"do not edit. */",
+             "/* included by fmu_variables.c only (after config.h: the offsets are into its ModelData) */", "",
+             "/* offsetof(ModelData, member), and a compile error if the member is not of type ctype */",
+             "#define FMU_FIELD(member, ctype) \\",
+             "    (offsetof(ModelData, member) + 0 * sizeof(&((ModelData *)0)->member == (ctype *)0))",
+             "#define FMU_ARRAY_LENGTH(member) \\",
+             "    (sizeof(((ModelData *)0)->member) / sizeof(((ModelData *)0)->member[0]))",
+             ""]
+    computed = [v.name for v in interface.variables if mapped[v.name] is None]
+    lines.append(f"#define FMU_COMPUTED_OUTPUTS {len(computed)} /* {', '.join(computed) or 'none'}: "
+                 f"model_get_output */")
+    checks = []
+    for v in interface.variables:
+        f = mapped[v.name]
+        for m in re.finditer(r"\[(\d+)\]", f or ""):
+            array = f[:m.start()]
+            checks.append(f"typedef char fmu_length_of_{c_identifier(v.name)}"
+                          f"[FMU_ARRAY_LENGTH({array}) > {m.group(1)} ? 1 : -1]; /* {array}[] holds {v.name} */")
+    lines += [""] + checks + ([""] if checks else [])
+    lines.append("static const FmuVariable FMU_VARIABLES[N_VARIABLES] = {")
+    lines.append("    /* name, type, causality, variability, offset, start (Real / Integer, Boolean / String), "
+                 "min?, min, max?, max */")
+    for k, v in enumerate(interface.variables):
+        f = mapped[v.name]
+        offset = f"FMU_FIELD({f}, {C_TYPES[v.fmi_type].replace(' *', '*')})" if f else "FMU_NO_FIELD"
+        real = _c_real(v.start_code) if v.start is not None and v.fmi_type == "Real" else "0.0"
+        integer = (str(int(v.start_code)) if v.fmi_type in ("Integer", "Boolean") and v.start is not None else "0")
+        string = _c_string(v.start) if v.fmi_type == "String" and v.start is not None else "NULL"
+        low, high = (v.enumeration.code_range() if v.type == "Enumeration" else (v.min, v.max))
+        rng = ", ".join([*(("1", _c_real(low)) if low is not None else ("0", "0.0")),
+                         *(("1", _c_real(high)) if high is not None else ("0", "0.0"))])
+        comma = "," if k < len(interface.variables) - 1 else ""
+        lines.append(f"    /* {v.value_reference} */ {{{_c_string(v.name)}, {_C_ENUM[v.fmi_type]}, "
+                     f"FMU_{v.causality.upper()}, FMU_{v.variability.upper()}, {offset}, {real}, {integer}, "
+                     f"{string}, {rng}}}{comma}")
+    lines += ["};", ""]
+    return "\n".join(lines)

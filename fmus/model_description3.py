@@ -18,12 +18,14 @@ in FMI 3.0's words:
 
 FMI 3.0 also asks for the independent variable: ``time`` (Float64, causality independent) at value
 reference TIME_VALUE_REFERENCE, served by the layer. ``fmi3_types_header(interface)`` is the FMI 3 layer's
-generated fmi3_types.h (which value references are Enumerations, i.e. Int64; time's). Build-time only.
+generated fmi3_types.h (which value references are Enumerations, i.e. Int64; time's). The metadata,
+documentation/index.html and sources/buildDescription.xml are fmus/fmu_metadata.py's, as for FMI 2.0.
+Build-time only.
 """
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import Iterable
+from typing import Iterable, Mapping
 
 from .interface import UNITS, Interface, Variable
 from .model_description import (DEFAULT_LOG_CATEGORIES, SMSI_TOOL, _choices_as, declared_type, format_value, to_xml_text,
@@ -110,15 +112,18 @@ def interface_sections3(interface: Interface) -> list[ET.Element]:
 
 def model_description3_xml(interface: Interface, *, model_identifier: str, guid: str, description: str,
                            generation_tool: str, source_files: Iterable[str] = (),
-                           log_categories=DEFAULT_LOG_CATEGORIES, **capabilities: bool) -> str:
+                           log_categories=DEFAULT_LOG_CATEGORIES, metadata: Mapping[str, str] | None = None,
+                           **capabilities: bool) -> str:
     """A complete FMI 3.0 co-simulation modelDescription.xml for a C FMU of the part.
 
     ``source_files`` is accepted for the FMI 2.0 generator's signature only: FMI 3.0 lists sources in
-    sources/buildDescription.xml, not in the model description."""
+    sources/buildDescription.xml, not in the model description. ``metadata``: further fmiModelDescription
+    attributes (version, author, license, generationDateAndTime: fmus/fmu_metadata.py), as for FMI 2.0."""
     del source_files
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": FMI_VERSION, "modelName": model_identifier, "instantiationToken": guid,
-        "description": description, "generationTool": generation_tool, "variableNamingConvention": "flat"})
+        "description": description, "generationTool": generation_tool, **dict(metadata or {}),
+        "variableNamingConvention": "flat"})
     flags = dict(CO_SIMULATION_FLAGS)
     unknown = set(capabilities) - set(flags)
     if unknown:
@@ -168,14 +173,3 @@ def fmi3_types_header(interface: Interface) -> str:
             f"/* the independent variable (Float64 '{TIME_NAME}'): the instance's time, read-only */\n"
             f"#define FMI3_TIME_VR {TIME_VALUE_REFERENCE}u\n\n#endif /* FMI3_TYPES_H */\n")
 
-
-def build_description3_xml(model_identifier: str, source_files: Iterable[str]) -> str:
-    """sources/buildDescription.xml of an FMI 3.0 source FMU: the C files to compile (C99) and libm."""
-    root = ET.Element("fmiBuildDescription", {"fmiVersion": FMI_VERSION})
-    config = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": model_identifier})
-    files = ET.SubElement(config, "SourceFileSet", {"language": "C99"})
-    for name in source_files:
-        ET.SubElement(files, "SourceFile", {"name": name})
-    ET.SubElement(config, "Library", {"name": "m", "external": "true",
-                                      "description": "the C math library (link with -lm)"})
-    return to_xml_text(root)

@@ -1,20 +1,27 @@
 """`smsi rig`: run the rig emulator (orchestrate/rig/) until SIGINT or SIGTERM.
 
-    smsi rig --host 127.0.0.1 --port P --key K [--rate 1000] [--watchdog 50] [--ideal]
+    smsi rig --host 127.0.0.1 --port P (--key K | --insecure-no-key) [--rate 1000] [--watchdog 50]
+             [--max-age 5] [--latch-file F] [--ideal]
              [--counts-per-rev N] [--tach-noise S] [--tip-latency S] [--torque-limit U]
              [--limit-angle RAD] [--seed N] [--set NAME=VALUE ...] [--events F] [--trace F] [--duration S]
+             [--live [HOST:]PORT [--live-rate HZ]]
 
-Prints one line when it listens ("smsi rig: listening on HOST:PORT ..."; with --port 0 that is where
-the chosen port is read). The plant parameters are the plant FMU's (--set length=0.6, same names and
+Prints one line when it listens (and, with --insecure-no-key, a warning line on stderr first)
+("smsi rig: listening on HOST:PORT ..."; with --port 0 that is where the chosen port is read), then,
+with --live, the live view's ("smsi rig: live view on ws://..."; rig/live_view.py). The plant
+parameters are the plant FMU's (--set length=0.6, same names and
 types, e.g. formulation=rigid-eq20).
 """
 from __future__ import annotations
 
 import math
+import os
 import signal
+import sys
+from pathlib import Path
 
 from .errors import SmsiError
-from .cli_types import udp_port
+from .cli_types import live_address, positive_float, udp_port
 from .outputs import output_file
 
 
@@ -28,11 +35,20 @@ def add_rig_parser(sub) -> None:
                    help="address to bind (default 127.0.0.1; any other needs a key)")
     p.add_argument("--port", type=udp_port, default=50111, help="UDP port (default 50111; 0: any free port)")
     p.add_argument("--key", default="",
-                   help="shared secret: env:NAME (an environment variable), file:PATH, or the text itself "
-                        "(visible in ps); none: loopback only")
+                   help="shared secret, at least 16 bytes: env:NAME (an environment variable), file:PATH "
+                        "(mode 0600), or the text itself (visible in ps)")
+    p.add_argument("--insecure-no-key", action="store_true",
+                   help="no key: the link is unauthenticated (anyone on this machine can command the motor); "
+                        "loopback only, and the adapter must set insecure_no_key=true too")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="tick rate (default 1000 Hz)")
     p.add_argument("--watchdog", type=float, default=50.0, metavar="MS",
                    help="zero torque and latch a fault after this long without a valid command (default 50 ms)")
+    p.add_argument("--max-age", type=float, default=5.0, metavar="MS",
+                   help="drop a command older than this when it arrives, as late (default 5 ms, five periods "
+                        "of a 1 ms step; shorter than the watchdog)")
+    p.add_argument("--latch-file", type=Path, default=None, metavar="F",
+                   help="where a latched fault persists across restarts of the rig (default "
+                        "$XDG_STATE_HOME/smsi/rig-HOST-PORT.latch, ~/.local/state when unset)")
     p.add_argument("--ideal", action="store_true",
                    help="ideal sensors and actuator: no quantisation, noise, latency, saturation or limit switch")
     p.add_argument("--counts-per-rev", type=int, default=None, metavar="N",
@@ -52,6 +68,11 @@ def add_rig_parser(sub) -> None:
                    help="append events (sessions, faults) to this file")
     p.add_argument("--trace", type=output_file(), metavar="F.csv", help="write one row per tick to this file")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds")
+    p.add_argument("--live", type=live_address, default=None, metavar="[HOST:]PORT",
+                   help="serve the rig's own view to Foxglove (WebSocket) on HOST:PORT (default host 127.0.0.1; "
+                        "0: any free port, printed): applied torque, sensors, watchdog, counters, faults")
+    p.add_argument("--live-rate", type=positive_float, default=None, metavar="HZ",
+                   help="with --live: messages per channel per second (default 50)")
     p.set_defaults(handler=cmd_rig)
 
 
@@ -64,10 +85,11 @@ def plant_values(sets) -> dict:
         name, eq, text = item.partition("=")
         name, text = name.strip(), text.strip()
         if not eq or not name:
-            raise SmsiError(f"--set {item}: expected NAME=VALUE")
+            raise SmsiError("--set: expected NAME=VALUE, got an item without a name or '='")
         v = params.get(name)
         if v is None:
-            raise SmsiError(f"--set {item}: the plant has no parameter '{name}'; known: {', '.join(params)}")
+            # the value is not shown: a mistyped name may be a secret's
+            raise SmsiError(f"--set {name}=...: the plant has no parameter '{name}'; known: {', '.join(params)}")
         try:
             if v.type == "Real":
                 value = float(text)
@@ -88,6 +110,13 @@ def plant_values(sets) -> dict:
     return out
 
 
+def default_latch_file(host: str, port: int) -> Path:
+    """Where a rig at HOST:PORT keeps its latched fault unless --latch-file says otherwise."""
+    state = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+    safe = "".join(c if c.isalnum() or c in ".-" else "_" for c in host)
+    return Path(state) / "smsi" / f"rig-{safe}-{port}.latch"
+
+
 def rig_config(args):
     from smsi.fmus.hil.keys import KeyReferenceError, resolve_key
     from .rig.emulator import RigConfig
@@ -103,24 +132,57 @@ def rig_config(args):
         raise SmsiError(f"--key: {e}") from None
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise SmsiError(f"--duration must be positive, got {args.duration!r}")
-    return RigConfig(host=args.host, port=args.port, key=key, rate=args.rate, watchdog=args.watchdog / 1000.0,
+    latch = args.latch_file or default_latch_file(args.host, args.port)
+    return RigConfig(host=args.host, port=args.port, key=key, insecure_no_key=args.insecure_no_key,
+                     max_age=args.max_age / 1000.0, latch_file=latch, rate=args.rate, watchdog=args.watchdog / 1000.0,
                      sensors=sensors, plant=plant_values(args.sets), events=args.events, trace=args.trace,
                      duration=args.duration)
 
 
+def p_fault(code: int) -> str:
+    from smsi.fmus.hil.protocol import FAULT_NAMES
+    return FAULT_NAMES.get(code, str(code))
+
+
 def cmd_rig(args) -> int:
+    config = rig_config(args)
+    if args.live_rate is not None and args.live is None:
+        raise SmsiError("--live-rate needs --live")
+    server = None
+    if args.live is not None:
+        from .sinks.live_sink import LiveServer
+        server = LiveServer(*args.live, name="smsi rig")      # reserved now: a port in use stops here
+    try:
+        return _serve(args, config, server)
+    finally:
+        if server is not None:
+            server.close()
+
+
+def _serve(args, config, server) -> int:
     from .realtime import reduce_timer_slack
     from .rig.emulator import RigEmulator, RigError
-
-    config = rig_config(args)
     try:
         rig = RigEmulator(config)
     except RigError as e:
         raise SmsiError(str(e)) from None
+    view = None
+    if server is not None:
+        from .rig.live_view import RigLiveView
+        from .sinks.live_sink import DEFAULT_RATE
+        view = RigLiveView(server, args.live_rate or DEFAULT_RATE, rig_rate=config.rate)
+        rig.monitor = view
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: rig.stop())
     reduce_timer_slack()
     host, port = rig.address
+    if config.insecure_no_key:
+        print(f"smsi rig: warning: --insecure-no-key: the link on {host}:{port} is UNAUTHENTICATED: anyone on "
+              f"this machine can command the motor", file=sys.stderr, flush=True)
+    if rig.restored:
+        print(f"smsi rig: a fault latched in an earlier run is still latched ({p_fault(rig.restored)}, from "
+              f"{rig.latch_file}): torque is zero until an adapter connects with reset_fault=true",
+              file=sys.stderr, flush=True)
     s = config.sensors
     what = "ideal sensors" if args.ideal and not any(
         getattr(args, k) is not None for k in ("counts_per_rev", "tach_noise", "tip_latency", "torque_limit",
@@ -128,8 +190,16 @@ def cmd_rig(args) -> int:
         f"encoder {s.counts_per_rev or 'ideal'} counts/rev, tachometer noise {s.tach_noise:g} rad/s, "
         f"tip latency {s.tip_latency:g} s, torque limit {s.torque_limit:g}, limit angle {s.limit_angle:g} rad")
     print(f"smsi rig: listening on {host}:{port} ({config.rate:g} Hz, watchdog {config.watchdog * 1000:g} ms, "
-          f"{'key' if config.key else 'no key (loopback only)'}; {what})", flush=True)
-    rig.run()
+          f"max age {config.max_age * 1000:g} ms, {'key' if config.key else 'NO KEY (unauthenticated)'}; {what})",
+          flush=True)
+    if view is not None:
+        from .cli_run import live_banner
+        live_banner(server, "rig")
+    try:
+        rig.run()
+    finally:
+        if view is not None:
+            view.close()
     c = rig.link.counters
     print(f"smsi rig: stopped; datagrams sent {c.sent}, received {c.received}, dropped {c.dropped}, "
           f"tick overruns {rig.overruns}", flush=True)

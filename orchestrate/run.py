@@ -23,6 +23,9 @@ DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the l
                    path, or archive and entry, and its sha256); plus "error" if the run failed
 DIR/panels.png     the paper's four panels (plots.plot_run)
 
+live=LiveServer(...) (sinks/live_sink.py) also serves the run's channels to Foxglove while it runs, and a
+real-time run shows a status line on a terminal (status_line.py): docs/live-view.md.
+
 With log=False nothing but summary.json is written (no sinks, no metrics, no plots: for benchmarks).
 A failed run still finalises results.mcap / results.csv (the points up to the failure), writes
 summary.json with "error", then raises the SmsiError.
@@ -101,11 +104,16 @@ def run(system, out_dir, *, fmu_dirs=None, **options) -> RunResult:
 def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=None,
                stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
                log: bool = True, progress: bool | None = None, pacer=None,
-               plots: bool = True) -> RunResult:
+               plots: bool = True, live=None, live_rate: float | None = None) -> RunResult:
     """Run a System into `out_dir`; see the module docstring.
 
-    progress: None = a tqdm bar only when stderr is a terminal; True / False force it on / off.
+    progress: None = a tqdm bar only when stderr is a terminal (a real-time run: the status line,
+    status_line.py); True / False force it on / off.
+    live: a sinks.live_sink.LiveServer to publish the run's channels on, every 1/live_rate s of
+    simulated time (default 50 Hz); the caller stops the server. Needs log=True.
     """
+    if live is not None and not log:
+        raise SmsiError("--live needs the run's channels: it cannot be combined with --no-log")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
@@ -116,6 +124,9 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
         sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
         if hasattr(pacer, "timing_sink"):                 # a real-time run: the MCAP /timing channel
             sinks.append(pacer.timing_sink(sinks[0]))
+        if live is not None:
+            from .sinks.live_sink import DEFAULT_RATE, LiveSink
+            sinks.append(LiveSink(live, DEFAULT_RATE if live_rate is None else live_rate, pacer))
     # remove results of an earlier run in the same directory, so nothing stale is left beside a new summary
     for name in ("results.mcap", "results.csv", "panels.png", "summary.json"):
         (out_dir / name).unlink(missing_ok=True)
@@ -123,7 +134,10 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     from .timegrid import make_schedule
     bar = None
     callback = None
-    if progress is not False:
+    if log and hasattr(pacer, "timing_sink") and progress is not False and (progress or sys.stderr.isatty()):
+        from .status_line import StatusLine            # a real-time run: the status line, not the bar
+        sinks.append(StatusLine(pacer))
+    elif progress is not False:
         try:
             n = make_schedule(system, stop_time=stop_time, step=step).n_steps
         except SmsiError:

@@ -4,9 +4,11 @@
  * fmi2_layer.c implements every fmi2* function of the FMI 2.0 co-simulation interface once, over the
  * standard-neutral instance of fmu_model.h/fmu_model.c (life cycle, state machine, logging, memory),
  * which fmi3_layer.c shares.  A model provides config.h (the MODEL_GUID string and a ModelData struct)
- * and implements the model_* functions declared in fmu_model.h in its model.c, which includes
- * fmu_model.h only.  The layer never looks inside ModelData.  It lives once in fmus/c/ and is shipped
- * unchanged into every C FMU's sources/ by fmus/c_fmu.py (the Modelica Reference-FMUs layout).
+ * and a model.c that includes fmu_model.h only: model.c writes model_exit_initialization and
+ * model_do_step, fmu_variables.c provides the other model_* functions of fmu_model.h from the generated
+ * variable table unless config.h says the model brings its own (fmu_variables.h, docs/c-layer.md).
+ * The layer never looks inside ModelData.  It lives once in fmus/c/ and is shipped unchanged into
+ * every C FMU's sources/ by fmus/c_fmu.py (the Modelica Reference-FMUs layout).
  */
 #ifndef FMI2_LAYER_H
 #define FMI2_LAYER_H

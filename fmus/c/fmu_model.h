@@ -126,7 +126,8 @@ fmi2Status fmu_check_settable(ModelInstance *comp, const char *name);
    memory; *slot is then unchanged. */
 fmi2Status fmu_set_string_parameter(ModelInstance *comp, const char *name, char **slot, fmi2String value);
 
-/* ---- provided by the model (model.c) ---- */
+/* ---- the model: model.c (model_exit_initialization, model_do_step) and fmu_variables.c (the rest,
+        unless config.h defines HAS_MODEL_<NAME>) ---- */
 
 /* set every variable to its start value (called on instantiation and by Reset) */
 void model_set_start_values(ModelInstance *comp);
