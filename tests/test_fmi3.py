@@ -234,6 +234,82 @@ def test_fmi3_sanitizers_report_nothing(extracted, tmp_path):
         assert "runtime error" not in res.stderr
 
 
+# ------------------------------------------------- exports, prefixes, two FMUs in one process
+
+SOURCE_HOST3_C = Path(__file__).resolve().parent / "c" / "source_host3.c"
+
+
+def fmi3_functions() -> set[str]:
+    """Every function the FMI 3.0 header declares (fmpy's fmi3Functions.h: 'FMI3_Export fmi3XTYPE fmi3X;')."""
+    import re
+    text = (fmi2_include_dir() / "fmi3Functions.h").read_text()
+    names = set(re.findall(r"^FMI3_Export\s+(fmi3\w+)TYPE\s+(fmi3\w+);", text, re.M))
+    assert names and all(a == b for a, b in names)
+    return {a for a, _ in names}
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_only_the_fmi3_functions_are_exported(extracted, name):
+    """Hidden visibility for FMI 3 as for FMI 2: the binary's dynamic symbol table defines every fmi3
+    function of the standard's header and nothing else (no model_do_step, fmu_log, la_expm, ...)."""
+    so = extracted[name, 3] / "binaries" / "x86_64-linux" / f"{name}.so"
+    res = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert {line.split()[-1] for line in res.stdout.splitlines() if line.strip()} == fmi3_functions()
+
+
+def _source_object3(folder: Path, name: str, out: Path, flags: list[str]) -> Path:
+    """The FMI 3 FMU's shipped sources (sources/buildDescription.xml) compiled as a source FMU with its
+    documented prefix into one relocatable object whose only global symbols are the prefixed fmi3
+    functions (ld -r, objcopy --localize-hidden: what documentation/index.html says)."""
+    import xml.etree.ElementTree as ET
+    src = folder / "sources"
+    build = ET.parse(src / "buildDescription.xml")
+    (config,) = build.iter("BuildConfiguration")
+    prefix = ("FMI3_FUNCTION_PREFIX", f"{name}_")
+    assert "define {}={}".format(*prefix) in config.get("description")
+    objects = []
+    for f in (s.get("name") for s in build.iter("SourceFile")):
+        obj = out / f"{name}-{Path(f).stem}.o"
+        _gcc(["-std=c99", "-O1" if flags else "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden", *flags,
+              f"-D{prefix[0]}={prefix[1]}", "-I", str(src), "-I", str(fmi2_include_dir()), "-c", str(src / f),
+              "-o", str(obj)])
+        objects.append(str(obj))
+    merged = out / f"{name}.o"
+    for cmd in (["ld", "-r", "-o", str(merged), *objects], ["objcopy", "--localize-hidden", str(merged)]):
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        assert res.returncode == 0, " ".join(cmd) + "\n" + res.stderr
+    return merged
+
+
+@pytest.mark.parametrize("sanitize", [False, True], ids=["plain", "asan-ubsan"])
+def test_two_fmi3_source_fmus_link_into_one_executable(extracted, tmp_path, sanitize):
+    """FMI3_FUNCTION_PREFIX honoured: plant_c and controller_c compiled from their FMI 3 sources with
+    their prefixes link into one executable (tests/c/source_host3.c) and run the closed loop of the FMI 2
+    source-host test, its rows equal to that loop through fmpy on the FMI 2 binaries bit for bit; also
+    with ASan + UBSan."""
+    from test_native_host import SANITIZE, _c_hex, _fmpy_closed_loop
+    flags = SANITIZE if sanitize else []
+    objects = [_source_object3(extracted[n, 3], n, tmp_path, flags) for n in ("plant_c", "controller_c")]
+    for obj in objects:
+        res = subprocess.run(["nm", "--defined-only", "--extern-only", str(obj)], capture_output=True, text=True)
+        assert {line.split()[-1] for line in res.stdout.splitlines()} == {f"{obj.stem}_{f}" for f in fmi3_functions()}
+    exe = tmp_path / "source_host3"
+    _gcc(["-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", *flags, "-I", str(fmi2_include_dir()),
+          str(SOURCE_HOST3_C), *map(str, objects), "-o", str(exe), "-lm"])
+    tokens = [read_model_description(str(extracted[n, 3] / "modelDescription.xml")).instantiationToken
+              for n in ("plant_c", "controller_c")]
+    steps, h, reference = 400, 0.005, 1.0
+    res = subprocess.run([str(exe), *tokens, str(steps), repr(h), repr(reference)], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    lines = res.stdout.splitlines()
+    assert lines[0] == "check versions 3.0 3.0"
+    rows = [_c_hex(line) for line in lines[1:]]
+    assert rows == _fmpy_closed_loop({n: extracted[n, 2] for n in ("plant_c", "controller_c")}, steps, h, reference)
+    assert abs(float.fromhex(rows[-1].split()[1]) - reference) < 0.05     # the loop did slew to the reference
+
+
 # ------------------------------------------------------------------------- the FMI 3 layer's rules
 
 class Fmu3:
