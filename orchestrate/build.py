@@ -207,7 +207,7 @@ def build_all(out_dir, parts=ALL_PARTS, validate: bool = True, fmi: int = 2) -> 
 
 
 def validate_fmu(path: Path) -> list[str]:
-    """fmpy's problems with an FMU, then, for an FMI 2.0 FMU of ours, what our_fmu_problems finds, as
+    """fmpy's problems with an FMU, then, for an FMI 2.0/3.0 FMU of ours, what our_fmu_problems finds, as
     strings; an unreadable archive is a problem, not an exception."""
     from fmpy.validation import validate_fmu as _validate
     try:
@@ -219,23 +219,32 @@ def validate_fmu(path: Path) -> list[str]:
 
 def our_fmu_problems(path: Path) -> list[str]:
     """What third-party checkers ask of an FMU and ours promise (fmus/fmu_metadata.py), for an FMI 2.0
-    FMU whose model is one of ours (ALL_PARTS): the model description's version, author, license and
-    generationDateAndTime; documentation/index.html; a C FMU's sources/buildDescription.xml, valid
-    against fmpy's fmi3BuildDescription.xsd and listing the model description's source files; a Python
-    FMU's documentation/externalDependencies.txt. Another FMU: nothing to say."""
+    or FMI 3.0 FMU whose model is one of ours (ALL_PARTS): the model description's version, author,
+    license and generationDateAndTime; documentation/index.html; a C FMU's sources/buildDescription.xml,
+    valid against fmpy's fmi3BuildDescription.xsd and listing the FMU's source files (FMI 2.0: the model
+    description's <SourceFiles>; FMI 3.0, which lists them only there: the .c files in sources/), a
+    prefix definition FMI 2.0's only (fmu_metadata.build_description_xml says why); a Python FMU's
+    documentation/externalDependencies.txt. Another FMU: nothing to say."""
     from lxml import etree
     from smsi.fmus import fmu_metadata
 
     with zipfile.ZipFile(path) as zf:
         names = set(zf.namelist())
         root = ET.fromstring(zf.read("modelDescription.xml"))
-        if root.get("fmiVersion") != "2.0" or root.get("modelName") not in ALL_PARTS:
+        version = root.get("fmiVersion")
+        if version not in ("2.0", "3.0") or root.get("modelName") not in ALL_PARTS:
             return []
         problems = [f"modelDescription.xml: no {a!r} attribute" for a in fmu_metadata.METADATA_ATTRIBUTES
                     if not (root.get(a) or "").strip()]
         required = [fmu_metadata.DOCUMENTATION]
-        cs = root.find("CoSimulation")
-        listed = [f.get("name") for f in cs.findall("SourceFiles/File")] if cs is not None else []
+        if version == "2.0":
+            cs = root.find("CoSimulation")
+            listed = [f.get("name") for f in cs.findall("SourceFiles/File")] if cs is not None else []
+            where = "modelDescription.xml's <SourceFiles>"
+        else:
+            listed = [n[len("sources/"):] for n in names
+                      if n.startswith("sources/") and n.endswith(".c") and "/" not in n[len("sources/"):]]
+            where = "the .c files in sources/"
         if listed:
             required.append(fmu_metadata.BUILD_DESCRIPTION)
         if "resources/slavemodule.txt" in names:           # a pythonfmu FMU
@@ -246,9 +255,16 @@ def our_fmu_problems(path: Path) -> list[str]:
             xsd = Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3BuildDescription.xsd"
             schema = etree.XMLSchema(etree.parse(str(xsd)))
             doc = etree.fromstring(zf.read(fmu_metadata.BUILD_DESCRIPTION))
+            prefixes = [d.get("name") for d in doc.iter("PreprocessorDefinition")
+                        if d.get("name", "").endswith("_FUNCTION_PREFIX")]
             if not schema.validate(doc):
                 problems += [f"{fmu_metadata.BUILD_DESCRIPTION}: line {e.line}: {e.message}" for e in schema.error_log]
             elif sorted(f.get("name") for f in doc.iter("SourceFile")) != sorted(listed):
-                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: its source files differ from "
-                                f"modelDescription.xml's <SourceFiles>")
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: its source files differ from {where}")
+            elif version == "2.0" and set(prefixes) - {fmu_metadata.prefix_macro(2)}:
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: an FMI 2.0 FMU's function prefix is "
+                                f"{fmu_metadata.prefix_macro(2)}, not {', '.join(prefixes)}")
+            elif version == "3.0" and prefixes:
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: defines {', '.join(prefixes)}, which fmpy "
+                                f"compile applies to the shared library (then without fmi3InstantiateCoSimulation)")
     return problems

@@ -310,6 +310,45 @@ def test_two_fmi3_source_fmus_link_into_one_executable(extracted, tmp_path, sani
     assert abs(float.fromhex(rows[-1].split()[1]) - reference) < 0.05     # the loop did slew to the reference
 
 
+def test_fmi3_fmus_carry_our_metadata_documentation_and_build_description(extracted, fmu3_dir, tmp_path):
+    """fmus/fmu_metadata.py serves FMI 3 as FMI 2: the same version, author, license and date in the
+    model description; documentation/index.html says FMI 3.0 and the FMI 3 build (x86_64-linux,
+    FMI3_FUNCTION_PREFIX); the buildDescription lists the .c files shipped and names the prefix in its
+    description only (fmpy compile applies every definition); smsi validate's own checks find nothing,
+    and name what an FMI 3 FMU lacks or must not have."""
+    import xml.etree.ElementTree as ET
+    from smsi.orchestrate.build import our_fmu_problems
+    for name in NATIVE:
+        md2 = read_model_description(str(extracted[name, 2] / "modelDescription.xml"))
+        md3 = read_model_description(str(extracted[name, 3] / "modelDescription.xml"))
+        for attr in ("version", "author", "license", "copyright", "generationDateAndTime"):
+            assert getattr(md3, attr) == getattr(md2, attr) and getattr(md3, attr), attr
+        page = (extracted[name, 3] / "documentation" / "index.html").read_text()
+        assert "FMI 3.0 co-simulation" in page and "FMI 2.0" not in page
+        assert f"binaries/x86_64-linux/{name}.so" in page and f"-DFMI3_FUNCTION_PREFIX={name}_" in page
+        assert f"{name}_fmi3InstantiateCoSimulation" in page
+        shipped = sorted(p.name for p in (extracted[name, 3] / "sources").glob("*.c"))
+        root = ET.parse(extracted[name, 3] / "sources" / "buildDescription.xml").getroot()
+        assert sorted(f.get("name") for f in root.iter("SourceFile")) == shipped
+        assert "fmi3_layer.c" in shipped and "fmi2_layer.c" not in shipped and "fmu_variables.c" in shipped
+        assert our_fmu_problems(fmu3_dir / f"{name}.fmu") == []
+    bad = tmp_path / "plant_c.fmu"
+    with zipfile.ZipFile(fmu3_dir / "plant_c.fmu") as src, zipfile.ZipFile(bad, "w") as out:
+        for n in src.namelist():
+            data = src.read(n)
+            if n == "modelDescription.xml":
+                data = data.replace(b' license="MIT"', b"")
+            elif n == "sources/buildDescription.xml":     # fmpy compile would build plant_c_fmi3* names
+                data = data.replace(b"</SourceFileSet>", b'<PreprocessorDefinition name="FMI3_FUNCTION_PREFIX" '
+                                                         b'value="plant_c_" optional="true" /></SourceFileSet>')
+            if n != "documentation/index.html":
+                out.writestr(n, data)
+    assert our_fmu_problems(bad) == [
+        "modelDescription.xml: no 'license' attribute", "no documentation/index.html",
+        "sources/buildDescription.xml: defines FMI3_FUNCTION_PREFIX, which fmpy compile applies to the shared "
+        "library (then without fmi3InstantiateCoSimulation)"]
+
+
 # ------------------------------------------------------------------------- the FMI 3 layer's rules
 
 class Fmu3:
