@@ -45,6 +45,7 @@ from . import fmu_metadata
 from .interface import Interface
 from .plant.interface import INTERFACE as _plant_interface
 from .shaper.interface import INTERFACE as _shaper_interface
+from .arm_controller.interface import INTERFACE as _arm_controller_interface
 from .model_description import model_description_xml, variables_header, vr_header, write_c_interface
 
 GCC_FLAGS = ["-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-std=c99",
@@ -111,7 +112,11 @@ def elements(base: str, count: int, member: str | None = None) -> dict[str, str]
 _PLANT_MODES = dict(_plant_interface.sizes)["MAX_MODES"]
 _SHAPER_MODES = dict(_shaper_interface.sizes)["MAX_MODES"]
 _CONTROLLER_PARAMETERS = ("mode", "law", "sample_time", "lambda1", "eps1", "inertia", "damping", "stiffness",
-                          "coulomb_friction", "eta", "phi", "torque_limit", "kp", "kd")
+                          "coulomb_friction", "eta", "phi", "torque_limit", "kp", "kd", "boundary_layer")
+
+# the arm controller keeps its Reals in one array by value reference (arm_smc.c reads v[vr_<name>])
+_ARM_CONTROLLER_FIELDS = {v.name: ("law_code" if v.name == "law" else f"v[{v.value_reference}]")
+                          for v in _arm_controller_interface.variables if v.causality != "output"}
 
 #: Every native FMU, by model identifier (= FMU name): adding a C twin is one line here.
 NATIVE_PARTS: dict[str, NativePart] = {
@@ -129,6 +134,9 @@ NATIVE_PARTS: dict[str, NativePart] = {
                            ("config.h", "shaper_math.h", "shaper_online.h"), ("fmi2_layer", "fmu_variables", "pyrepr"),
                            "C implementation of the smsi shaper",
                            {**elements("wn", _SHAPER_MODES), **elements("zeta", _SHAPER_MODES)}),
+    "arm_controller_c": NativePart("arm_controller", ("model.c", "arm_smc.c"), ("config.h", "arm_smc.h"),
+                                   ("fmi2_layer", "fmu_variables", "pyrepr"),
+                                   "C implementation of the smsi arm controller", _ARM_CONTROLLER_FIELDS),
 }
 
 

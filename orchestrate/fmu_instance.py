@@ -39,6 +39,7 @@ import math
 import os
 import re
 import shutil
+import tempfile
 import weakref
 from collections import deque
 from pathlib import Path
@@ -377,6 +378,11 @@ class PortGroup:
         self.fn = None          # the direct function, bound once the FMU is loaded (bind())
 
 
+# The folder instances extract their FMU into (None: the temporary folder). A study worker sets it to
+# its dask-managed folder while it instantiates (studies/fmu_files.py), so a killed worker leaves none.
+extract_root: str | None = None
+
+
 class FmuInstance:
     """An FMU2Slave (or FMU3Slave) with preallocated ports, collected log messages and checked status codes."""
 
@@ -488,7 +494,7 @@ class FmuInstance:
         if self.api.fmi == 3:
             return self._instantiate3(logging_on)
         from fmpy import calloc, free
-        self.unzipdir = fmpy.extract(str(self.path))
+        self.unzipdir = fmpy.extract(str(self.path), unzipdir=tempfile.mkdtemp(dir=extract_root))
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                  modelIdentifier=self.md.coSimulation.modelIdentifier,

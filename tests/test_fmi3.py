@@ -494,7 +494,7 @@ def test_smsi_build_fmi3_writes_the_set_beside_fmi2(fmu_dir, fmu3_dir, tmp_path)
     assert read_model_description(str(built)).fmiVersion == "3.0"
     bad = smsi(fmu_dir, "build", "--fmi", "3", "--part", "plant", "--out", str(tmp_path))
     assert bad.returncode == 2 and bad.stderr.strip() == (
-        "smsi: error: --part 'plant': unknown FMU for --fmi 3; known: plant_c, controller_c, command_c, shaper_c")
+        "smsi: error: --part 'plant': unknown FMU for --fmi 3; known: " + ", ".join(NATIVE))
 
 
 def test_smsi_run_fmi3_needs_native(fmu_dir, tmp_path):
@@ -514,7 +514,8 @@ def test_smsi_run_and_pack_native_fmi3(fmu_dir, fmu3_dir, scenario_sets, tmp_pat
     assert pack.returncode == 0, pack.stderr
     with zipfile.ZipFile(tmp_path / "smsi3.ssp") as zf:
         fmus = [n for n in zf.namelist() if n.endswith(".fmu")]
-        assert sorted(Path(n).name for n in fmus) == sorted(f"{n}.fmu" for n in NATIVE)
+        assert sorted(Path(n).name for n in fmus) == sorted({Path(r["path"]).name for r in summary["fmus"].values()})
+        assert len(fmus) == 4                            # the smsi scenario's four native parts
         for n in fmus:
             zf.extract(n, tmp_path / "x")
             assert read_model_description(str(tmp_path / "x" / n)).fmiVersion == "3.0", n

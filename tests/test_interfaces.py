@@ -30,13 +30,15 @@ from smsi.fmus.interface import UNITS
 from smsi.fmus.model_description import declared_type, variable_description, vr_header, write_c_interface
 from smsi.orchestrate import vendor_annotations
 from smsi.orchestrate.build import PYTHON_PARTS, interface_of
+from smsi.orchestrate.fmu_store import NO_GCC_MESSAGE
 
 REPO = Path(__file__).resolve().parent.parent
 
 #: The parts of the control loop (the paper's): their choices are the Enumerations below.
 LOOP_PARTS = ("plant", "controller", "shaper", "command")
 #: (Python FMU, its C twin): the native set, fmus/c_fmu.py NATIVE_PARTS.
-TWINS = [("plant", "plant_c"), ("controller", "controller_c"), ("command", "command_c"), ("shaper", "shaper_c")]
+TWINS = [("plant", "plant_c"), ("controller", "controller_c"), ("command", "command_c"), ("shaper", "shaper_c"),
+         ("arm_controller", "arm_controller_c")]
 #: FMU -> the part whose declaration it implements.
 PART_OF = {**{p: p for p in PYTHON_PARTS}, **{c: p for p, c in TWINS}}
 #: Real variables declared without a unit, and why.
@@ -196,6 +198,7 @@ def test_declarations_are_importable_inside_the_fmus_without_numpy(fmu_dir, tmp_
 
 # ------------------------------------------------------------------------- the generator, any part
 
+@pytest.mark.needs_gcc
 @pytest.mark.parametrize("part", PYTHON_PARTS)
 def test_any_part_gets_a_c_model_description_and_vr_h_in_one_call(part, tmp_path):
     """What a native twin of the part will be built from: fmpy validates the description, and vr.h
@@ -357,6 +360,7 @@ def test_initial_unknowns_list_every_dependency(fmu_dir, fmu):
         assert all(not observed[o] for o in observed if o not in ("hub_angle", "tip_arc"))
 
 
+@pytest.mark.needs_gcc
 def test_plant_outputs_have_no_direct_feedthrough(fmu_dir):
     for fmu in ("plant", "plant_c"):
         p = Probe(fmu_dir, fmu)
@@ -374,6 +378,7 @@ def test_plant_outputs_have_no_direct_feedthrough(fmu_dir):
             p.free()
 
 
+@pytest.mark.needs_gcc
 def test_a_tool_connecting_by_value_reference_can_swap_python_and_c_plant(fmu_dir):
     """The same raw fmi2 calls, by the declared value references, on plant.fmu and plant_c.fmu."""
     runs = {}
@@ -407,6 +412,7 @@ def _md_variable(fmu_dir, fmu, name):
     return next(v for v in orchestrator_view(fmu_dir / f"{fmu}.fmu", fmu).modelVariables if v.name == name)
 
 
+@pytest.mark.needs_gcc
 def test_annotations_reader_reads_every_fmu_as_declared(fmu_dir):
     """orchestrate/vendor_annotations.py reads what the build wrote, for every FMU (C twins too)."""
     for fmu, part in PART_OF.items():
@@ -484,6 +490,7 @@ def _run(fmu_dir, out: Path, *args) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.slow
 def test_cli_sets_choices_by_name_and_the_summary_records_names(fmu_dir, tmp_path):
     s = _run(fmu_dir, tmp_path / "a", "smsi", "--set", "shaper.type=zvdd", "--set", "plant.formulation=rigid-eq20",
              "--set", "controller.law=continuous")
@@ -497,10 +504,11 @@ def test_cli_sets_choices_by_name_and_the_summary_records_names(fmu_dir, tmp_pat
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
     res = _smsi(fmu_dir, "run", "smsi", "--set", "shaper.type=zvdx", "--out", str(tmp_path / "c"))
     assert res.returncode == 2 and "Traceback" not in res.stderr
-    line = res.stderr.strip()
+    line = res.stderr.replace(NO_GCC_MESSAGE + "\n", "").strip()      # without gcc, that line comes first
     assert line.startswith("smsi: error: ") and "\n" not in line and "shaper.type" in line and "zvdd (" in line
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("element", ["Enumeration", "String"])
 def test_ssv_gives_a_choice_by_name(fmu_dir, tmp_path, element):
     ssv = tmp_path / "p.ssv"
@@ -531,6 +539,7 @@ def _make_scenarios(choices_as: str):
     return mod
 
 
+@pytest.mark.slow
 def test_ssd_choices_as_enumerations_run_as_the_bundled_integer_codes(fmu_dir, tmp_path):
     """make_scenarios' other representation (ssc:Enumeration + ssd:Enumerations + ssv:Enumeration by
     name): schema-valid, read, and the same run as the bundled SSD with Integer codes."""

@@ -11,6 +11,8 @@ import zipfile
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 NATIVE_FMUS = {"plant_c.fmu", "controller_c.fmu", "shaper_c.fmu", "command_c.fmu"}
 
 
@@ -54,7 +56,7 @@ def test_native_refuses_a_python_fmu_without_twin(fmu_dir):
     with pytest.raises(SmsiError) as error:
         native_replacements(system)
     assert str(error.value) == ("--native: component 'plant' runs the Python FMU 'hil', which has no native twin "
-                                "(native: command_c, controller_c, plant_c, shaper_c)")
+                                "(native: arm_controller_c, command_c, controller_c, plant_c, shaper_c)")
 
 
 @pytest.fixture(scope="module")

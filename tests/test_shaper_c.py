@@ -51,6 +51,8 @@ from smsi.fmus.shaper.analysis import insensitivity, residual_vibration
 from smsi.fmus.shaper.interface import SHAPER_TYPE
 from smsi.fmus.shaper.online import MAX_HISTORY, HistoryError, OnlineShaper
 
+pytestmark = pytest.mark.needs_gcc             # the native FMUs and C hosts: skipped without gcc (conftest)
+
 digitise = importlib.import_module("smsi.fmus.shaper.digitise")   # the package re-exports a function of that name
 
 REPO = Path(__file__).resolve().parent.parent
@@ -403,6 +405,7 @@ json.dump({"designs": out, "on": sorted(k for k in ("X86_V4", "AVX512_ICL", "AVX
 """
 
 
+@pytest.mark.slow
 def test_python_designs_do_not_depend_on_numpys_cpu_features(cmath):
     """With numpy's AVX-512 code paths and OpenBLAS's optimised kernels off (NO_SIMD_ENV, a subprocess),
     the Python design gives the same bits as with them on (this process) and as the C, for every case
@@ -643,6 +646,7 @@ def test_online_history_is_sized_from_duration_and_smallest_step(cmath):
         c.close()
 
 
+@pytest.mark.slow
 def test_online_history_bound_is_a_clear_error(cmath):
     """A 2 s shaper stepped every 1 us would need 2e6 points: the history stops at 2^20 entries with an
     error saying why (the history is unchanged), in C and in Python with the same message; a point
@@ -1000,6 +1004,7 @@ def test_fmu_reset_and_instances(c_fmu_path, tmp_path):
             f.free()
 
 
+@pytest.mark.slow
 def test_fmu_validates_and_fmpy_compile_rebuilds_it(c_fmu_path, tmp_path):
     """fmpy validate finds no problem; the source-only FMU, compiled by `fmpy compile` (fmpy's CMake
     project, all warnings as errors), gives the same bits as the FMU built here.  (fmpy compile links no
@@ -1027,6 +1032,7 @@ def test_fmu_validates_and_fmpy_compile_rebuilds_it(c_fmu_path, tmp_path):
 
 # -------------------------------------------------------------------------------------- scenarios
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["smsi", "pd-zvd", "pd-zvd2", "smsi-sampled"])
 def test_bundled_scenarios_with_shaper_c_agree(fmu_dir, tmp_path, scenario):
     """Every bundled scenario with a shaper, run with shaper_c in place of shaper.fmu: every recorded

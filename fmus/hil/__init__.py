@@ -7,5 +7,4 @@ c/            the codec and the rig's end as portable C (smsi_rig_link.c/.h: SHA
               the rig's rules)
 rig_link.py   the rig's end in Python (the handshake's challenge, max_age, the latching watchdog)
 keys.py       the shared key: env:NAME, file:PATH (mode 0600), text; at least 16 bytes
-vectors.txt   fixed test vectors both the Python and the C side are checked against
 """

@@ -2,7 +2,7 @@
  * (no dependencies, no allocation, no I/O).
  *
  * The datagram layout is specified byte by byte in the smsi README ("The rig link, byte by byte") and
- * implemented in Python by fmus/hil/protocol.py; both are checked against fmus/hil/vectors.txt.
+ * implemented in Python by fmus/hil/protocol.py; both are checked against tests/fixtures/hil_vectors.txt.
  * This pair has its own SHA-256 (FIPS 180-4), HMAC-SHA256 (RFC 2104) and HKDF-SHA256 (RFC 5869), the
  * codec of every message type, the anti-replay sequence window and the rig's session state machine
  * with the challenge handshake and the latching watchdog (the rules of fmus/hil/rig_link.py).
