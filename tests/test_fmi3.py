@@ -463,6 +463,43 @@ def test_every_scenario_on_the_fmi3_set_equals_the_fmi2_set_bit_for_bit(fmu_dir,
     assert three.summary["metrics"] == two.summary["metrics"]
 
 
+ARM_SCENARIOS = ("arm-sm", "arm-smsi")
+
+
+def _twins_of(name: str, directory: Path) -> dict[str, Path]:
+    """{component: its native twin in ``directory``} for every component of scenario ``name`` that runs a
+    project Python FMU with a twin (the arm plant has none and stays the Python FMU)."""
+    import xml.etree.ElementTree as ET
+    from smsi.orchestrate.native import twins
+    from smsi.orchestrate.scenarios import scenario_path
+    by_model = twins()
+    out = {}
+    for comp in ET.parse(scenario_path(name)).iter("{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+                                                   "Component"):
+        model = Path(comp.get("source")).stem
+        if model in by_model:
+            out[comp.get("name")] = directory / f"{by_model[model]}.fmu"
+    return out
+
+
+@pytest.mark.parametrize("name", ARM_SCENARIOS)
+def test_the_arm_scenarios_with_fmi3_twins_equal_their_fmi2_twins_bit_for_bit(fmu_dir, fmu3_dir, tmp_path, name):
+    """The two-link arm scenarios (main's arm plant is a Python FMU without a native twin, so --native
+    refuses them): every other component on its native twin, FMI 3 against FMI 2, to 1 s."""
+    from smsi.orchestrate.run import run
+    replace = {fmi: _twins_of(name, d) for fmi, d in ((2, fmu_dir), (3, fmu3_dir))}
+    assert "controller" in replace[3] and "plant" not in replace[3]
+    assert {p.name for p in replace[3].values()} >= {"arm_controller_c.fmu", "command_c.fmu"}
+    two, three = (run(name, tmp_path / f"fmi{fmi}", replace=replace[fmi], plots=False, stop_time=1.0,
+                      fmu_dirs=[fmu_dir]) for fmi in (2, 3))
+    assert {Path(three.summary["fmus"][c]["path"]).parent for c in replace[3]} == {fmu3_dir}
+    assert list(three.data) == list(two.data) and len(two.data) > 3
+    for key in two.data:
+        assert _same_bits(three.data[key], two.data[key]), key
+    assert any(len(set(np.asarray(two.data[k]).tolist())) > 5 for k in two.data if k.startswith("controller."))
+    assert three.summary["metrics"] == two.summary["metrics"]
+
+
 def test_the_two_algorithms_differ_so_both_comparisons_mean_something(scenario_sets):
     gs, jacobi = scenario_sets["smsi", "gauss-seidel"][1], scenario_sets["smsi", "jacobi"][1]
     assert not _same_bits(gs.data["plant.hub_angle"], jacobi.data["plant.hub_angle"])
