@@ -30,6 +30,8 @@ from smsi.fmus.c_fmu import NATIVE_PARTS, fmi2_include_dir
 from smsi.fmus.model_description3 import TIME_VALUE_REFERENCE
 from test_native_host import CASES, EXPERIMENT, Spec, _bad_cases, _gcc, rows_of, run_host
 
+pytestmark = pytest.mark.needs_gcc             # the FMI 3 set is the native one: skipped without gcc (conftest)
+
 NATIVE = tuple(NATIVE_PARTS)
 SCENARIOS = ("pd", "pd-zvd", "pd-zvd2", "sm", "smsi", "smsi-sampled")
 HOST2_C = Path(__file__).resolve().parent / "c" / "fmi_host.c"

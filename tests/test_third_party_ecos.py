@@ -34,7 +34,9 @@ def _ecos_loads() -> str | None:
 
 
 _WHY_NOT = _ecos_loads()
-pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=str(_WHY_NOT))
+pytestmark = [pytest.mark.skipif(_WHY_NOT is not None, reason=str(_WHY_NOT)),
+              pytest.mark.slow,             # a third-party host (as test_third_party_libcosim)
+              pytest.mark.needs_gcc]        # the FMI 3 native set
 
 
 def smsi(fmu_dir, *args):
