@@ -260,6 +260,32 @@ def test_only_the_fmi3_functions_are_exported(extracted, name):
     assert {line.split()[-1] for line in res.stdout.splitlines() if line.strip()} == fmi3_functions()
 
 
+@pytest.mark.parametrize("first, second", [("plant_c", "controller_c"), ("shaper_c", "command_c"),
+                                           ("controller_c", "arm_controller_c")])
+def test_two_fmi3_fmus_loaded_with_rtld_global_both_run_as_alone(hosts, extracted, tmp_path, first, second):
+    """As for FMI 2 (test_native_host): one process loads one FMI 3 FMU with RTLD_GLOBAL, then another,
+    twice over (tests/c/fmi3_host.c, several specs); each run equals the FMU's run alone, and the alone
+    runs equal the FMI 2 host's on the FMI 2 build."""
+    paths, alone = [], []
+    for k, name in enumerate((first, second)):
+        spec = Spec3(name, extracted[name, 3])
+        path = tmp_path / f"{k}-{name}.spec"
+        path.write_text("global\n" + spec.text(CASES[name][-1], "run", steps=300))
+        paths.append(path)
+        res = run_host(hosts[3], spec, tmp_path, CASES[name][-1], "run", steps=300)
+        res2 = run_host(hosts[2], Spec(name, extracted[name, 2]), tmp_path, CASES[name][-1], "run", steps=300)
+        assert res.returncode == 0 and res2.returncode == 0, res.stderr + res2.stderr
+        assert res.stdout == res2.stdout
+        alone.append(res.stdout)
+    res = subprocess.run([str(hosts[3]), *map(str, paths), *map(str, paths)], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    parts = [p for p in res.stdout.split("check spec ") if p]
+    assert len(parts) == 4
+    for k, part in enumerate(parts):
+        assert part.split("\n", 1)[1] == alone[k % 2], f"spec {k + 1} differs from its run alone"
+
+
 def _source_object3(folder: Path, name: str, out: Path, flags: list[str]) -> Path:
     """The FMI 3 FMU's shipped sources (sources/buildDescription.xml) compiled as a source FMU with its
     documented prefix into one relocatable object whose only global symbols are the prefixed fmi3

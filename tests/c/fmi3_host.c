@@ -6,8 +6,13 @@
  * libm.  FMI 3 has no memory callbacks, so mode cycles checks the resident set only (and LeakSanitizer,
  * in the sanitizer build, every block).
  *
- *   fmi3_host SPEC     SPEC: one directive per line (blank lines and '#' comments ignored)
+ *   fmi3_host SPEC...  SPEC: one directive per line (blank lines and '#' comments ignored); several SPECs
+ *                      run one after the other in this process, every library staying loaded until the
+ *                      end (each SPEC's output starts with a line "check spec K: PATH")
  *     so PATH                 the FMU's shared library (binaries/x86_64-linux/<id>.so of an extracted FMU)
+ *     global                  dlopen it with RTLD_GLOBAL (default RTLD_LOCAL): its symbols then come first
+ *                             for every library loaded after it, so one FMU's internals must not
+ *                             replace the next one's
  *     guid TOKEN              its modelDescription instantiationToken
  *     resources PATH          resourcePath (default: none)
  *     real VR VALUE | integer VR VALUE | string VR [TEXT]
@@ -86,6 +91,7 @@ typedef struct {
     long steps, count;
     uint64_t seed;
     long rss_limit_kib;
+    int global;
 } Spec;
 
 static Spec spec;
@@ -164,6 +170,8 @@ static int read_spec(const char *path)
         const char *rest = line + used;
         if (strcmp(word, "so") == 0) {
             snprintf(spec.so, sizeof spec.so, "%s", rest);
+        } else if (strcmp(word, "global") == 0) {
+            spec.global = 1;
         } else if (strcmp(word, "guid") == 0) {
             snprintf(spec.guid, sizeof spec.guid, "%s", rest);
         } else if (strcmp(word, "resources") == 0) {
@@ -242,7 +250,7 @@ static int read_spec(const char *path)
 
 static int load_fmu(void)
 {
-    fmu.lib = dlopen(spec.so, RTLD_NOW | RTLD_LOCAL);
+    fmu.lib = dlopen(spec.so, RTLD_NOW | (spec.global ? RTLD_GLOBAL : RTLD_LOCAL));
     if (fmu.lib == NULL) {
         return fail("dlopen: %s", dlerror());
     }
@@ -628,18 +636,16 @@ static int mode_bad(void)
     return bad;
 }
 
-int main(int argc, char **argv)
+/* one SPEC: load its FMU (kept loaded: *lib) and run its mode; 0 passed, 1 a check failed, 2 unusable */
+static int run_spec(const char *path, void **lib)
 {
     int bad;
     double *rows;
 
-    if (argc != 2) {
-        fprintf(stderr, "usage: fmi3_host SPEC\n");
+    if (read_spec(path) || load_fmu()) {
         return 2;
     }
-    if (read_spec(argv[1]) || load_fmu()) {
-        return 2;
-    }
+    *lib = fmu.lib;
     if (strcmp(spec.mode, "run") == 0) {
         rows = new_rows();
         bad = run_alone(spec.seed, rows, spec.steps);
@@ -657,14 +663,36 @@ int main(int argc, char **argv)
         bad = mode_bad();
     } else {
         fprintf(stderr, "fmi3_host: unknown mode %s\n", spec.mode);
-        return 2;
+        bad = 2;
     }
-    for (bad = bad ? 1 : 0; spec.n_params > 0; spec.n_params--) {
+    for (; spec.n_params > 0; spec.n_params--) {
         free(spec.params[spec.n_params - 1].text);
     }
-    if (dlclose(fmu.lib) != 0) {
-        fprintf(stderr, "fmi3_host: dlclose: %s\n", dlerror());
-        bad = 1;
+    return bad == 2 ? 2 : bad ? 1 : 0;
+}
+
+int main(int argc, char **argv)
+{
+    void *libs[MAX_INSTANCES] = {0};
+    int bad = 0, k;
+
+    if (argc < 2 || argc - 1 > MAX_INSTANCES) {
+        fprintf(stderr, "usage: fmi3_host SPEC [SPEC...] (at most %d)\n", MAX_INSTANCES);
+        return 2;
+    }
+    for (k = 1; k < argc && bad != 2; k++) {
+        int status;
+        if (argc > 2) {
+            printf("check spec %d: %s\n", k, argv[k]);
+        }
+        status = run_spec(argv[k], &libs[k - 1]);
+        bad = status > bad ? status : bad;
+    }
+    for (k = argc - 2; k >= 0; k--) {
+        if (libs[k] != NULL && dlclose(libs[k]) != 0) {
+            fprintf(stderr, "fmi3_host: dlclose: %s\n", dlerror());
+            bad = bad ? bad : 1;
+        }
     }
     return bad;
 }
