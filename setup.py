@@ -18,7 +18,8 @@ setup(
     package_dir={installed: folder for folder, installed in FOLDERS.items()},
     # C sources of the native FMUs (compiled by the FMU build, shipped in the FMUs)
     package_data={"smsi.fmus": ["*/c/*.c", "*/c/*.h", "c/*.c", "c/*.h"],
+                  # the compiled tick loop (orchestrate/compiled_loop.py builds it into the cache);
                   # the Foxglove layout of the live view (smsi run --live; docs/live-view.md)
-                  "smsi.orchestrate": ["layouts/*.json"],
+                  "smsi.orchestrate": ["c/*.c", "c/*.h", "layouts/*.json"],
                   "smsi.ssp": ["*/SystemStructure.ssd", "*/*.ssv"]},
 )

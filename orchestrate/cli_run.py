@@ -1,7 +1,7 @@
 """`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
 
     smsi run [NAME|PATH] --out DIR [--native [--fmi 2|3]] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
-             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--no-log]
+             [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--loop auto|python|c] [--no-log] [--no-plots]
              [--realtime [FACTOR]] [--strict SECONDS] [--live [HOST:]PORT [--live-rate HZ]]
     smsi compare DIR1 DIR2 ... --out FILE.png
 """
@@ -41,8 +41,12 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--stop-time", type=positive_seconds, metavar="S")
     p.add_argument("--step", type=positive_seconds, metavar="H", help="base communication step (s)")
     p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
+    p.add_argument("--loop", choices=("auto", "python", "c"), default="auto",
+                   help="which tick loop runs: c (compiled, every FMU native), python, or auto (c when it "
+                        "can; summary.json says which ran)")
     p.add_argument("--no-log", action="store_true",
-                   help="write no results (summary.json only): for timing runs")
+                   help="write no results files (summary.json only, its metrics still computed): for timing runs")
+    p.add_argument("--no-plots", action="store_true", help="write no panels.png (results and summary only)")
     p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
                    help="pace the communication points on the wall clock, FACTOR simulated seconds per "
                         "second (default 1; hardware in the loop needs 1); SIGINT/SIGTERM end it cleanly")
@@ -114,8 +118,8 @@ def cmd_run(args) -> int:
                 replace = with_native(args.system, args.replace, fmi=args.fmi or 2)
             result = run(args.system, args.out, replace=replace, sets=args.sets,
                          parameters=args.parameters, stop_time=args.stop_time, step=args.step,
-                         algorithm=args.algorithm, log=not args.no_log, pacer=pacer,
-                         live=live, live_rate=args.live_rate)
+                         algorithm=args.algorithm, log=not args.no_log, pacer=pacer, loop=args.loop,
+                         plots=not args.no_plots, live=live, live_rate=args.live_rate)
     finally:
         if live is not None:
             live.close()

@@ -13,7 +13,8 @@ DIR/results.csv    time + one column per output COMPONENT.VARIABLE, repr-exact f
 DIR/summary.json   scenario, stop_time, steps, wall_time_s (configuring to the last sink closed: model
                    descriptions, instantiation, initialisation, the loop and the clean-up, finalising
                    the MCAP and CSV included; loop_time_s is the loop alone), realtime_factor (simulated seconds per
-                   wall-clock second: > 1 is faster than real time), algorithm, macro_step, metrics{...}
+                   wall-clock second: > 1 is faster than real time), algorithm, loop (the tick loop that
+                   ran: "c" or "python"; loop_note says why python when auto chose it), macro_step, metrics{...}
                    (see metrics.py), and start_time, base_step, communication_points, periods,
                    parameters, units, files, unit_conversions (each value and connection converted
                    between units, as configure.py applied it), notes (what --replace dropped or
@@ -26,7 +27,8 @@ DIR/panels.png     the paper's four panels (plots.plot_run)
 live=LiveServer(...) (sinks/live_sink.py) also serves the run's channels to Foxglove while it runs, and a
 real-time run shows a status line on a terminal (status_line.py): docs/live-view.md.
 
-With log=False nothing but summary.json is written (no sinks, no metrics, no plots: for benchmarks).
+With log=False nothing but summary.json is written (no results files, no plots: for benchmarks); its
+metrics are still computed, from the points kept in memory. plots=False (`--no-plots`) skips panels.png.
 A failed run still finalises results.mcap / results.csv (the points up to the failure), writes
 summary.json with "error", then raises the SmsiError.
 """
@@ -44,7 +46,7 @@ from .configure import parse_replacements
 from .master import MasterResult, run_master
 from .metrics import compute_metrics
 from .secrets import shown_sets
-from .sinks import CsvSink, McapSink, MemorySink
+from .sinks import MemorySink
 from .fmu_store import component_files
 from .system import System
 
@@ -104,11 +106,12 @@ def run(system, out_dir, *, fmu_dirs=None, **options) -> RunResult:
 def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=None,
                stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
                log: bool = True, progress: bool | None = None, pacer=None,
-               plots: bool = True, live=None, live_rate: float | None = None) -> RunResult:
+               plots: bool = True, loop: str = "auto", live=None, live_rate: float | None = None) -> RunResult:
     """Run a System into `out_dir`; see the module docstring.
 
     progress: None = a tqdm bar only when stderr is a terminal (a real-time run: the status line,
     status_line.py); True / False force it on / off.
+    loop: auto | python | c, which tick loop runs (loop.Simulation); summary.json "loop" says which ran.
     live: a sinks.live_sink.LiveServer to publish the run's channels on, every 1/live_rate s of
     simulated time (default 50 Hz); the caller stops the server. Needs log=True.
     """
@@ -117,9 +120,11 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
-    memory = MemorySink()
-    sinks = []
+    # the metrics' data, with or without files (without: only the columns the summary reads)
+    memory = MemorySink() if log else MemorySink(keep=summary_columns)
+    sinks = [memory]
     if log:
+        from .sinks import CsvSink, McapSink
         files = {"mcap": out_dir / "results.mcap", "csv": out_dir / "results.csv"}
         sinks = [McapSink(files["mcap"]), CsvSink(files["csv"]), memory]
         if hasattr(pacer, "timing_sink"):                 # a real-time run: the MCAP /timing channel
@@ -149,7 +154,7 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     try:
         master = run_master(system, sinks=sinks, pacer=pacer, replace=replace, sets=sets,
                             parameters=parameters, stop_time=stop_time, step=step, algorithm=algorithm,
-                            progress=callback, meta=run_metadata(system, replace=replace, sets=sets,
+                            progress=callback, loop=loop, meta=run_metadata(system, replace=replace, sets=sets,
                                                                  parameters=parameters, stop_time=stop_time,
                                                                  step=step, algorithm=algorithm))
     except Exception as e:  # SmsiError above all; anything else is still recorded, then re-raised
@@ -159,7 +164,7 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
         if bar is not None:
             bar.close()
 
-    data = memory.arrays() if (log and memory.meta) else None
+    data = memory.arrays() if memory.meta else None
     summary = _summary(system, master, data, files, error, stop_time, algorithm)
     if hasattr(pacer, "summary"):
         from .realtime import timing_summary
@@ -168,8 +173,7 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     if error is None and log and plots and data is not None and len(data["time"]):
         try:
             from .plots import plot_run
-            _write_summary(out_dir, summary)          # the plots read the run's parameters from it
-            files["panels"] = plot_run(out_dir)
+            files["panels"] = plot_run(out_dir, data=data, summary=_clean(summary))
         except Exception as e:  # a plotting problem must not lose the run
             summary["plot_error"] = f"{type(e).__name__}: {e}"
     summary["files"] = {k: p.name for k, p in files.items() if p.exists()}
@@ -177,6 +181,20 @@ def run_system(system: System, out_dir, *, replace=None, sets=(), parameters=Non
     if error is not None:
         raise error
     return result
+
+
+def summary_columns(names) -> list[str]:
+    """The columns summary.json reads: the metrics' (metrics.find_column, as compute_metrics finds them)
+    and each hil component's datagram counters and link_authenticated flag (realtime.timing_summary)."""
+    from .metrics import COMMAND, HUB, TIP, TORQUE, find_column
+    from smsi.fmus.hil.protocol import COUNTER_NAMES
+    from smsi.fmus.hil.window import SIDES, counter_output
+
+    present = dict.fromkeys(names)
+    keep = {find_column(present, group) for group in (HUB, TIP, TORQUE, COMMAND)} - {None}
+    counters = {counter_output(side, n) for side in SIDES for n in COUNTER_NAMES} | {"link_authenticated"}
+    keep |= {n for n in names if n.rpartition(".")[2] in counters}
+    return [n for n in names if n in keep]
 
 
 def run_metadata(system: System, *, replace=None, sets=(), parameters=None, stop_time=None, step=None,
@@ -228,6 +246,7 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
             "loop_time_s": master.loop_time_s,
             "realtime_factor": (sim_time / wall) if wall > 0 else None,
             "algorithm": master.algorithm,
+            "loop": master.loop,
             "macro_step": sch.macro_step,
             "metrics": compute_metrics(data) if data is not None and len(data["time"]) else {},
             "start_time": sch.start_time,
@@ -241,6 +260,8 @@ def _summary(system: System, master: MasterResult | None, data, files, error: Ex
             "notes": list(master.system.replacement_notes),
             "fmus": component_files(master.system),
         })
+        if master.loop_note:
+            s["loop_note"] = master.loop_note
         if error is not None:
             s["communication_points"] = master.points_logged
             s["failed_at"] = sch.time(master.steps_done)

@@ -579,6 +579,20 @@ def test_smsi_run_and_pack_native_fmi3(fmu_dir, fmu3_dir, scenario_sets, tmp_pat
     assert {Path(r["path"]).parent for r in fmus2.values()} == {fmu_dir}
 
 
+def test_the_compiled_tick_loop_is_fmi2_only_and_says_so(fmu_dir, fmu3_dir, tmp_path):
+    """main's compiled tick loop calls fmi2 functions: an FMI 3 run takes the Python loop (auto, with
+    the reason in summary.json) and --loop c is a one-line error naming the FMI 3 component."""
+    auto = smsi(fmu_dir, "run", "pd", "--native", "--fmi", "3", "--stop-time", "0.2", "--no-log",
+                "--out", str(tmp_path / "auto"))
+    assert auto.returncode == 0, auto.stderr
+    summary = json.loads((tmp_path / "auto" / "summary.json").read_text())
+    assert summary["loop"] == "python" and "is an FMI 3.0 FMU" in summary["loop_note"], summary
+    forced = smsi(fmu_dir, "run", "pd", "--native", "--fmi", "3", "--loop", "c", "--stop-time", "0.2",
+                  "--no-log", "--out", str(tmp_path / "c"))
+    assert forced.returncode == 2 and forced.stderr.startswith("smsi: error: --loop c: component '"), forced.stderr
+    assert "is an FMI 3.0 FMU" in forced.stderr and "Traceback" not in forced.stderr
+
+
 @pytest.mark.parametrize("name", NATIVE)
 def test_fmpy_compile_rebuilds_each_fmi3_fmu_from_its_build_description(hosts, extracted, tmp_path, name):
     """`fmpy compile` (its CMake project reads sources/buildDescription.xml for FMI 3.0; all warnings as

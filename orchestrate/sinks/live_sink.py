@@ -15,6 +15,13 @@ than real time sends at most 2 x rate messages per wall-clock second and channel
 at factor 1 publishes every due point). /timing (real-time runs) is decimated alike; /log (the run's
 fault) is not.
 
+The compiled tick loop (compiled_loop.py) hands the sinks blocks of rows (write_rows: up to 4096 points
+unpaced, one point per call when paced): the countdown runs over the block's rows alike, so the same
+points are due as from the Python loop's write() per point. Of a block's due points, as many are sent
+as the wall clock allows since the last one sent (one per half period, at least one when none has been
+sent yet), spread evenly over the block, each with its own time and values: an unpaced compiled run too
+sends at most about 2 x rate messages per wall-clock second and channel, a paced one every due point.
+
 The loop never waits for a client: a point not due costs a countdown; a due one a check for a
 subscriber (the SDK's has_sinks, per channel) and, only if there is one, a copy of the values handed
 to the sink's publisher thread (a deque and an Event). That thread encodes the messages and logs them
@@ -247,6 +254,7 @@ class LiveSink:
         self._last_wall = -math.inf
         self._channels: list = []          # (foxglove Channel, encoder), one per component
         self._components: list[str] = []
+        self._spans: list[tuple[int, int, tuple | None]] = []   # per component: row columns, int flags
         self._watched: list = []           # has_sinks of every channel but /log
         self._timing = None
         self._log = None
@@ -266,6 +274,8 @@ class LiveSink:
         channels = self.server.start(specs + extra + [log_channel()])
         self._channels = [(ch, spec.encode) for ch, spec in zip(channels, specs)]
         self._components = [spec.component for spec in specs]
+        self._spans = [(spec.first_column, spec.first_column + len(spec.names),
+                        spec.int_fields if any(spec.int_fields) else None) for spec in specs]
         self._timing = channels[len(specs)] if extra else None
         self._log = channels[-1]
         self._watched = [ch.has_sinks for ch, _ in self._channels] + \
@@ -288,6 +298,38 @@ class LiveSink:
         pacer = self.pacer
         self._publisher.submit((t, [tuple(values_by_component[c]) for c in self._components],
                                 None if pacer is None else (pacer.last, pacer.overruns)))
+
+    def write_rows(self, times, rows, int_columns=None):
+        """The compiled loop's side: the countdown over a block of rows (see the module docstring); the
+        due rows the wall clock allows handed to the publisher as write() hands one."""
+        n = len(times)
+        if not n:
+            return
+        first = self._countdown - 1                           # the block's first due row
+        self._countdown = self.stride - (n - 1 - first) % self.stride if first < n else self._countdown - n
+        if first >= n or not any(watched() for watched in self._watched):
+            return
+        due = range(first, n, self.stride)
+        now = _monotonic()
+        if self._min_gap <= 0:                                # no wall-clock rule (tests)
+            budget = len(due)
+        elif self._last_wall == -math.inf:                    # nothing sent yet: one, as write() does
+            budget = 1
+        else:
+            budget = min(len(due), int((now - self._last_wall) / self._min_gap))
+        if budget <= 0:
+            return
+        self._last_wall = now
+        picked = _spread(due, budget)
+        pacer = self.pacer
+        extra = None if pacer is None else (pacer.last, pacer.overruns)
+        for i in picked:
+            row = rows[i].tolist()
+            values = []
+            for a, b, ints in self._spans:
+                v = row[a:b]
+                values.append(tuple(v) if ints is None else tuple(int(x) if f else x for x, f in zip(v, ints)))
+            self._publisher.submit((float(times[i]), values, extra))
 
     def fault(self, t, name, message):
         if self._publisher is not None:
@@ -313,6 +355,14 @@ class LiveSink:
         publisher, self._publisher = self._publisher, None
         if publisher is not None:
             publisher.close()
+
+
+def _spread(due: range, budget: int) -> list[int]:
+    """`budget` of the rows `due`, evenly spaced, ending with the last one (the newest values)."""
+    if budget >= len(due):
+        return list(due)
+    last = len(due) - 1
+    return [due[last - last * j // budget] for j in reversed(range(budget))]
 
 
 def check_rate(rate) -> float:

@@ -1,30 +1,61 @@
-"""results.mcap: one JSON channel per component (topic = component name), schema listing its outputs.
+"""results.mcap: one channel per component (topic = component name), its outputs as the message fields.
 
-Each channel's JSON schema gives every output its type, and the "unit" and "description" its FMU's
-model description declares (for the outputs that declare them).
+The channels' topics, fields, types, units and descriptions are channels.py's (component_channels: the
+live view's are the same); this module writes them.
 
-Each communication point is one message per component, {"output": value, ...}, with
-log_time = publish_time = simulation time in integer nanoseconds (round(t * 1e9)), so two identical runs
-give identical files. The system description is attached ("application/xml"); the parameter values
-(SSD bindings and every override, as set) are the metadata record "parameters", and the run settings
-(algorithm, steps, periods, the overrides given, the unit conversions applied) the record "run".
-MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a number
-as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or mapping
-as JSON. The writer is finished in close(), which the master calls also after a failure, so a failed
-run leaves a complete, readable file with the points up to the failure, and the failure itself on
-/log (a foxglove.Log message at the last point's time; see channels.py for every channel's schema).
+Encoding (encoding="cdr", the default): each channel's schema is OMG IDL (schema encoding "omgidl",
+message encoding "cdr", both of which Foxglove reads and plots), one struct per component in module
+smsi, every output a field with its unit as the IDL4 standard annotation @unit("rad") and its
+description as a comment:
+
+    module smsi { struct plant {
+        @unit("rad") double hub_angle;  // Hub angle theta
+        ...
+    }; };
+
+A message is little-endian plain CDR: the 4-byte encapsulation header 00 01 00 00, then the fields in
+order, a Real as float64 aligned to 8 and an Integer or Boolean as int32 aligned to 4 (alignment counted
+from after the header), so every message of a channel has the same size and a whole chunk of messages
+is laid out at once by a numpy structured array (mcap_writer.py): about 0.6 us of CPU per point of the
+`smsi` scenario where JSON text through mcap's Writer cost 47 (bench/logging_speed.py). A component whose
+output names are not IDL identifiers (a.b, der(x), q[1]) keeps the JSON channel below, with the exact
+names; encoding="json" gives every channel that.
+
+JSON channel: schema encoding "jsonschema" (every output its type, and its "unit" and "description"),
+message encoding "json", {"output": value, ...} written with repr-exact floats.
+
+Each communication point is one message per component with log_time = publish_time = simulation time
+in integer nanoseconds (round(t * 1e9)) and sequence = the point's index, so two identical runs give
+identical files. Chunks hold CHUNK_ROWS points each (lz4 by default: compressing a chunk of the `smsi`
+scenario costs 0.22 us per point against zstd level 1's 0.58, for 2.9x smaller than raw against 4.0x;
+zstd or none on request), cut by the point
+count alone, so the file does not depend on how the points arrived (one at a time from the Python loop,
+blocks from the compiled one). The system description is attached ("application/xml"); the parameter
+values (SSD bindings and every override, as set) are the metadata record "parameters", and the run
+settings (algorithm, steps, periods, the overrides given, the unit conversions applied) the record
+"run". MCAP metadata maps strings to strings: a string is written as it is ("step", not "'step'"), a
+number as its shortest round-trip text ("0.001", "5000"), a boolean as "true"/"false", and a list or
+mapping as JSON. The file is finished in close(), which the master calls also after a failure, so a
+failed run leaves a complete, readable file with the points up to the failure, and the failure itself on
+/log (fault(): a foxglove.Log message at the last point's time, JSON; channels.py).
 """
 from __future__ import annotations
 
 import json
 import math
 import numbers
+import struct
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
-from .channels import ChannelSpec, component_channels, extra_channel, log_channel, log_message, sim_time_ns
+from .channels import (ChannelSpec, component_channels, extra_channel, log_channel, log_message,
+                       sim_time_ns)
+from .mcap_writer import ChunkWriter
+
+# Points per MCAP chunk (each chunk compressed on its own).
+CHUNK_ROWS = 4096
+CDR_HEADER = b"\x00\x01\x00\x00"          # plain CDR, little endian, no options
 
 
 def metadata_text(value) -> str:
@@ -41,55 +72,205 @@ def metadata_text(value) -> str:
     return json.dumps(value, default=str)
 
 
+class _CdrLayout:
+    """Where one channel's fields sit in its CDR message, and the numpy fields of its records."""
+
+    def __init__(self, cid: int, spec: ChannelSpec, first_column: int):
+        self.cid = cid
+        self.columns = list(range(first_column, first_column + len(spec.names)))
+        self.is_int = list(spec.int_fields)
+        offsets, at = [], 0
+        for is_int in self.is_int:
+            size = 4 if is_int else 8
+            at = (at + size - 1) // size * size
+            offsets.append(at)
+            at += size
+        self.value_offsets = offsets          # from after the 4-byte header
+        self.payload = 4 + at
+        self.record = 1 + 8 + 2 + 4 + 8 + 8 + self.payload   # opcode, length, channel, sequence, 2 times
+
+
+def _record_dtype(layouts: list[_CdrLayout]) -> tuple[np.dtype, list[int]]:
+    """One numpy record per point: every CDR channel's Message record back to back; their offsets."""
+    names, formats, offsets, starts = [], [], [], []
+    at = 0
+    for lay in layouts:
+        starts.append(at)
+        for field, fmt, off in (("op", "u1", 0), ("len", "<u8", 1), ("ch", "<u2", 9), ("seq", "<u4", 11),
+                                ("lt", "<u8", 15), ("pt", "<u8", 23), ("hdr", "V4", 31)):
+            names.append(f"{field}{lay.cid}")
+            formats.append(fmt)
+            offsets.append(at + off)
+        for j, (is_int, off) in enumerate(zip(lay.is_int, lay.value_offsets)):
+            names.append(f"v{lay.cid}_{j}")
+            formats.append("<i4" if is_int else "<f8")
+            offsets.append(at + 35 + off)
+        at += lay.record
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": at}), starts
+
+
 class McapSink:
-    def __init__(self, path, compression: str = "zstd"):
+    def __init__(self, path, compression: str = "lz4", encoding: str = "cdr"):
+        if compression not in ("zstd", "lz4", "none"):
+            raise ValueError(f"compression must be zstd, lz4 or none, got {compression!r}")
+        if encoding not in ("cdr", "json"):
+            raise ValueError(f"encoding must be cdr or json, got {encoding!r}")
         self.path = Path(path)
-        self.compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                            "none": CompressionType.NONE}[compression]
+        self.compression = "" if compression == "none" else compression
+        self.encoding = encoding
         self._f = None
-        self._w = None
-        self._channels: dict[str, tuple[int, object]] = {}    # component -> (channel id, encoder)
-        self._log = None                                       # /log's channel id, once a fault came
-        self._seq = 0
+        self._w: ChunkWriter | None = None
 
     def open(self, system, meta):
+        from . import columns
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
-        self._w = Writer(self._f, compression=self.compression)
-        self._w.start(profile="", library="smsi")
+        self._w = w = ChunkWriter(self._f, self.compression)
+        w.start(profile="", library="smsi")
+        self._cdr: list[_CdrLayout] = []
+        self._json: list[tuple[int, int, int, tuple[bool, ...], object]] = []   # cid, columns a:b, ints, encode
+        self._log = None                                       # /log's channel id, once a fault came
+        self._order = list(meta["outputs"])
         for spec in component_channels(meta):
-            self._channels[spec.component] = (self._register(spec), spec.encode)
+            at = spec.first_column
+            if self.encoding == "cdr" and spec.idl is not None:
+                sid = w.register_schema(name=f"smsi::{spec.struct}", encoding="omgidl", data=spec.idl)
+                cid = w.register_channel(topic=spec.topic, message_encoding="cdr", schema_id=sid)
+                self._cdr.append(_CdrLayout(cid, spec, at))
+            else:
+                cid = self._register_json(spec)
+                self._json.append((cid, at, at + len(spec.names), spec.int_fields, spec.encode))
+        self._dtype, self._starts = _record_dtype(self._cdr)
+        self._n_columns = len(columns(meta))
         if meta.get("ssd_text"):
-            self._w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
-                                   media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
-        self._w.add_metadata("parameters", {k: metadata_text(v) for k, v in meta.get("parameters", {}).items()})
+            w.add_attachment(create_time=0, log_time=0, name=meta.get("ssd_name") or "system.ssd",
+                             media_type="application/xml", data=meta["ssd_text"].encode("utf-8"))
+        w.add_metadata("parameters", {k: metadata_text(v) for k, v in meta.get("parameters", {}).items()})
         run = {k: meta[k] for k in ("scenario", "source", "algorithm", "start_time", "stop_time",
                                     "base_step", "macro_step", "n_steps") if k in meta}
         run["periods"] = meta.get("periods", {})
         run["overrides"] = meta.get("overrides", {})
         run["unit_conversions"] = meta.get("unit_conversions", [])
-        self._w.add_metadata("run", {k: metadata_text(v) for k, v in run.items()})
+        w.add_metadata("run", {k: metadata_text(v) for k, v in run.items()})
+        self._seq = 0                   # points received
+        self._blocks: list[tuple[np.ndarray, np.ndarray]] = []   # points not yet in a chunk
+        self._row_times: list[float] = []
+        self._row_values: list[list] = []
+        self._pending = 0
+        self._extras: list[tuple[int, int, int, bytes]] = []    # add(): (channel, time ns, sequence, data)
 
-    def _register(self, spec: ChannelSpec) -> int:
+    # -- points in -----------------------------------------------------------------------------------
+    def write(self, t, values_by_component):
+        row = []
+        for c in self._order:
+            row.extend(values_by_component[c])
+        self._row_times.append(t)
+        self._row_values.append(row)
+        self._seq += 1
+        self._pending += 1
+        if self._pending >= CHUNK_ROWS:
+            self._cut(final=False)
+
+    def write_rows(self, times, rows, int_columns=None):
+        """Many points at once: times[i] and rows[i] (every logged output, in column order)."""
+        self._gather()
+        self._blocks.append((np.array(times, dtype=float), np.array(rows, dtype=float)))
+        self._seq += len(times)
+        self._pending += len(times)
+        if self._pending >= CHUNK_ROWS:
+            self._cut(final=False)
+
+    def _gather(self) -> None:
+        if self._row_times:
+            rows = np.array(self._row_values, dtype=float).reshape(len(self._row_times), self._n_columns)
+            self._blocks.append((np.array(self._row_times, dtype=float), rows))
+            self._row_times, self._row_values = [], []
+
+    def _cut(self, final: bool) -> None:
+        """Write every full chunk of pending points (and the rest too when final)."""
+        self._gather()
+        if not self._blocks and not self._extras:
+            return
+        if self._blocks:
+            times = np.concatenate([b[0] for b in self._blocks])
+            rows = np.concatenate([b[1] for b in self._blocks])
+        else:
+            times, rows = np.empty(0), np.empty((0, self._n_columns))
+        first_seq = self._seq - len(times)
+        n_full = len(times) // CHUNK_ROWS * CHUNK_ROWS
+        end = len(times) if final else n_full
+        for a in range(0, end, CHUNK_ROWS):
+            b = min(a + CHUNK_ROWS, end)
+            self._chunk(times[a:b], rows[a:b], first_seq + a)
+        if final and end == 0:
+            self._chunk(times[:0], rows[:0], first_seq)
+        self._blocks = [(times[end:], rows[end:])] if end < len(times) else []
+        self._pending = len(times) - end
+
+    def _chunk(self, times, rows, first_seq: int) -> None:
+        n = len(times)
+        ns = np.rint(times * 1e9).astype(np.uint64)
+        seq = np.arange(first_seq, first_seq + n, dtype=np.uint64)
+        index: dict[int, tuple] = {}
+        table = np.zeros(n, dtype=self._dtype)
+        size = self._dtype.itemsize
+        for lay, start in zip(self._cdr, self._starts):
+            c = lay.cid
+            table[f"op{c}"] = 5                           # Opcode.MESSAGE
+            table[f"len{c}"] = lay.record - 9
+            table[f"ch{c}"] = c
+            table[f"seq{c}"] = seq.astype(np.uint32)
+            table[f"lt{c}"] = ns
+            table[f"pt{c}"] = ns
+            table[f"hdr{c}"] = np.void(CDR_HEADER)
+            for j, col in enumerate(lay.columns):
+                table[f"v{c}_{j}"] = rows[:, col]
+            index[c] = (ns, np.arange(n, dtype=np.uint64) * size + start)
+        parts = [table.tobytes()]
+        at = n * size
+        listed = rows.tolist() if self._json else None
+        seq_list, ns_list = seq.tolist(), ns.tolist()
+        for cid, a, b, ints, encode in self._json:
+            offsets = []
+            has_int = any(ints)
+            for i in range(n):
+                values = listed[i][a:b]
+                if has_int:
+                    values = [int(v) if flag else v for v, flag in zip(values, ints)]
+                data = encode(values)
+                head = _message_head(cid, seq_list[i], ns_list[i], len(data))
+                offsets.append(at)
+                parts += [head, data]
+                at += len(head) + len(data)
+            index[cid] = (ns, np.array(offsets, dtype=np.uint64))
+        if self._extras:                                  # what add() gave since the last chunk
+            by_channel: dict[int, tuple[list, list]] = {}
+            for cid, t_ns, s, data in self._extras:
+                head = _message_head(cid, s, t_ns, len(data))
+                times_, offs = by_channel.setdefault(cid, ([], []))
+                times_.append(t_ns)
+                offs.append(at)
+                parts += [head, data]
+                at += len(head) + len(data)
+            for cid, (times_, offs) in by_channel.items():
+                index[cid] = (np.array(times_, dtype=np.uint64), np.array(offs, dtype=np.uint64))
+            self._extras = []
+        self._w.add_chunk(b"".join(parts), index)
+
+    # -- other channels (the /timing channel of a real-time run, /log) ---------------------------------
+    def _register_json(self, spec: ChannelSpec) -> int:
+        """Register a JSON channel (schema encoding jsonschema) from its spec; its id for add()."""
         sid = self._w.register_schema(name=spec.schema_name, encoding="jsonschema", data=spec.schema)
         return self._w.register_channel(topic=spec.topic, message_encoding="json", schema_id=sid)
 
-    def write(self, t, values_by_component):
-        ns = sim_time_ns(t)
-        add = self._w.add_message
-        seq = self._seq
-        for comp, (cid, encode) in self._channels.items():
-            add(cid, ns, encode(values_by_component[comp]), ns, seq)
-        self._seq = seq + 1
-
     def add_channel(self, topic: str, properties: dict) -> int:
         """Register one more JSON channel (e.g. /timing) after open(); its id for add()."""
-        return self._register(extra_channel(topic, properties))
+        return self._register_json(extra_channel(topic, properties))
 
     def add(self, channel_id: int, t: float, data: bytes) -> None:
-        """One message on a channel from add_channel, at simulation time t."""
-        ns = sim_time_ns(t)
-        self._w.add_message(channel_id, ns, data, ns, max(self._seq - 1, 0))   # the point write() just logged
+        """One message on a channel from add_channel (or /log), at simulation time t (sequence:
+        the point just written); it goes into the next chunk written, the last one at close()."""
+        self._extras.append((channel_id, sim_time_ns(t), max(self._seq - 1, 0), bytes(data)))
 
     def fault(self, t: float, name: str, message: str) -> None:
         """The run's fault on /log (foxglove.Log, level error) at simulation time t; the channel is
@@ -97,15 +278,23 @@ class McapSink:
         if self._w is None:
             return
         if self._log is None:
-            self._log = self._register(log_channel())
+            self._log = self._register_json(log_channel())
         self.add(self._log, t, log_message(sim_time_ns(t), "error", message, name))
 
     def close(self):
         try:
             if self._w is not None:
+                self._cut(final=True)
                 self._w.finish()
         finally:
             self._w = None
             if self._f is not None:
                 self._f.close()
                 self._f = None
+
+
+_HEAD = struct.Struct("<BQHIQQ")
+
+
+def _message_head(cid: int, seq: int, t_ns: int, size: int) -> bytes:
+    return _HEAD.pack(5, 2 + 4 + 8 + 8 + size, cid, seq, t_ns, t_ns)
