@@ -100,41 +100,62 @@ def _table(title: str, variables: Sequence[Variable]) -> list[str]:
     return [f"<h2>{title}</h2>", "<table>", f"<tr>{head}</tr>", *_variable_rows(variables), "</table>"]
 
 
-def c_build_lines(model_identifier: str, sources: Sequence[str]) -> list[str]:
+#: What a C FMU's build needs per FMI version: the standard's headers (beside the two FMI 2 type headers an
+#: FMI 3 FMU ships in sources/: the model interface is written in them), the binaries folder, the prefix macro.
+C_BUILD = {
+    2: {"headers": "<code>fmi2Functions.h</code>, <code>fmi2FunctionTypes.h</code>, <code>fmi2TypesPlatform.h</code>",
+        "include": "FMI2_HEADERS", "platform": "linux64"},
+    3: {"headers": "<code>fmi3Functions.h</code>, <code>fmi3FunctionTypes.h</code>, <code>fmi3PlatformTypes.h</code> "
+                   "(the FMI 2 type headers the model interface uses are in <code>sources/</code>)",
+        "include": "FMI3_HEADERS", "platform": "x86_64-linux"},
+}
+
+
+def prefix_macro(fmi: int) -> str:
+    """The function-prefix macro of FMI ``fmi`` for source FMUs (FMI 2.0.4 section 2.1; FMI 3.0's fmi3Functions.h)."""
+    return f"FMI{int(fmi)}_FUNCTION_PREFIX"
+
+
+def c_build_lines(model_identifier: str, sources: Sequence[str], fmi: int = 2) -> list[str]:
     """How to compile a C FMU's sources: the shared library, the source/static FMU, fmpy compile."""
     files = " ".join(f"sources/{s}" for s in sources)
     p = model_identifier
+    std = C_BUILD[int(fmi)]
+    api = f"fmi{int(fmi)}"
+    prefix = prefix_macro(fmi)
+    listed = ("<code>modelDescription.xml</code> and in <code>sources/buildDescription.xml</code>" if int(fmi) == 2
+              else "<code>sources/buildDescription.xml</code>")
     return [
         "<h2>Building from the sources</h2>",
-        "<p>The C99 sources in <code>sources/</code> (listed in <code>modelDescription.xml</code> and in "
-        "<code>sources/buildDescription.xml</code>) need the FMI 2.0 headers (<code>fmi2Functions.h</code>, "
-        "<code>fmi2FunctionTypes.h</code>, <code>fmi2TypesPlatform.h</code>: the standard's, or the copies "
+        f"<p>The C99 sources in <code>sources/</code> (listed in {listed}) need the FMI {int(fmi)}.0 headers "
+        f"({std['headers']}: the standard's, or the copies "
         "fmpy ships in <code>fmpy/c-code</code>) and the C math library: <strong>link with <code>-lm</code></strong>. "
         "A binary built without it loads only into a host that already has libm (<code>undefined symbol: "
         "log2</code>, <code>sincos</code> otherwise).</p>",
-        "<h3>A shared library for dynamic loading (what <code>binaries/linux64</code> holds)</h3>",
-        f"<pre>gcc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -Wl,-Bsymbolic -I sources -I FMI2_HEADERS \\\n"
-        f"    {files} \\\n    -o binaries/linux64/{p}.so -lm</pre>",
-        "<p>The functions keep their plain <code>fmi2*</code> names; <code>-fvisibility=hidden</code> exports "
+        f"<h3>A shared library for dynamic loading (what <code>binaries/{std['platform']}</code> holds)</h3>",
+        f"<pre>gcc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -Wl,-Bsymbolic -I sources -I {std['include']} \\\n"
+        f"    {files} \\\n    -o binaries/{std['platform']}/{p}.so -lm</pre>",
+        f"<p>The functions keep their plain <code>{api}*</code> names; <code>-fvisibility=hidden</code> exports "
         "them alone, so several FMUs load into one process (also with <code>RTLD_GLOBAL</code>). With fmpy: "
         f"<code>LDFLAGS=\"-Wl,--no-as-needed -lm\" python -m fmpy compile {p}.fmu</code> (fmpy's CMake "
         "project adds no <code>-lm</code>).</p>",
         "<h3>A source FMU compiled into a host, or a static library</h3>",
-        f"<p>Define <code>FMI2_FUNCTION_PREFIX={p}_</code> (FMI 2.0.4 section 2.1): the functions become "
-        f"<code>{p}_fmi2Instantiate</code>, ... To link several of our FMUs into one executable, also hide "
+        f"<p>Define <code>{prefix}={p}_</code> ({'FMI 2.0.4 section 2.1' if int(fmi) == 2 else 'FMI 3.0'}): "
+        f"the functions become <code>{p}_{api}Instantiate{'' if int(fmi) == 2 else 'CoSimulation'}</code>, ... "
+        "To link several of our FMUs into one executable, also hide "
         "each FMU's internal functions (every FMU has its own <code>model_do_step</code>, ...): compile with "
         "<code>-fvisibility=hidden</code>, merge its objects and localise what is hidden:</p>",
         f"<pre>for f in {files}; do\n"
-        f"    gcc -std=c99 -O2 -fvisibility=hidden -DFMI2_FUNCTION_PREFIX={p}_ -I sources -I FMI2_HEADERS -c $f\n"
+        f"    gcc -std=c99 -O2 -fvisibility=hidden -D{prefix}={p}_ -I sources -I {std['include']} -c $f\n"
         f"done\nld -r -o {p}.o *.o && objcopy --localize-hidden {p}.o\n"
         f"gcc host.c {p}.o other_fmu.o -o host -lm</pre>",
     ]
 
 
 def index_html(interface: Interface, *, model_identifier: str, description: str, implementation: str,
-               sources: Sequence[str] = (), extra: Sequence[str] = ()) -> str:
-    """documentation/index.html of an FMU of the part: what it is, its variables (from the declaration),
-    how to build it (a C FMU) and what it needs (a Python FMU: ``extra``)."""
+               sources: Sequence[str] = (), extra: Sequence[str] = (), fmi: int = 2) -> str:
+    """documentation/index.html of an FMI ``fmi`` FMU of the part: what it is, its variables (from the
+    declaration), how to build it (a C FMU) and what it needs (a Python FMU: ``extra``)."""
     interface.check(resolve=True)
     de = interface.default_experiment
     lines = ["<!DOCTYPE html>", "<html lang=\"en\">", "<head>", "<meta charset=\"utf-8\">",
@@ -144,7 +165,7 @@ def index_html(interface: Interface, *, model_identifier: str, description: str,
              "</head>", "<body>",
              f"<h1>{html.escape(model_identifier)}</h1>",
              f"<p>{html.escape(description)}.</p>",
-             f"<p>{html.escape(implementation)}. FMI 2.0 co-simulation; smsi {html.escape(package_version())}, "
+             f"<p>{html.escape(implementation)}. FMI {int(fmi)}.0 co-simulation; smsi {html.escape(package_version())}, "
              f"{LICENSE} license. Default experiment: {de.start_time} to {de.stop_time} s, step {de.step_size} s."
              "</p>",
              "<p>Part of smsi, the controller of <em>Sliding-mode/shaped-input control of flexible/rigid link "
@@ -156,7 +177,7 @@ def index_html(interface: Interface, *, model_identifier: str, description: str,
     lines += _table("Inputs", interface.of("input"))
     lines += _table("Outputs", interface.of("output"))
     if sources:
-        lines += c_build_lines(model_identifier, sources)
+        lines += c_build_lines(model_identifier, sources, fmi)
     lines += list(extra)
     lines += ["</body>", "</html>", ""]
     return "\n".join(lines)
@@ -164,20 +185,28 @@ def index_html(interface: Interface, *, model_identifier: str, description: str,
 
 # ---------------------------------------------------------------------------- sources/buildDescription.xml
 
-def build_description_xml(model_identifier: str, sources: Sequence[str]) -> str:
-    """sources/buildDescription.xml (the FMI 3.0 format, which FMI 2.0.4 allows for a source FMU)."""
+def build_description_xml(model_identifier: str, sources: Sequence[str], fmi: int = 2) -> str:
+    """sources/buildDescription.xml (the FMI 3.0 format, which FMI 2.0.4 allows for a source FMU) of an
+    FMI ``fmi`` C FMU. FMI 2.0 declares the optional FMI2_FUNCTION_PREFIX. FMI 3.0 names its prefix only
+    in the description: fmpy compile (0.3) applies every PreprocessorDefinition of an FMI 3.0
+    buildDescription, optional or not, and a prefixed shared library has no fmi3InstantiateCoSimulation."""
     from .model_description import to_xml_text
+    fmi = int(fmi)
+    prefix = (f"; for a source FMU compiled into a host or a static library define {prefix_macro(fmi)}="
+              f"{model_identifier}_" if fmi == 3 else "")
     root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
     bc = ET.SubElement(root, "BuildConfiguration", {
         "modelIdentifier": model_identifier,
-        "description": "C99; link the C math library (-lm); build a shared library with -fvisibility=hidden"})
+        "description": "C99; link the C math library (-lm); build a shared library with -fvisibility=hidden"
+                       + prefix})
     sfs = ET.SubElement(bc, "SourceFileSet", {"language": "C99"})
     for name in sources:
         ET.SubElement(sfs, "SourceFile", {"name": name})
-    ET.SubElement(sfs, "PreprocessorDefinition", {
-        "name": "FMI2_FUNCTION_PREFIX", "optional": "true", "value": f"{model_identifier}_",
-        "description": "for a source FMU compiled into a host or a static library: the fmi2 functions get "
-                       "this prefix (FMI 2.0.4 section 2.1); leave it undefined for a shared library"})
+    if fmi == 2:
+        ET.SubElement(sfs, "PreprocessorDefinition", {
+            "name": prefix_macro(fmi), "optional": "true", "value": f"{model_identifier}_",
+            "description": "for a source FMU compiled into a host or a static library: the fmi2 functions get "
+                           "this prefix (FMI 2.0.4 section 2.1); leave it undefined for a shared library"})
     ET.SubElement(bc, "Library", {"name": "m", "external": "true", "description": "the C math library (-lm)"})
     return to_xml_text(root)
 

@@ -147,6 +147,24 @@ def build_python_fmu(part: str, out: Path) -> Path:
     return out
 
 
+FMI_VERSIONS = (2, 3)
+#: The FMI 3.0 set (the native parts only: pythonfmu 0.7 writes FMI 2.0) lives in this subfolder of an FMU
+#: folder, under the same names and model identifiers as the FMI 2.0 set (fmu_store.set_dir).
+FMI3_SUBDIR = "fmi3"
+
+
+def check_fmi(fmi, parts=C_PARTS) -> int:
+    """The FMI version ``fmi`` (2 or 3) as an int; SmsiError for another, or for FMI 3 with a Python part."""
+    if fmi not in FMI_VERSIONS and str(fmi) not in map(str, FMI_VERSIONS):
+        raise SmsiError(f"--fmi {fmi}: unknown FMI version; known: {', '.join(map(str, FMI_VERSIONS))}")
+    fmi = int(fmi)
+    python = [p for p in parts if p not in NATIVE_PARTS]
+    if fmi == 3 and python:
+        raise SmsiError(f"FMI 3.0 is built for the native set only ({', '.join(C_PARTS)}): {', '.join(python)} "
+                        f"is a Python FMU, and pythonfmu writes FMI 2.0")
+    return fmi
+
+
 def document_python_fmu(fmu: Path, part: str, imports) -> None:
     """Our metadata (version, author, license, a deterministic generationDateAndTime) in the model
     description, and documentation/index.html and documentation/externalDependencies.txt (libpython's
@@ -177,15 +195,17 @@ def document_python_fmu(fmu: Path, part: str, imports) -> None:
             zf.writestr(name, text)
 
 
-def build_all(out_dir, parts=ALL_PARTS, validate: bool = True) -> dict[str, Path]:
-    """Build every FMU into out_dir/<part>.fmu and (by default) check each with fmpy's validator."""
+def build_all(out_dir, parts=ALL_PARTS, validate: bool = True, fmi: int = 2) -> dict[str, Path]:
+    """Build every FMU into out_dir/<part>.fmu and (by default) check each with fmpy's validator.
+    ``fmi``: 2, or 3 for the native parts (as FMI 3.0 co-simulation FMUs, same names)."""
     out_dir = Path(out_dir)
+    fmi = check_fmi(fmi, parts)
     built = {}
     for part in parts:
         target = out_dir / f"{part}.fmu"
         if part in NATIVE_PARTS:
             from smsi.fmus.c_fmu import build_native
-            build_native(part, target)
+            build_native(part, target, fmi=fmi)
         elif part in PYTHON_PARTS:
             build_python_fmu(part, target)
         else:
@@ -199,7 +219,7 @@ def build_all(out_dir, parts=ALL_PARTS, validate: bool = True) -> dict[str, Path
 
 
 def validate_fmu(path: Path) -> list[str]:
-    """fmpy's problems with an FMU, then, for an FMI 2.0 FMU of ours, what our_fmu_problems finds, as
+    """fmpy's problems with an FMU, then, for an FMI 2.0/3.0 FMU of ours, what our_fmu_problems finds, as
     strings; an unreadable archive is a problem, not an exception."""
     from fmpy.validation import validate_fmu as _validate
     try:
@@ -211,23 +231,32 @@ def validate_fmu(path: Path) -> list[str]:
 
 def our_fmu_problems(path: Path) -> list[str]:
     """What third-party checkers ask of an FMU and ours promise (fmus/fmu_metadata.py), for an FMI 2.0
-    FMU whose model is one of ours (ALL_PARTS): the model description's version, author, license and
-    generationDateAndTime; documentation/index.html; a C FMU's sources/buildDescription.xml, valid
-    against fmpy's fmi3BuildDescription.xsd and listing the model description's source files; a Python
-    FMU's documentation/externalDependencies.txt. Another FMU: nothing to say."""
+    or FMI 3.0 FMU whose model is one of ours (ALL_PARTS): the model description's version, author,
+    license and generationDateAndTime; documentation/index.html; a C FMU's sources/buildDescription.xml,
+    valid against fmpy's fmi3BuildDescription.xsd and listing the FMU's source files (FMI 2.0: the model
+    description's <SourceFiles>; FMI 3.0, which lists them only there: the .c files in sources/), a
+    prefix definition FMI 2.0's only (fmu_metadata.build_description_xml says why); a Python FMU's
+    documentation/externalDependencies.txt. Another FMU: nothing to say."""
     from lxml import etree
     from smsi.fmus import fmu_metadata
 
     with zipfile.ZipFile(path) as zf:
         names = set(zf.namelist())
         root = ET.fromstring(zf.read("modelDescription.xml"))
-        if root.get("fmiVersion") != "2.0" or root.get("modelName") not in ALL_PARTS:
+        version = root.get("fmiVersion")
+        if version not in ("2.0", "3.0") or root.get("modelName") not in ALL_PARTS:
             return []
         problems = [f"modelDescription.xml: no {a!r} attribute" for a in fmu_metadata.METADATA_ATTRIBUTES
                     if not (root.get(a) or "").strip()]
         required = [fmu_metadata.DOCUMENTATION]
-        cs = root.find("CoSimulation")
-        listed = [f.get("name") for f in cs.findall("SourceFiles/File")] if cs is not None else []
+        if version == "2.0":
+            cs = root.find("CoSimulation")
+            listed = [f.get("name") for f in cs.findall("SourceFiles/File")] if cs is not None else []
+            where = "modelDescription.xml's <SourceFiles>"
+        else:
+            listed = [n[len("sources/"):] for n in names
+                      if n.startswith("sources/") and n.endswith(".c") and "/" not in n[len("sources/"):]]
+            where = "the .c files in sources/"
         if listed:
             required.append(fmu_metadata.BUILD_DESCRIPTION)
         if "resources/slavemodule.txt" in names:           # a pythonfmu FMU
@@ -238,9 +267,16 @@ def our_fmu_problems(path: Path) -> list[str]:
             xsd = Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3BuildDescription.xsd"
             schema = etree.XMLSchema(etree.parse(str(xsd)))
             doc = etree.fromstring(zf.read(fmu_metadata.BUILD_DESCRIPTION))
+            prefixes = [d.get("name") for d in doc.iter("PreprocessorDefinition")
+                        if d.get("name", "").endswith("_FUNCTION_PREFIX")]
             if not schema.validate(doc):
                 problems += [f"{fmu_metadata.BUILD_DESCRIPTION}: line {e.line}: {e.message}" for e in schema.error_log]
             elif sorted(f.get("name") for f in doc.iter("SourceFile")) != sorted(listed):
-                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: its source files differ from "
-                                f"modelDescription.xml's <SourceFiles>")
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: its source files differ from {where}")
+            elif version == "2.0" and set(prefixes) - {fmu_metadata.prefix_macro(2)}:
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: an FMI 2.0 FMU's function prefix is "
+                                f"{fmu_metadata.prefix_macro(2)}, not {', '.join(prefixes)}")
+            elif version == "3.0" and prefixes:
+                problems.append(f"{fmu_metadata.BUILD_DESCRIPTION}: defines {', '.join(prefixes)}, which fmpy "
+                                f"compile applies to the shared library (then without fmi3InstantiateCoSimulation)")
     return problems

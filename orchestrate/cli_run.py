@@ -1,6 +1,6 @@
 """`smsi run` and `smsi compare`: argument parsing over orchestrate.run and orchestrate.plots.
 
-    smsi run [NAME|PATH] --out DIR [--native] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
+    smsi run [NAME|PATH] --out DIR [--native [--fmi 2|3]] [--replace C=F.fmu ...] [--set C.V=X ...] [--parameters F.ssv]
              [--stop-time S] [--step H] [--algorithm gauss-seidel|jacobi] [--loop auto|python|c] [--no-log] [--no-plots]
              [--realtime [FACTOR]] [--strict SECONDS] [--live [HOST:]PORT [--live-rate HZ]]
     smsi compare DIR1 DIR2 ... --out FILE.png
@@ -31,6 +31,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--native", action="store_true",
                    help="run the native set: every project Python FMU replaced by its C twin (plant_c, "
                         "controller_c, shaper_c, command_c); --replace entries win")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=None,
+                   help="with --native: the FMI version of the native set (default 2; 3: the FMI 3.0 builds)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="C.V=X",
                    help="set a parameter or input start value, parsed per its declared type; repeatable "
                         "(a later one for the same variable wins)")
@@ -101,6 +103,8 @@ def cmd_run(args) -> int:
     from .realtime import RealtimePacer, SignalStop
     # SIGINT/SIGTERM end every run at a communication point, its results and summary written
     pacer = RealtimePacer(args.realtime, strict=args.strict) if args.realtime is not None else SignalStop()
+    if args.fmi is not None and not args.native:
+        raise SmsiError(f"--fmi {args.fmi} needs --native (the Python FMUs are FMI 2.0 only)")
     if args.live_rate is not None and args.live is None:
         raise SmsiError("--live-rate needs --live")
     if args.live is not None and args.no_log:
@@ -111,7 +115,7 @@ def cmd_run(args) -> int:
             replace = args.replace or None
             if args.native:
                 from .native import with_native
-                replace = with_native(args.system, args.replace)
+                replace = with_native(args.system, args.replace, fmi=args.fmi or 2)
             result = run(args.system, args.out, replace=replace, sets=args.sets,
                          parameters=args.parameters, stop_time=args.stop_time, step=args.step,
                          algorithm=args.algorithm, log=not args.no_log, pacer=pacer, loop=args.loop,

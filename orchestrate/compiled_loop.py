@@ -174,8 +174,8 @@ def choose(simulation, mode: str) -> tuple["CompiledLoop | None", str | None]:
         return None, "--loop python"
     try:
         problem = native_problem(simulation.plan)
-        if problem is not None and mode == "auto":
-            raise LoopUnavailable(problem)
+        if problem is not None and (mode == "auto" or " is an FMI " in problem):
+            raise LoopUnavailable(problem)     # the loop calls fmi2 functions: never on an FMI 3 FMU
         return CompiledLoop(simulation, library()), None
     except LoopUnavailable as why:
         if mode == "c":

@@ -79,7 +79,7 @@ def _compile_table(tmp_path, model_data: str, fields: dict) -> subprocess.Comple
     decl = interface("plant")
     src = tmp_path / "src"
     src.mkdir(parents=True)
-    for f in ("fmu_variables.c", "fmu_variables.h", "fmi2_layer.h", "pyrepr.h"):
+    for f in ("fmu_variables.c", "fmu_variables.h", "fmu_model.h", "pyrepr.h"):
         (src / f).write_bytes((SHARED_C / f).read_bytes())
     (src / "vr.h").write_text(vr_header(decl))
     (src / "variables.h").write_text(variables_header(decl, fields))

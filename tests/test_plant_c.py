@@ -306,7 +306,8 @@ def test_archive_layout(c_fmu, source_fmu):
     from smsi.fmus.c_fmu import c_files
     native = NATIVE_PARTS["plant_c"]
     compiled, shipped = c_files(native.c_dir, native.sources, native.headers, native.shared)
-    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "fmu_variables.c", "linalg.c",
+    assert sorted(listed) == sorted(compiled) == sorted(["model.c", "fmi2_layer.c", "fmu_model.c", "fmu_variables.c",
+                                                         "linalg.c",
                                                          "pyrepr.c"])
     with zipfile.ZipFile(c_fmu) as zf:
         names = set(zf.namelist())

@@ -187,7 +187,7 @@ fmi2Status fmu_set_string(ModelInstance *comp, fmi2ValueReference vr, fmi2String
     return was_set(comp, vr, v);
 }
 
-/* ---- the defaults of the functions every FMI layer calls (fmi2_layer.h), unless config.h says the
+/* ---- the defaults of the functions every FMI layer calls (fmu_model.h), unless config.h says the
         model brings its own ---- */
 
 #ifndef HAS_MODEL_SET_START_VALUES

@@ -6,12 +6,12 @@
  * interface.py, by fmus/model_description.py variables_header): one row per value reference with the
  * variable's name, type, causality, variability, start value, range and the offset of the ModelData
  * member that holds it.  From it fmu_variables.c implements model_set_start_values and the model_get_* /
- * model_set_* functions the FMI layers call (fmi2_layer.h), with the rules of the Python twins
- * (fmus/fmu_support.py): a fixed parameter can only be set before fmi2ExitInitializationMode, a Real
+ * model_set_* functions the FMI layers call (fmu_model.h), with the rules of the Python twins
+ * (fmus/fmu_support.py): a fixed parameter can only be set before ExitInitializationMode, a Real
  * input must be finite, an output cannot be set, an unknown value reference or a wrong type is an error.
  *
  * A model.c then holds its physics and its checks, and provides
- *   - model_exit_initialization and model_do_step (fmi2_layer.h);
+ *   - model_exit_initialization and model_do_step (fmu_model.h);
  *   - model_get_output, the value of each Real output that has no ModelData member (the outputs it
  *     computes), when the part has one (variables.h FMU_COMPUTED_OUTPUTS);
  * and, only if it needs to, defines in config.h (the Modelica Reference-FMUs pattern: the shared default
@@ -27,7 +27,7 @@
 #define FMU_VARIABLES_H
 
 #include <stddef.h>
-#include "fmi2_layer.h"
+#include "fmu_model.h"
 
 typedef enum { FMU_REAL, FMU_INTEGER, FMU_BOOLEAN, FMU_STRING } FmuType;  /* an Enumeration is FMU_INTEGER */
 typedef enum { FMU_PARAMETER, FMU_INPUT, FMU_OUTPUT } FmuCausality;

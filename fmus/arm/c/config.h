@@ -1,10 +1,10 @@
 /*
  * config.h -- model-specific configuration of the C arm plant FMU `arm_c`.
  *
- * The planar two-link flexible arm of fmus/arm (the Python twin: smsi_arm_fmu.py). The shared FMI 2.0
- * layer (fmus/c/fmi2_layer.c) includes this file for MODEL_IDENTIFIER, MODEL_GUID and ModelData; the
- * math is arm_model.c, the FMI side model.c. vr.h and guid.h are generated at build time from
- * fmus/arm/interface.py.
+ * The planar two-link flexible arm of fmus/arm (the Python twin: smsi_arm_fmu.py). The shared layers
+ * (fmus/c/fmu_model.c, fmi2_layer.c or fmi3_layer.c) include this file for MODEL_IDENTIFIER, MODEL_GUID
+ * and ModelData; the math is arm_model.c, the FMI side model.c. vr.h and guid.h are generated at build
+ * time from fmus/arm/interface.py.
  */
 #ifndef ARM_C_CONFIG_H
 #define ARM_C_CONFIG_H

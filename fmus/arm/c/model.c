@@ -14,7 +14,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "fmu_model.h"
 #include "fmu_variables.h"
 #include "pyrepr.h"
 

@@ -2,9 +2,9 @@
  * config.h -- model-specific configuration of the C arm controller FMU `arm_controller_c`.
  *
  * The centralised sliding-mode controller of fmus/arm_controller (the Python twin:
- * smsi_arm_controller_fmu.py). The shared FMI 2.0 layer (fmus/c/fmi2_layer.c) includes this file for
- * MODEL_IDENTIFIER, MODEL_GUID and ModelData; the law is arm_smc.c, the FMI side (sampling, get/set)
- * model.c. vr.h and guid.h are generated at build time from fmus/arm_controller/interface.py.
+ * smsi_arm_controller_fmu.py). The shared layers (fmus/c/fmu_model.c, fmi2_layer.c or fmi3_layer.c)
+ * include this file for MODEL_IDENTIFIER, MODEL_GUID and ModelData; the law is arm_smc.c, the FMI side
+ * (sampling, get/set) model.c. vr.h and guid.h are generated at build time from fmus/arm_controller/interface.py.
  */
 #ifndef ARM_CONTROLLER_C_CONFIG_H
 #define ARM_CONTROLLER_C_CONFIG_H

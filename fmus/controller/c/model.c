@@ -18,6 +18,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "fmu_model.h"
 #include "fmu_variables.h"
 #include "pyrepr.h"
 

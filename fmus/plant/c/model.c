@@ -36,6 +36,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "fmu_model.h"
 #include "fmu_variables.h"
 #include "linalg.h"
 #include "pyrepr.h"
