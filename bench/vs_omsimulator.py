@@ -19,7 +19,7 @@ smsi.orchestrate.cli run smsi --native ...` (bytecode cached, as in a user's ins
 child's CPU time (user + system, median: on a shared machine the wall time mostly measures the other
 processes). Start-up: CPU time of the command's imports, and of with_native("smsi") (the FMU lookup a
 --native run does). OMSimulator's loop
-rows need its Python API (`from OMSimulator import OMSimulator`); its whole-process rows its CLI
+rows need its Python API (`from OMSimulator import SSP`, OMSimulator 3); its whole-process rows its CLI
 (--stopTime=5; results: --resultFile=FILE.csv; extra arguments with --oms-args).
 Usage: python bench/vs_omsimulator.py [--rounds N] [--oms PATH] [--oms-args "..."] [--before SRC]
 """
@@ -101,23 +101,23 @@ def oms_process(oms: str, archive: Path, extra: list[str], result: Path | None) 
     return child_cpu() - c0
 
 
-def oms_loop(archive: Path) -> float | None:
-    """OMSimulator's simulate() alone, through its Python API (None without it)."""
+def oms_loop(archive: Path, result: Path | None = None) -> float | None:
+    """OMSimulator's simulate() alone, through its Python API (OMSimulator 3: SSP(...).instantiate(), as the
+    README's example; None without it), writing `result` (a CSV) or no result file."""
     try:
-        from OMSimulator import OMSimulator
+        from OMSimulator import SSP
     except ImportError:
         return None
-    oms = OMSimulator()
-    model, _ = oms.importFile(str(archive))
-    oms.setResultFile(model, "")
-    oms.setStopTime(model, STOP)
-    oms.instantiate(model)
-    oms.initialize(model)
+    inst = SSP(str(archive)).instantiate()
+    inst.setResultFile(str(result) if result else "")    # "": none (its default writes model_res.mat)
+    inst.setFixedStepSize(0.001)           # it does not read oms:FixedStepMaster
+    inst.setStopTime(STOP)
+    inst.initialize()
     t0 = time.perf_counter()
-    oms.simulate(model)
+    inst.simulate()
     elapsed = time.perf_counter() - t0
-    oms.terminate(model)
-    oms.delete(model)
+    inst.terminate()
+    inst.delete()
     return elapsed
 
 
@@ -172,6 +172,7 @@ def main(argv=None) -> int:
                     add("whole process, results and plots", "OMSimulator",
                         oms_process(oms, archive, extra, d / "oms.csv"))
                     add("simulate loop, no results", "OMSimulator", oms_loop(archive))
+                    add("simulate loop, with results", "OMSimulator", oms_loop(archive, d / "oms_loop.csv"))
                 except RuntimeError as e:
                     print(f"OMSimulator failed: {e}: its column is skipped")
                     oms = None
