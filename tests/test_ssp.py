@@ -76,7 +76,7 @@ def test_bundled_files_are_what_the_generator_writes():
     finally:
         sys.modules.pop("make_scenarios", None)
     generated = mod.generate(SSP)
-    on_disk = {p for p in SSP.glob("*/*") if p.is_file()}
+    on_disk = {p for p in SSP.glob("*/*") if p.is_file() and p.parent.name != "__pycache__"}   # ssp/ is a package
     assert set(generated) == on_disk
     for path, data in generated.items():
         assert path.read_bytes() == data, f"{path} is stale: run python ssp/make_scenarios.py"
