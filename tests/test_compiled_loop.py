@@ -218,7 +218,9 @@ def _repr_c(values):
 def test_fast_repr_writes_pythons_repr_of_every_kind_of_double():
     """c/fast_repr.c (results.csv's floats) against Python's repr: random bit patterns (every exponent,
     subnormals), random values of every decade a run logs, every power of two and of ten, decimals of
-    1 to 17 digits, the grid k / 1000 and the edges (zeros, infinities, the extremes, 1e16, 1e-4)."""
+    1 to 17 digits, the grid k / 1000, decimals of 14 to 17 digits and their halves with their
+    neighbours (where the fast path is near a tie or a midpoint and decides exactly) and the edges
+    (zeros, infinities, the extremes, 1e16, 1e-4)."""
     rnd = random.Random(16)
     values = [0.0, -0.0, 1.0, -1.0, 0.1, 1e16, 9.999999999999999e15, 1e-4, 9.99999999999e-5, 5e-324, -5e-324,
               2.2250738585072014e-308, 2.225073858507201e-308, 1.7976931348623157e308, math.inf, -math.inf,
@@ -228,6 +230,11 @@ def test_fast_repr_writes_pythons_repr_of_every_kind_of_double():
     values += [2.0 ** e for e in range(-1074, 1024)] + [-(10.0 ** e) for e in range(-323, 309)]
     values += [float(f"{rnd.randint(1, 10 ** d)}e{rnd.randint(-30, 30)}") for d in range(1, 18) for _ in range(1000)]
     values += [k / 1000 for k in range(20_000)]
+    for _ in range(10_000):           # the fast path's undecided cases: decimals, their halves, 1 ulp off
+        d, e = rnd.randint(14, 17), rnd.randint(-25, 25)
+        for text in (f"{rnd.randint(10 ** (d - 1), 10 ** d)}e{e}", f"{rnd.randint(10 ** (d - 1), 10 ** d)}5e{e}"):
+            x = float(text)
+            values += [x, math.nextafter(x, math.inf), math.nextafter(x, -math.inf)]
     values = [x for x in values if not math.isnan(x)]
     mismatches = [(x, c) for x, c in zip(values, _repr_c(values)) if c != repr(x)]
     assert mismatches == []

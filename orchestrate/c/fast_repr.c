@@ -9,13 +9,14 @@
  * whose read-back interval is narrower below x (R_16 may fail where the 16-digit decimal above it
  * reads back), and a subnormal, whose interval is wider (every d from 1 is tried).
  *
- * Each candidate is computed in long double (64-bit mantissa: x * 10^k with exact powers of ten up to
- * 10^27, two roundings at most) with a bound on its error; a candidate whose rounding (to an integer,
- * or back to a double: against the exact midpoints between x and its neighbours) falls within that
- * bound of a tie is decided exactly instead, by snprintf and strtod (correctly rounded in glibc), as
- * are exponents out of the table's reach, and platforms whose long double is no wider
- * than a double. fmus/c/pyrepr.c does the same with snprintf and strtod alone (50x slower); both are
- * tested against Python's repr. */
+ * All three come from one scaling (fast_shortest): y = x * 10^k in long double (64-bit mantissa,
+ * exact powers of ten up to 10^27, two roundings at most) holds R_17's digits in its integer part, and
+ * R_16, R_15 are y rounded at its tens and hundreds, in integers; the read-back test compares each
+ * candidate, at y's scale, with the midpoints to x's neighbours scaled once. A decision within the
+ * error bound of a tie, a decade's edge or a midpoint is made exactly instead, by snprintf and strtod
+ * (correctly rounded in glibc), as are exponents out of the table's reach and platforms whose long
+ * double is no wider than a double. fmus/c/pyrepr.c does the same with snprintf and strtod alone (50x
+ * slower); both are tested against Python's repr. */
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
@@ -42,7 +43,7 @@ static void init_pow10(void)
 
 /* v * 10^k (|k| <= 54) in long double; the number of roundings (1 or 2; 0: k out of reach). The
  * relative error is at most 2^-64 per rounding. */
-static int scale(long double v, int k, long double *out)
+static inline __attribute__((always_inline)) int scale(long double v, int k, long double *out)
 {
     int roundings = 1;
     if (k > 54 || k < -54)
@@ -87,55 +88,72 @@ static int exact_candidate(double x, int d, unsigned long long *digits, int *exp
 }
 
 #if FAST_PATH
-/* R_d of x (> 0, normal) at decimal exponent e10 (x in [10^e10, 10^(e10+1))): 1 = reads back, 0 =
- * does not (*digits, *exp10 set); -1 = undecided (too close to a tie); -2 / -3: e10 is one too high /
- * too low (log10 rounded across a power of ten). */
-static int fast_candidate(double x, int d, int e10, unsigned long long *digits, int *exp10)
+/* repr's digits of x (> 0, normal, not a power of two) from one scaling: y = x * 10^k holds x's first 17
+ * digits in its integer part, and R_15 and R_16 are y rounded at its hundreds and tens, in integers (so
+ * the three candidates cost one scaling, not three). The read-back test compares R_d's value, scaled
+ * the same way, with the midpoints to x's neighbours scaled once. Every decision is checked against the
+ * error bound of its long double; 0 = undecided (near a tie, a decade's edge or a midpoint, or k out of
+ * the table's reach): the caller decides exactly. */
+static int fast_shortest(double x, unsigned long long *digits, int *nd, int *exp10)
 {
-    long double y;
-    int k = d - 1 - e10;
-    const int roundings = scale((long double)x, k, &y);
-    if (!roundings)
-        return -1;
-    const unsigned long long low = d == 15 ? 100000000000000ULL : d == 16 ? 1000000000000000ULL
-                                                                          : 10000000000000000ULL;
-    const unsigned long long high = low * 10;
-    long double err = y * (roundings == 1 ? 0x1p-63L : 0x1p-62L);    /* twice the error bound */
-    if (y < (long double)low - err - 0.5L)
-        return -2;
-    if (y >= (long double)high + err)
-        return -3;
-    const long long nearest = llrintl(y);             /* no tie (checked next), so the rounding mode is moot */
-    if (fabsl(fabsl(y - (long double)nearest) - 0.5L) <= err || y < (long double)low + err
-            || y > (long double)high - 1 - err)
-        return -1;                                     /* near a tie or a decade's edge: exactly */
-    unsigned long long r = (unsigned long long)nearest;
-    if (r >= high) {                                   /* rounded up to 10^d: the next decade's 10^(d-1) */
-        r = low;
+    const long long LOW = 10000000000000000LL, HIGH = 100000000000000000LL;   /* 10^16, 10^17 */
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof bits);
+    const int e2 = (int)(bits >> 52) - 1023;          /* x in [2^e2, 2^(e2+1)) (normal, positive) */
+    int e10 = (e2 * 78913) >> 18;                      /* floor(e2 log10 2) for |e2| < 1700: floor(log10 x) or one below */
+    long double y = 0.0L;
+    int k = 16 - e10;
+    int roundings = scale((long double)x, k, &y);
+    if (roundings && y >= (long double)HIGH) {        /* the estimate was one below */
         e10 += 1;
         k -= 1;
+        roundings = scale((long double)x, k, &y);
     }
-    /* reads back iff r * 10^-k lies between the midpoints to x's neighbours: compare r with the
-     * midpoints scaled by 10^k (multiplications only; a midpoint is exact in a 64-bit mantissa) */
-    uint64_t bits;
+    if (!roundings)
+        return 0;
+    /* |y - x 10^k| <= y 2^-64 per rounding (a hair more: the bound is relative to the exact value) */
+    const long double rel = roundings == 1 ? 0x1.0001p-64L : 0x1.0001p-63L, err = y * rel;
+    if (y < (long double)LOW + err || y > (long double)(HIGH - 1) - err)
+        return 0;
     double up, down;
-    memcpy(&bits, &x, sizeof bits);
     bits += 1;
     memcpy(&up, &bits, sizeof up);                     /* the neighbours of a positive normal x */
     bits -= 2;
     memcpy(&down, &bits, sizeof down);
-    long double hi = isinf(up) ? (long double)x + ((long double)x - (long double)down) / 2
-                               : ((long double)x + (long double)up) / 2;
-    long double lo = ((long double)x + (long double)down) / 2;
+    const long double hi = isinf(up) ? (long double)x + ((long double)x - (long double)down) / 2
+                                     : ((long double)x + (long double)up) / 2;   /* exact: 54 bits */
+    const long double lo = ((long double)x + (long double)down) / 2;
     long double his, los;
     if (!scale(hi, k, &his) || !scale(lo, k, &los))
-        return -1;
-    const long double rr = (long double)r, merr = his * (roundings == 1 ? 0x1p-63L : 0x1p-62L);
-    if (fabsl(rr - his) <= merr || fabsl(rr - los) <= merr)
-        return -1;
-    *digits = r;
-    *exp10 = e10;
-    return rr > los && rr < his;
+        return 0;
+    const long double merr = his * rel;
+    const long long whole = (long long)y;             /* floor(y): y > 0, so truncation */
+    const long double fraction = y - (long double)whole;              /* exact (same binade) */
+    /* d = 15, 16, 17: round y at its hundreds, tens, units; constant divisors (multiplications) */
+    const long long q[3] = {whole / 100, whole / 10, whole};
+    const long long m[3] = {100, 10, 1};
+    for (int i = 0; i < 3; i++) {
+        const long double rest = (long double)(whole - q[i] * m[i]) + fraction;   /* exact: < 100 with y's ulp */
+        const long double half = 0.5L * (long double)m[i];
+        if (fabsl(rest - half) <= err)
+            return 0;                                  /* too near a tie to round */
+        long long r = q[i] + (rest > half);
+        const long double value = (long double)(r * m[i]);             /* R_d at y's scale: exact, <= 10^17 */
+        if (fabsl(value - his) <= merr || fabsl(value - los) <= merr)
+            return 0;                                  /* too near a midpoint to tell */
+        if (value > los && value < his) {
+            int e = e10;
+            if (r * m[i] == HIGH) {                    /* rounded up to 10^d: the next decade's 10^(d-1) */
+                r /= 10;
+                e += 1;
+            }
+            *digits = (unsigned long long)r;
+            *nd = 15 + i;
+            *exp10 = e;
+            return 1;
+        }
+    }
+    return 0;                                          /* R_17 always reads back: unreachable in exact terms */
 }
 #endif
 
@@ -179,30 +197,17 @@ static void shortest(double x, unsigned long long *digits, int *nd, int *exp10)
 #if FAST_PATH
     if (!pow10_ready)
         init_pow10();
-    int e2;
-    frexp(x, &e2);                                     /* x in [2^(e2-1), 2^e2) */
-    int e10 = (int)floor((e2 - 1) * 0.30102999566398120);   /* floor(log10 x), or one below */
-    int fast = x >= DBL_MIN;
+    if (fast_shortest(x, &r, &d, &e))
+        goto strip;
 #endif
     for (int i = 0; i < 3; i++) {
         d = candidates[i];
-        int ok = -1;
-#if FAST_PATH
-        if (fast) {
-            ok = fast_candidate(x, d, e10, &r, &e);
-            if (ok == -2 || ok == -3) {
-                e10 += ok == -2 ? -1 : 1;
-                ok = fast_candidate(x, d, e10, &r, &e);
-            }
-            if (ok < -1)
-                ok = -1;
-        }
-#endif
-        if (ok < 0)
-            ok = exact_candidate(x, d, &r, &e);
-        if (ok)
+        if (exact_candidate(x, d, &r, &e))
             break;
     }
+#if FAST_PATH
+strip:
+#endif
     while (r % 10 == 0 && d > 1) {
         r /= 10;
         d--;
@@ -230,11 +235,17 @@ int smsi_repr_double(char *buf, double x)
     unsigned long long r;
     int nd, e;
     shortest(fabs(x), &r, &nd, &e);
+    static const char PAIRS[] = "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+                                "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+                                "8081828384858687888990919293949596979899";
     char digits[24];
-    for (int i = nd - 1; i >= 0; i--) {
-        digits[i] = (char)('0' + r % 10);
-        r /= 10;
+    int i = nd;
+    for (; i >= 2; i -= 2) {                   /* two digits per division: half the dependent divisions */
+        memcpy(digits + i - 2, PAIRS + 2 * (r % 100), 2);
+        r /= 100;
     }
+    if (i == 1)
+        digits[0] = (char)('0' + r);
     if (x < 0)
         buf[k++] = '-';
     if (e >= -4 && e < 16) {                   /* fixed notation, as repr */
