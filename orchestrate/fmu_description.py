@@ -85,16 +85,17 @@ def _read_model_description(path: Path, what: str):
             v.type = _FMI3_TYPE_NAMES.get(v.type, v.type)
             if v.type == "Enumeration" and v.declaredType is not None and v.declaredType.type != "Enumeration":
                 v.declaredType.type = "Enumeration"
-    _declare_choices(md, path, what)
+    _declare_choices(md, path, what, root)
     return md
 
 
-def _declare_choices(md, path: Path, what: str) -> None:
+def _declare_choices(md, path: Path, what: str, root) -> None:
     """Give every choice the FMU declares as an Integer with items (our VendorAnnotations) the
-    orchestrator's type of a choice: "Enumeration", its items in declaredType (see the module docstring)."""
+    orchestrator's type of a choice: "Enumeration", its items in declaredType (see the module docstring).
+    ``root``: the model description's root element, parsed once for both."""
     from . import vendor_annotations
 
-    choices = vendor_annotations.read(path).choices
+    choices = vendor_annotations.read(path, root).choices
     INTEGER_CHOICES[md] = frozenset(choices)   # these travel as Integer (FMI 3: Int32), not as Int64
     variables = {v.name: v for v in md.modelVariables}
     for name, choice in choices.items():

@@ -4,15 +4,12 @@ each of the FMU folders given, or an explicit FMU per component (``read_ssd``'s 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import Mapping, Sequence
 from urllib.parse import unquote, urlsplit
 
 from .schema import display_path
 from .ssd_xml import PathLike, Reporter
 from .system import System
-
-if TYPE_CHECKING:
-    from .ssd import ParsedSSD
 
 
 def source_path(source: str, base_dir: Path) -> Path | None:
@@ -41,27 +38,28 @@ def resolve_fmu(source: str, ssd_dir: Path, fmu_dirs: Sequence[PathLike] = ()) -
             return c.resolve(), candidates
     return None, candidates
 
-def resolve_components(parsed: ParsedSSD, fmu_dirs: Sequence[PathLike] = (),
-                       fmu_paths: Mapping[str, PathLike] | None = None) -> System:
-    """Locate the FMU of every component of a parsed SSD (see ``read_ssd``); returns its System."""
-    rep = Reporter(parsed.path)
+def resolve_components(ssd_path: Path, system: System, sources: Mapping[str, str],
+                       fmu_dirs: Sequence[PathLike] = (), fmu_paths: Mapping[str, PathLike] | None = None) -> System:
+    """Locate the FMU of every component of a parsed SSD (``sources``: component -> its source
+    attribute; see ``read_ssd``); sets each ``Component.source`` and returns the System."""
+    rep = Reporter(ssd_path)
     explicit = {k: Path(v) for k, v in (fmu_paths or {}).items()}
     for name in explicit:
-        if name not in parsed.system.components:
+        if name not in system.components:
             raise rep.error(f"FMU given for component '{name}', which is not in the system "
-                            f"(components: {', '.join(parsed.system.components)})")
-    for name, comp in parsed.system.components.items():
-        source = parsed.sources[name]
+                            f"(components: {', '.join(system.components)})")
+    for name, comp in system.components.items():
+        source = sources[name]
         if name in explicit:
             if not explicit[name].is_file():
                 raise rep.error(f"component '{name}': FMU {display_path(explicit[name])} not found")
             comp.source = explicit[name].resolve()
             continue
-        found, looked = resolve_fmu(source, parsed.path.parent, fmu_dirs)
+        found, looked = resolve_fmu(source, Path(ssd_path).parent, fmu_dirs)
         if found is None:
             if not looked:
                 raise rep.error(f"component '{name}': source '{source}' is not a local file")
             raise rep.error(f"component '{name}': FMU '{source}' not found "
                             f"(looked for {', '.join(display_path(p) for p in looked)})")
         comp.source = found
-    return parsed.system
+    return system

@@ -103,12 +103,19 @@ def _state_signature() -> str:
     without reading or importing anything."""
     import importlib.util
 
-    h = hashlib.sha256(f"{sys.version} {sys.platform} {os.environ.get('SOURCE_DATE_EPOCH')}".encode())
     tools = []
     for package in ("pythonfmu", "fmpy"):
         spec = importlib.util.find_spec(package)
         tools.append((package, Path(spec.origin) if spec is not None and spec.origin else None))
-    for name, p in [*_key_files(), *tools, *_git_states()]:
+    return file_states_signature([*_key_files(), *tools, *_git_states()], os.environ.get("SOURCE_DATE_EPOCH"))
+
+
+def file_states_signature(files: Sequence[tuple[str, Path | None]], extra: str | None = None) -> str:
+    """A hash of the named files' states (size, mtime, ctime, inode; '-' for a missing one) with the
+    interpreter's version: what is known to be unchanged while it is, without reading a file (an edit
+    changes the ctime, which cannot be set back)."""
+    h = hashlib.sha256(f"{sys.version} {sys.platform} {extra}".encode())
+    for name, p in files:
         try:
             st = p.stat() if p is not None else None
         except OSError:
@@ -290,7 +297,11 @@ def ensure_fmus(directory: Path | None = None, quiet: bool = False, fmi: int = 2
     in the folder's fmi3/ (returned).
     """
     directory = set_dir(Path(directory) if directory is not None else fmu_dir(), fmi)
-    missing = missing_parts(directory, ALL_PARTS if int(fmi) == 2 else C_PARTS, fmi)
+    parts = ALL_PARTS if int(fmi) == 2 else C_PARTS
+    state = _folder_state(directory, parts)
+    if _COMPLETE.get((directory, int(fmi))) == state:
+        return directory            # checked in this process, and no FMU there changed since
+    missing = missing_parts(directory, parts, fmi)
     buildable = [p for p in missing if p not in C_PARTS or c_compiler() is not None]
     if len(buildable) < len(missing):
         _warn_no_gcc(directory)
@@ -298,7 +309,27 @@ def ensure_fmus(directory: Path | None = None, quiet: bool = False, fmi: int = 2
         if not quiet:
             print(building_message(directory, buildable), file=sys.stderr, flush=True)
         build_into(directory, buildable, only_missing=True, fmi=fmi)
+    if not missing:
+        _COMPLETE[(directory, int(fmi))] = state
     return directory
+
+
+_COMPLETE: dict[tuple[Path, int], tuple] = {}     # folders ensure_fmus found complete: their state then
+
+
+def _folder_state(directory: Path, parts: Sequence[str]) -> tuple:
+    """The FMUs' file states (a build replaces a file: new inode and ctime) and the compilers found:
+    what missing_parts decides on, short of opening the archives."""
+    states = []
+    for part in parts:
+        try:
+            st = (directory / f"{part}.fmu").stat()
+            states.append((st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns))
+        except OSError:
+            states.append(None)
+    from smsi.fmus.c_fmu import PLATFORMS
+
+    return tuple(states), tuple(k for k, target in PLATFORMS.items() if k == "linux64" or target.available())
 
 
 def _warn_no_gcc(directory: Path) -> None:
@@ -344,16 +375,19 @@ def open_system(what, fmu_dirs: Sequence | None = None):
             with _archive_messages(p, Path(tmp)):       # also the errors of what the caller does with it
                 yield read_archive(p, Path(tmp))
         return
+    from .fmu_location import resolve_components
     from .scenarios import resolve_system
-    from .ssd import read_ssd
+    from .ssd_memo import parsed_system
 
     ssd = resolve_system(what)
-    if fmu_dirs is not None:
-        yield read_ssd(ssd, list(fmu_dirs))
-    elif _is_bundled(ssd):
-        yield read_ssd(ssd, [ensure_fmus(), *extra_dirs()])      # the source key stated once, not twice
-    else:
-        yield read_ssd(ssd)
+    if not _is_bundled(ssd):
+        from .ssd import read_ssd
+
+        yield read_ssd(ssd, list(fmu_dirs or ()))
+        return
+    system, sources = parsed_system(ssd)              # read once per content (ssd_memo.py)
+    dirs = list(fmu_dirs) if fmu_dirs is not None else [ensure_fmus(), *extra_dirs()]
+    yield resolve_components(ssd, system, sources, dirs)
 
 
 def read_archive(archive: Path, folder: Path):
@@ -368,7 +402,8 @@ def read_archive(archive: Path, folder: Path):
     from .ssp_archive import open_ssp
 
     with _archive_messages(archive, folder):
-        system = resolve_components(parse_ssd(open_ssp(archive, folder)), ())
+        parsed = parse_ssd(open_ssp(archive, folder))
+        system = resolve_components(parsed.path, parsed.system, parsed.sources, ())
     system.source = archive
     system.archive_root = folder
     return system

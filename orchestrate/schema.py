@@ -16,11 +16,12 @@ from __future__ import annotations
 import functools
 import os
 from pathlib import Path
-from typing import Union
-
-from lxml import etree
+from typing import TYPE_CHECKING, Union
 
 from .errors import SmsiError
+
+if TYPE_CHECKING:
+    from lxml import etree
 
 PathLike = Union[str, os.PathLike]
 
@@ -67,6 +68,8 @@ def schema_dir() -> Path:
 
 @functools.lru_cache(maxsize=None)
 def _schema(file_name: str) -> etree.XMLSchema:
+    from lxml import etree
+
     return etree.XMLSchema(etree.parse(str(schema_dir() / file_name)))
 
 
@@ -82,6 +85,8 @@ def parse(path: PathLike) -> tuple[etree._ElementTree | None, list[str]]:
 
     Returns (tree, []) or (None, [problem]) if the file cannot be read or is not well-formed XML.
     """
+    from lxml import etree      # here, not at the top: a run of a bundled scenario reads no XML (ssd_memo.py)
+
     shown = display_path(path)
     parser = etree.XMLParser(remove_blank_text=False, resolve_entities=False, no_network=True,
                              load_dtd=False, huge_tree=False)

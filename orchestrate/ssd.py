@@ -335,4 +335,5 @@ def read_ssd(path: PathLike, fmu_dirs: Sequence[PathLike] = (), *,
     FMUs are located, never opened. Raises SystemDescriptionError (one line, naming the file and the
     component/connector/parameter at fault).
     """
-    return resolve_components(parse_ssd(path), fmu_dirs, fmu_paths)
+    parsed = parse_ssd(path)
+    return resolve_components(parsed.path, parsed.system, parsed.sources, fmu_dirs, fmu_paths)

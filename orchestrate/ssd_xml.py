@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Union
-
-from lxml import etree
+from typing import TYPE_CHECKING, Union
 
 from .errors import SystemDescriptionError
 from .schema import NS_SSC, NS_SSD, display_path
+
+if TYPE_CHECKING:
+    from lxml import etree
 
 PathLike = Union[str, os.PathLike]
 
@@ -23,7 +24,8 @@ def ssc_tag(tag: str) -> str:
 
 
 def local_name(el: etree._Element) -> str:
-    return etree.QName(el).localname
+    """The tag without its namespace (lxml's QName would need lxml imported here: see schema.parse)."""
+    return el.tag.rpartition("}")[2]
 
 
 def child_elements(parent: etree._Element | None) -> list[etree._Element]:

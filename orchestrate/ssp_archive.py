@@ -71,7 +71,7 @@ def pack(ssd_path: PathLike, fmu_paths: Mapping[str, PathLike] | None, out: Path
     out = Path(out)
     parsed = parse_ssd(ssd_path)
     shown = display_path(ssd_path)
-    system = resolve_components(parsed, fmu_dirs, fmu_paths)
+    system = resolve_components(parsed.path, parsed.system, parsed.sources, fmu_dirs, fmu_paths)
 
     entries: dict[str, bytes] = {}
     origin: dict[str, Path] = {}

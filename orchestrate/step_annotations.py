@@ -32,10 +32,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-
-from lxml import etree
+from typing import TYPE_CHECKING
 
 from .ssd_xml import Reporter, child_elements, local_name, ssc_tag, ssd_tag
+
+if TYPE_CHECKING:
+    from lxml import etree
 
 SMSI_ANNOTATION = "org.smsi.master"
 OSP_ANNOTATION = "com.opensimulationplatform"

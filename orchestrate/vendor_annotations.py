@@ -14,7 +14,6 @@ SystemDescriptionError naming the FMU.
 """
 from __future__ import annotations
 
-import functools
 import os
 import xml.etree.ElementTree as ET
 import zipfile
@@ -61,6 +60,11 @@ def parse(xml: bytes | str, where: str) -> Annotations:
         root = ET.fromstring(xml)
     except ET.ParseError as e:
         raise SystemDescriptionError(f"{where}: modelDescription.xml is not well-formed XML: {e}") from None
+    return from_root(root, where)
+
+
+def from_root(root: ET.Element, where: str) -> Annotations:
+    """Our annotations from a model description's root element already parsed (see ``parse``)."""
     tool = next((t for t in root.findall("VendorAnnotations/Tool") if t.get("name") == SMSI_TOOL), None)
     if tool is None:     # FMI 3.0: <Annotations><Annotation type="smsi"> (fmus/model_description3.py)
         tool = next((t for t in root.findall("Annotations/Annotation") if t.get("type") == SMSI_TOOL), None)
@@ -91,19 +95,28 @@ def parse(xml: bytes | str, where: str) -> Annotations:
     return Annotations(choices, periods[0].get("parameter") if periods else None)
 
 
-def read(path: str | os.PathLike) -> Annotations:
-    """Our annotations of an FMU (a .fmu archive or an extracted folder); cached per file version."""
+def read(path: str | os.PathLike, root: ET.Element | None = None) -> Annotations:
+    """Our annotations of an FMU (a .fmu archive or an extracted folder); kept per file version.
+    ``root``: its model description's root element, when the caller has parsed it already."""
     path = Path(path)
     try:
         st = path.stat()
     except OSError as e:
         raise SystemDescriptionError(f"{path}: cannot read: {e.strerror}") from None
-    return _read(str(path.resolve()), st.st_mtime_ns, st.st_size)
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, st.st_ctime_ns, st.st_ino)
+    found = _READ.get(key)
+    if found is None:
+        found = from_root(root, path.name) if root is not None else _read(Path(key[0]))
+        if len(_READ) >= 64:
+            _READ.clear()
+        _READ[key] = found
+    return found
 
 
-@functools.lru_cache(maxsize=64)
-def _read(path: str, mtime_ns: int, size: int) -> Annotations:
-    p = Path(path)
+_READ: dict[tuple, Annotations] = {}
+
+
+def _read(p: Path) -> Annotations:
     try:
         if p.is_dir():
             xml = (p / "modelDescription.xml").read_bytes()

@@ -15,12 +15,12 @@ HEAVY = ("matplotlib", "scipy", "dask", "distributed", "mcap", "pythonfmu", "tqd
          "attrs", "attr")
 
 
-def _modules_of_a_run(fmu_dir, tmp_path, *args, full=False):
+def _modules_of_a_run(fmu_dir, tmp_path, *args, full=False, cache=None):
     code = ("import json, sys\n"
             "from smsi.orchestrate.cli import main\n"
             f"rc = main({['run', 'smsi', '--native', '--out', str(tmp_path / 'o'), *args]!r})\n"
             "print(json.dumps([rc, sorted(sys.modules)]))\n")
-    env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir))
+    env = dict(os.environ, SMSI_FMU_DIR=str(fmu_dir), **({"XDG_CACHE_HOME": str(cache)} if cache else {}))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr
     rc, modules = json.loads(out.stdout.splitlines()[-1])
@@ -44,6 +44,15 @@ def test_a_native_run_without_results_imports_no_numpy_fmpy_plotting_study_or_mc
     tops = {m.split(".")[0] for m in modules}
     assert tops.isdisjoint(HEAVY), sorted(tops & set(HEAVY))
     assert modules.isdisjoint(NOT_FOR_A_NATIVE_RUN), sorted(modules & set(NOT_FOR_A_NATIVE_RUN))
+
+
+def test_a_second_run_of_a_bundled_scenario_reads_no_xml_with_lxml(fmu_dir, tmp_path):
+    """The SSD's read is kept per content (orchestrate/ssd_memo.py): lxml, the SSP schemas and the SSD
+    readers are for the first run only."""
+    readers = {"lxml", "smsi.orchestrate.ssd", "smsi.orchestrate.bindings"}
+    first = _modules_of_a_run(fmu_dir, tmp_path, "--no-log", full=True, cache=tmp_path / "cache")
+    second = _modules_of_a_run(fmu_dir, tmp_path, "--no-log", full=True, cache=tmp_path / "cache")
+    assert readers <= first and second.isdisjoint(readers), sorted(second & readers)
 
 
 def test_a_native_run_with_results_and_no_plots_imports_no_numpy_or_matplotlib(fmu_dir, tmp_path):
