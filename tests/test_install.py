@@ -95,6 +95,33 @@ def test_a_native_fmu_built_before_mingw_was_installed_is_built_again_with_win64
     assert fmu_store.missing_parts(fmi3, ["plant_c", "shaper_c"], fmi=3) == (["shaper_c"] if mingw else [])
 
 
+def test_a_complete_folder_is_checked_once_per_process_until_an_fmu_or_a_compiler_changes(tmp_path, monkeypatch):
+    """ensure_fmus opens a folder's native archives (missing_parts) once; a second call (a native run
+    asks twice) only stats them, and a rebuilt FMU or a cross compiler found since checks them again."""
+    mingw = []
+    real_which = shutil.which
+    monkeypatch.setattr(c_fmu.shutil, "which", lambda cmd, *a, **k: ("/usr/bin/" + cmd if mingw else None)
+                        if "mingw32" in cmd else real_which(cmd, *a, **k))
+    for part in fmu_store.ALL_PARTS:
+        if part in fmu_store.C_PARTS:
+            fake_native_fmu(tmp_path / f"{part}.fmu", "linux64", "win64")
+        else:
+            (tmp_path / f"{part}.fmu").write_bytes(b"a Python FMU")
+    opened = []
+    real = fmu_store._lacks_a_platform
+    monkeypatch.setattr(fmu_store, "_lacks_a_platform", lambda *a: opened.append(a[1]) or real(*a))
+    for _ in range(3):
+        assert fmu_store.ensure_fmus(tmp_path, quiet=True) == tmp_path
+    assert len(opened) == len(fmu_store.C_PARTS)
+    fake_native_fmu(tmp_path / "new.fmu", "linux64", "win64")
+    os.replace(tmp_path / "new.fmu", tmp_path / "plant_c.fmu")          # as a build replaces it
+    fmu_store.ensure_fmus(tmp_path, quiet=True)
+    assert len(opened) == 2 * len(fmu_store.C_PARTS)
+    mingw.append(True)
+    fmu_store.ensure_fmus(tmp_path, quiet=True)
+    assert len(opened) == 3 * len(fmu_store.C_PARTS)
+
+
 @pytest.mark.slow
 @pytest.mark.needs_gcc
 def test_build_once_into_the_cache_reuse_from_any_folder_and_without_gcc(tmp_path):
