@@ -180,10 +180,18 @@ def _source_key() -> str:
 
 
 def cache_root() -> Path:
-    """<user cache dir>/smsi/fmus (platformdirs)."""
-    from platformdirs import user_cache_dir
+    """<user cache dir>/smsi/fmus (platformdirs; asked once per $XDG_CACHE_HOME and $HOME: a run asks
+    five times, and platformdirs compiles regular expressions each time)."""
+    where = (os.environ.get("XDG_CACHE_HOME"), os.environ.get("HOME"))
+    root = _CACHE_ROOTS.get(where)
+    if root is None:
+        from platformdirs import user_cache_dir
 
-    return Path(user_cache_dir("smsi", appauthor=False)) / "fmus"
+        root = _CACHE_ROOTS[where] = Path(user_cache_dir("smsi", appauthor=False)) / "fmus"
+    return root
+
+
+_CACHE_ROOTS: dict[tuple, Path] = {}
 
 
 def fmu_dir() -> Path:

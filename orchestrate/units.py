@@ -27,6 +27,7 @@ defined and have the same base-unit exponents, or it is a one-line ``UnitError``
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Iterable, Mapping, Sequence
 
 from smsi.fmus.interface import BASE_UNITS, Unit, unknown_base_units
@@ -86,13 +87,20 @@ def units_from_element(units_element, where: str = "") -> dict[str, Unit]:
     return out
 
 
+_MD_UNITS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def units_from_model_description(md) -> dict[str, Unit]:
     """The units an FMU defines (fmpy model description), including its display units, by name.
 
     A display unit d of unit u (FMI 2.0: value_d = d.factor * value_u + d.offset) is the unit with u's
     exponents and value_SI = (u.factor / d.factor) * value_d + u.offset - u.factor * d.offset / d.factor.
-    A unit without a BaseUnit is not defined (it has only a name).
+    A unit without a BaseUnit is not defined (it has only a name). Kept per model description (read
+    only: every connector check of a run asks again).
     """
+    known = _MD_UNITS.get(md)
+    if known is not None:
+        return known
     out: dict[str, Unit] = {}
     for u in getattr(md, "unitDefinitions", None) or []:
         b = u.baseUnit
@@ -108,6 +116,7 @@ def units_from_model_description(md) -> dict[str, Unit]:
                 raise UnitError(f"{where}display unit '{d.name}' of '{u.name}': factor must be finite and non-zero")
             out.setdefault(d.name, Unit(d.name, unit.exponents, unit.factor / df,
                                         unit.offset - unit.factor * do / df))
+    _MD_UNITS[md] = out
     return out
 
 
