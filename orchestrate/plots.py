@@ -178,10 +178,7 @@ def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None,
     for i, d in enumerate(run_dirs):
         d = Path(d)
         summary = _summary(d)
-        label = labels[i] if labels else (summary.get("scenario") or d.name)
-        if labels is None and summary.get("scenario") and sum(
-                _summary(Path(o)).get("scenario") == summary["scenario"] for o in run_dirs) > 1:
-            label = d.name
+        label = _label(run_dirs, i, labels, summary)
         series = panel_series(tables[i], summary)
         if not len(series["time"]):
             raise SmsiError(f"compare: {d}: results.csv holds no rows")
