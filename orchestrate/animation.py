@@ -144,7 +144,8 @@ def animate_run(out_dir, data: dict, summary: dict, out_file=None, exaggeration:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from .arm_plots import is_arm, rigid_pose
+    from .arm_plots import rigid_pose
+    from .metrics import is_arm
 
     times, speed = frame_times(float(t[0]), float(t[-1]))
     idx = _nearest(t, times)

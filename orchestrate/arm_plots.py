@@ -31,11 +31,6 @@ _ROWS = (("hub", "hub angle", "deg"), ("tip", "tip deflection", "mm"), ("torque"
          ("sigma", "sliding variable sigma", "rad/s"))
 
 
-def is_arm(data) -> bool:
-    """True when the run has both joints' hub angles (the arm plant's connectors)."""
-    return all(find_column(data, joint_columns(i)["hub"]) for i in JOINTS)
-
-
 def _reference(data, i: int) -> str | None:
     return find_column(data, (f"shaper{i}.reference", f"reference{i}")) or \
         find_column(data, joint_columns(i)["command"])

@@ -227,7 +227,8 @@ def _serve(args, config, server) -> int:
           f"latch {rig.latch_file or 'in memory only'}; {what})", flush=True)
     if view is not None:
         from .cli_run import live_banner
-        live_banner(server, "rig")
+        from .sinks.live_sink import RIG_LAYOUT
+        live_banner(server, "rig", RIG_LAYOUT)
     try:
         rig.run()
     finally:

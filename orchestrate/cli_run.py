@@ -74,23 +74,19 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def start_live(address, command: str):
-    """Bind the live view's server (before any work: a port in use is a one-line error here), print
-    where it is ('smsi run: live view on ws://HOST:PORT', the chosen port for port 0) and warn when the
-    address is not loopback."""
+    """Bind the live view's server before any work (a port in use is a one-line error here); the run
+    prints where it is (live_banner) once it has read the system, whose layout the line names."""
     from .sinks.live_sink import LiveServer
     host, port = address
-    server = LiveServer(host, port, name=f"smsi {command}")
-    live_banner(server, command)
-    return server
+    return LiveServer(host, port, name=f"smsi {command}")
 
 
-def live_banner(server, command: str) -> None:
-    """'smsi COMMAND: live view on ws://HOST:PORT ...' on stdout, and a warning line on stderr when the
-    address is not loopback."""
-    from .sinks.live_sink import LAYOUT, RIG_LAYOUT, LiveServer, is_loopback_host
-    layout = f"; layout: {LAYOUT if command == 'run' else RIG_LAYOUT}"
-    print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket{layout})",
-          flush=True)
+def live_banner(server, command: str, layout) -> None:
+    """'smsi COMMAND: live view on ws://HOST:PORT (... layout: FILE)' on stdout (the chosen port for
+    port 0), and a warning line on stderr when the address is not loopback."""
+    from .sinks.live_sink import LiveServer, is_loopback_host
+    print(f"smsi {command}: live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket; "
+          f"layout: {layout})", flush=True)
     if not is_loopback_host(server.host):
         print(f"smsi: warning: --live {LiveServer.where(server.host, server.port)} is not a loopback address: "
               f"anyone who can reach it sees the live view (the server has no authentication)",
@@ -135,6 +131,9 @@ def cmd_run(args) -> int:
     try:
         # the system read (an archive extracted) once, the FMU sources' state stated once
         with pacer.signals(), sources_pinned(), open_system(args.system) as system:
+            if live is not None:
+                from .sinks.live_sink import layout_for
+                live_banner(live, "run", layout_for(system))
             replace = args.replace or None
             if args.native:
                 from .native import with_native

@@ -70,6 +70,12 @@ TIP_X = ("plant.tip_x", "tip_x")
 TIP_Y = ("plant.tip_y", "tip_y")
 
 
+def is_arm(data: Mapping[str, object] | set[str]) -> bool:
+    """True when a run has both joints' hub angles (the arm plant's connectors): its column names, or
+    the names a system's connectors give them ("component.connector")."""
+    return all(find_column(data, joint_columns(i)["hub"]) for i in JOINTS)
+
+
 def find_column(data: Mapping[str, Sequence[float]], candidates: Sequence[str]) -> str | None:
     for c in candidates:
         if c in data:
@@ -142,7 +148,7 @@ def compute_metrics(data: Mapping[str, Sequence[float]], *, hub: str | None = No
         return out
     out.update(_slew_metrics(data, t, hub or find_column(data, HUB), tip or find_column(data, TIP),
                              torque or find_column(data, TORQUE), command or find_column(data, COMMAND)))
-    if all(find_column(data, joint_columns(i)["hub"]) for i in JOINTS):
+    if is_arm(data):
         for i in JOINTS:
             c = joint_columns(i)
             joint = _slew_metrics(data, t, find_column(data, c["hub"]), find_column(data, c["tip"]),

@@ -149,7 +149,7 @@ def plot_run(run_dir, out_png=None, data: dict | None = None, summary: dict | No
     run_dir = Path(run_dir)
     data = read_results(run_dir) if data is None else data
     summary = _summary(run_dir) if summary is None else summary
-    from .arm_plots import is_arm
+    from .metrics import is_arm
     if is_arm(data):                     # the two-link arm's panels per joint and its tip path
         from .arm_plots import arm_figure, arm_series
         fig, _ = arm_figure([(arm_series(data, summary), None, summary)], summary.get("scenario", run_dir.name))
@@ -170,7 +170,7 @@ def compare(run_dirs: Sequence, out_png, labels: Sequence[str] | None = None,
     is drawn where it can be, and `notes` (if given) gets a line saying which panels leave it out."""
     if not run_dirs:
         raise SmsiError("compare: no run directories given")
-    from .arm_plots import is_arm
+    from .metrics import is_arm
     tables = [read_results(Path(d), notes) for d in run_dirs]
     if all(is_arm(t) for t in tables):   # arm runs: the arm's panels overlaid
         return _compare_arm(run_dirs, tables, out_png, labels)

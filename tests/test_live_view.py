@@ -119,13 +119,15 @@ def test_a_non_loopback_address_is_served_only_with_a_warning(monkeypatch, capsy
         def __init__(self, host, port, name):
             self.host, self.port, self.url = host, 4321, f"ws://{host}:4321"
     monkeypatch.setattr(live_sink, "LiveServer", Standin)
-    cli_run.start_live(("0.0.0.0", 0), "run")
+    server = cli_run.start_live(("0.0.0.0", 0), "run")
+    assert capsys.readouterr() == ("", "")          # bound; the line comes once the system is read
+    cli_run.live_banner(server, "run", LAYOUT)
     out, err = capsys.readouterr()
     assert out == (f"smsi run: live view on ws://0.0.0.0:4321 (Foxglove: Open connection, Foxglove WebSocket; "
                    f"layout: {LAYOUT})\n")
     assert err.startswith("smsi: warning: --live 0.0.0.0:4321 is not a loopback address")
     assert len(err.splitlines()) == 1
-    cli_run.start_live(("127.0.0.1", 0), "run")
+    cli_run.live_banner(cli_run.start_live(("127.0.0.1", 0), "run"), "run", LAYOUT)
     assert capsys.readouterr().err == ""
 
 
@@ -166,6 +168,52 @@ def test_cli_run_live_serves_the_mcap_channels_with_equal_values(fmu_dir, tmp_pa
         topic, _, field = path.rpartition(".")
         assert field in json.loads(client.channels[topic]["schema"])["properties"], path
     assert layout["configById"]["Log!faults"]["topicToRender"] == "/log"
+
+
+def _layout_paths(layout: dict) -> list[str]:
+    """Every message path a layout plots: its panels' paths and custom x axes."""
+    paths = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
+    return paths + [cfg["xAxisPath"]["value"] for cfg in layout["configById"].values() if "xAxisPath" in cfg]
+
+
+def test_an_arm_run_opens_the_arm_layout_which_plots_only_what_it_serves(fmu_dir, tmp_path):
+    """The two-link arm's live view: the line names arm-live-view.json (both joints' hub angles with
+    their references, tip deflections, control inputs, the tip path y against x, timing and faults), and
+    every path in it is a field of a channel the arm run serves."""
+    from smsi.orchestrate.sinks.live_sink import ARM_LAYOUT
+    args = ["run", "arm-smsi", "--native", "--out", tmp_path / "out", "--stop-time", 1.0, "--realtime",
+            "--live", "0"]
+    with h.popen_smsi(args, h.env_for(fmu_dir)) as proc:
+        line = proc.stdout.readline()
+        assert line.endswith(f"layout: {ARM_LAYOUT})\n"), line
+        port = int(line.split("ws://127.0.0.1:")[1].split()[0])
+        with Client(port) as client:
+            client.wait_subscribed()
+            rest, err = proc.communicate(timeout=120)
+            client.wait_closed()
+    assert proc.returncode == 0, err
+    layout = json.loads(ARM_LAYOUT.read_text())
+    paths = _layout_paths(layout)
+    assert {"plant.hub_angle1", "plant.hub_angle2", "shaper1.reference", "shaper2.reference",
+            "plant.tip_deflection1", "plant.tip_deflection2", "controller.torque1", "controller.torque2",
+            "plant.tip_x", "plant.tip_y", "/timing.lateness"} <= set(paths)
+    for path in paths:
+        topic, _, field = path.rpartition(".")
+        assert field in json.loads(client.channels[topic]["schema"])["properties"], path
+    tip_path = layout["configById"]["Plot!armtippath"]
+    assert tip_path["xAxisVal"] == "custom" and tip_path["xAxisPath"] == {"value": "plant.tip_x", "enabled": True}
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
+
+
+def test_the_layout_follows_the_systems_connectors(fmu_dir):
+    from smsi.orchestrate.fmu_store import open_system
+    from smsi.orchestrate.sinks.live_sink import ARM_LAYOUT, layout_for
+    for scenario, layout in (("arm-smsi", ARM_LAYOUT), ("arm-sm", ARM_LAYOUT), ("smsi", LAYOUT), ("sm", LAYOUT)):
+        with open_system(scenario, [fmu_dir]) as system:
+            assert layout_for(system) == layout, scenario
 
 
 def test_a_port_in_use_fails_before_the_run_with_one_line(fmu_dir, tmp_path):

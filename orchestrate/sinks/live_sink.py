@@ -54,8 +54,18 @@ DEFAULT_RATE = 50.0          # Hz per channel
 # the Foxglove layout opening on the paper's four panels, the timing and the faults (docs/live-view.md)
 LAYOUT = Path(__file__).resolve().parent.parent / "layouts" / "live-view.json"
 RIG_LAYOUT = LAYOUT.with_name("rig-live-view.json")          # smsi rig --live's
+ARM_LAYOUT = LAYOUT.with_name("arm-live-view.json")          # the two-link arm's joints and tip path
 DEFAULT_HOST = "127.0.0.1"
 PENDING = 10_000             # points handed to the publisher thread and not yet published, at most
+
+
+def layout_for(system) -> Path:
+    """The layout a run's live view opens on: the arm's for a system with both joints' hub angles
+    (metrics.is_arm over its connectors, as the run's columns will be named), else the single link's."""
+    from ..metrics import is_arm
+
+    names = {f"{name}.{c.name}" for name, comp in system.components.items() for c in comp.connectors}
+    return ARM_LAYOUT if is_arm(names) else LAYOUT
 
 
 def is_loopback_host(host: str) -> bool:
