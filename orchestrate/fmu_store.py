@@ -101,13 +101,16 @@ def _state_signature() -> str:
     """What content_key depends on, as file states: every key file's (name, size, mtime, ctime, inode)
     and those of the installed pythonfmu and fmpy packages' __init__.py (a new version is new files),
     without reading or importing anything."""
+    tools = [(package, package_file(package)) for package in ("pythonfmu", "fmpy")]
+    return file_states_signature([*_key_files(), *tools, *_git_states()], os.environ.get("SOURCE_DATE_EPOCH"))
+
+
+def package_file(package: str) -> Path | None:
+    """An installed package's __init__.py, found without importing it (a new version is a new file)."""
     import importlib.util
 
-    tools = []
-    for package in ("pythonfmu", "fmpy"):
-        spec = importlib.util.find_spec(package)
-        tools.append((package, Path(spec.origin) if spec is not None and spec.origin else None))
-    return file_states_signature([*_key_files(), *tools, *_git_states()], os.environ.get("SOURCE_DATE_EPOCH"))
+    spec = importlib.util.find_spec(package)
+    return Path(spec.origin) if spec is not None and spec.origin else None
 
 
 def file_states_signature(files: Sequence[tuple[str, Path | None]], extra: str | None = None) -> str:

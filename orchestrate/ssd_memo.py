@@ -18,12 +18,11 @@ a user's SSDs, written to temporary folders by tests and studies alike, would fi
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
 import pickle
 from pathlib import Path
 
-from .fmu_store import cache_root, file_states_signature
+from .fmu_store import cache_root, file_states_signature, package_file
 from .system import System
 
 MAX_ENTRIES = 64
@@ -34,10 +33,7 @@ def _code_files() -> list[tuple[str, Path | None]]:
     orchestrate = Path(__file__).resolve().parent
     files = [(p.name, p) for folder in (orchestrate, orchestrate.parent / "fmus")
              for p in sorted(folder.glob("*.py"))]
-    for package in ("lxml", "fmpy"):
-        spec = importlib.util.find_spec(package)
-        files.append((package, Path(spec.origin) if spec is not None and spec.origin else None))
-    return files
+    return files + [(package, package_file(package)) for package in ("lxml", "fmpy")]
 
 
 def _entry_path(ssd: Path) -> Path:
