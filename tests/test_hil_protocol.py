@@ -8,13 +8,13 @@ import hashlib
 import hmac
 import random
 import socket
-import threading
 import time
 
 import pytest
 
 import hil_make_vectors
 import hil_vectors
+from hil_harness import StoppableThread
 from smsi.fmus.hil import protocol as p
 from smsi.fmus.hil.adapter import LinkError, RigClient
 from smsi.fmus.hil.keys import KeyReferenceError, resolve_key, shown
@@ -157,11 +157,11 @@ def test_a_literal_key_is_never_recorded():
 
 # ---- both ends on loopback, in process -------------------------------------------------------------
 
-class LoopRig(threading.Thread):
+class LoopRig(StoppableThread):
     """A RigLink behind a socket, answering at once (no plant): enough for the adapter's side."""
 
     def __init__(self, key: bytes, watchdog_ns: int = 50_000_000, answer=True, max_age_ns: int | None = None):
-        super().__init__(daemon=True)
+        super().__init__()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.01)
@@ -170,7 +170,6 @@ class LoopRig(threading.Thread):
                             max_age_ns=max_age_ns or watchdog_ns // 2)     # generous: threads on a loaded machine
         self.answer = answer
         self.peer = None
-        self.stopped = threading.Event()
 
     def poll(self) -> bool:
         """The watchdog; a fault it latches is reported to the peer at once, as the emulator does."""
@@ -180,7 +179,7 @@ class LoopRig(threading.Thread):
         return latched
 
     def run(self):
-        while not self.stopped.is_set():
+        while not self._halt.is_set():
             try:
                 data, address = self.sock.recvfrom(p.MAX_DATAGRAM)
             except socket.timeout:
@@ -191,13 +190,7 @@ class LoopRig(threading.Thread):
                 self.peer = address
                 self.sock.sendto(self.link.reply(), address)
 
-    def __enter__(self):
-        self.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stopped.set()
-        self.join(2)
+    def release(self):
         self.sock.close()
 
 
