@@ -243,9 +243,7 @@ def missing_parts(directory: Path, parts: Sequence[str] = ALL_PARTS, fmi: int = 
     binary of a platform whose compiler is on PATH now (built before mingw-w64 was installed: rebuilt
     with win64). The key leaves the compilers out, so the Python FMUs a machine without them built are
     the ones it reuses once they are installed."""
-    from smsi.fmus.c_fmu import PLATFORMS
-
-    here = {k for k, target in PLATFORMS.items() if k == "linux64" or target.available()}  # once a call
+    here = set(_platforms_here())            # once a call
     missing = []
     for part in parts:
         fmu = Path(directory) / f"{part}.fmu"
@@ -338,9 +336,15 @@ def _folder_state(directory: Path, parts: Sequence[str]) -> tuple:
             states.append((st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns))
         except OSError:
             states.append(None)
+    return tuple(states), _platforms_here()
+
+
+def _platforms_here() -> tuple[str, ...]:
+    """The platforms whose binaries can be built here: linux64 (gcc, else no native part is built at
+    all), and each cross target whose compiler is on PATH."""
     from smsi.fmus.c_fmu import PLATFORMS
 
-    return tuple(states), tuple(k for k, target in PLATFORMS.items() if k == "linux64" or target.available())
+    return tuple(k for k, target in PLATFORMS.items() if k == "linux64" or target.available())
 
 
 def _warn_no_gcc(directory: Path) -> None:
