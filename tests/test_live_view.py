@@ -395,8 +395,10 @@ def test_a_hil_run_serves_the_links_datagram_counters_as_the_mcap_has_them(fmu_d
     """`--replace plant=hil.fmu` against `smsi rig`: the plant channel carries both sides' counters."""
     out = tmp_path / "out"
     # real-time priority where the tests may, as the HIL tests run (a loaded machine stalls the loop
-    # past the rig's watchdog otherwise: hil_harness.RT_PRIORITY)
-    with h.Rig(tmp_path, realtime=True) as rig:
+    # past the rig's watchdog otherwise: hil_harness.RT_PRIORITY), and the 200 ms watchdog the HIL tests
+    # whose subject is not the watchdog take: under the developer's loop (two workers) a 50 ms one
+    # latched once at t = 0.033 s
+    with h.Rig(tmp_path, "--watchdog", 200, realtime=True) as rig:
         args = ["run", "smsi", "--out", out, "--stop-time", 1.5, "--live", "0",
                 *h.hil_args(fmu_dir, rig.port, timeout=0.02, max_missed=10)]
         proc = subprocess.Popen(h.smsi_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
